@@ -1,0 +1,200 @@
+"""Command line: ``homatt design | reproduce | verify``.
+
+Every sub-command exits 0 on success, 2 with a one-line message on invalid input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .design import design_attitude, design_fixed_time, parse_number
+
+# options that take a value which may look like a negative number ("-1/3")
+_VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level"}
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """Turn ``--mu -1/3`` into ``--mu=-1/3`` (argparse would take ``-1/3`` for an option)."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in _VALUE_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def _numbers(text: str, name: str) -> list[float]:
+    return [parse_number(part, name) for part in text.replace(";", ",").split(",") if part.strip()]
+
+
+def _gain_from_text(text: str):
+    vals = _numbers(text, "--k1")
+    if len(vals) == 1:
+        return vals[0]
+    if len(vals) == 3:
+        return np.diag(vals)
+    if len(vals) == 9:
+        return np.array(vals).reshape(3, 3)
+    raise ValueError("--k1 takes 1 number (k I_3), 3 (a diagonal) or 9 (a 3x3 matrix, row-major)")
+
+
+def _matrix_text(M: np.ndarray) -> str:
+    return "\n".join("    [" + " ".join(f"{v:9.5f}" for v in row) + " ]" for row in np.asarray(M))
+
+
+def _cmd_design(args) -> int:
+    from .experiments.constants import PRINTED_RHO, PRINTED_SETTLING_TIME, initial_error
+
+    K1 = _gain_from_text(args.k1)
+    xi0 = np.array(_numbers(args.xi0, "--xi0")) if args.xi0 else initial_error()
+    if xi0.shape != (6,):
+        raise ValueError("--xi0 takes 6 comma-separated numbers: theta_e (3), omega_e (3)")
+    if args.fixed_time:
+        fx = design_fixed_time(args.mu1, args.mu, K1, args.k2, args.epsilon)
+        out = fx.summary()
+        if args.json:
+            print(json.dumps(out, indent=2))
+        else:
+            print("Fixed-time controller (Corollary 2)")
+            for key, val in out.items():
+                print(f"  {key:26s} {val}")
+        return 0
+    d = design_attitude(args.mu, K1, args.k2, args.epsilon)
+    level = args.level
+    if d.mu < 0:
+        bound = d.settling_time_bound(xi0)
+        bound_name = "settling time bound [s]"
+    else:
+        level = 1e-3 if level is None else parse_number(level, "--level")
+        bound = d.time_to_level(xi0, level)
+        bound_name = f"time to ||xi||_d <= {level:g} [s]"
+    out = d.summary()
+    out.update(
+        {
+            "xi0": xi0.tolist(),
+            "homogeneous_norm_xi0": float(d.norm(xi0)),
+            "settling_time_bound": float(bound),
+            "bound_kind": bound_name,
+        }
+    )
+    paper = (
+        abs(d.mu + 1 / 3) < 1e-12
+        and np.allclose(d.K1, 12 * np.eye(3))
+        and d.k2 == 6
+        and abs(d.epsilon - 0.05) < 1e-15
+        and not args.xi0
+    )
+    if paper:
+        out["paper_printed"] = {"rho": PRINTED_RHO, "settling_time_bound": PRINTED_SETTLING_TIME}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"Homogeneous attitude controller (Theorem 3), mu = {d.mu:.6g}, k2 = {d.k2:g}")
+    print("  K1 =\n" + _matrix_text(d.K1))
+    print("  G_d =\n" + _matrix_text(d.G_d))
+    print("  P =\n" + _matrix_text(d.P))
+    how = " (chosen by homatt: maximises rho)" if d.epsilon_chosen else ""
+    print(f"  epsilon               {d.epsilon:.6g}{how}")
+    print(f"  epsilon_mu            {d.epsilon_mu:.6g}")
+    print(f"  epsilon_tilde         {d.epsilon_tilde:.6g}")
+    print(f"  c                     {d.c:.6g}   (max lambda_max(J_r^-1 + J_r^-T), computed)")
+    print(f"  rho_tilde             {d.rho:.6g}" + (f"   (paper prints {PRINTED_RHO})" if paper else ""))
+    print(f"  xi0                   {np.array2string(xi0, precision=5)}")
+    print(f"  ||xi0||_d             {d.norm(xi0):.6g}")
+    print(
+        f"  {bound_name:22s}  {float(bound):.6g}"
+        + (f"   (paper prints {PRINTED_SETTLING_TIME} s)" if paper else "")
+    )
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from .experiments.paper import reproduce
+
+    reproduce(
+        out_dir=args.out, seeds=args.seeds, t_final=args.t_final, progress=not args.quiet,
+        sampling=args.sampling,
+    )
+    return 0
+
+
+def _cmd_verify(args) -> int:
+    from .verify import run_verification
+
+    run_verification(
+        samples=args.samples, out=args.out, controller=args.controller, workers=args.workers,
+        scheduler=args.scheduler, chunk_size=args.chunk_size, seed=args.seed,
+        omega_max=args.omega_max, t_final=args.t_final, progress=not args.quiet,
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="homatt", description="Generalized homogeneous rigid-body attitude control."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("design", help="Theorem 3 / Corollary 2 design: G_d, P, eps bounds, rho, bounds")
+    p.add_argument("--mu", default="-1/3", help="homogeneity degree in [-1, 1) (default -1/3)")
+    p.add_argument("--k1", default="12", help="K1: k, 'a,b,c' (diagonal) or 9 numbers (default 12)")
+    p.add_argument("--k2", default="6", help="k2 > 0 (default 6)")
+    p.add_argument("--epsilon", default=None, help="epsilon (default: the one maximising rho)")
+    p.add_argument("--xi0", default=None, help="initial error, 6 numbers (default: the paper's)")
+    p.add_argument("--level", default=None, help="for mu >= 0: level of ||xi||_d (default 1e-3)")
+    p.add_argument("--fixed-time", action="store_true", help="Corollary 2 design (mu is mu2)")
+    p.add_argument("--mu1", default=None, help="Corollary 2 outer degree (default -mu2)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's Section 5 (figures, Table 1, claims)")
+    p.add_argument("--out", default="results", help="output directory (default ./results)")
+    p.add_argument("--seeds", type=int, default=8, help="Case 2 noise seeds (default 8)")
+    p.add_argument("--t-final", type=float, default=10.0, help="simulated time [s] (default 10)")
+    p.add_argument(
+        "--sampling", choices=["zoh", "stage"], default="zoh",
+        help="controller: zero-order hold each 1 ms (default) or evaluated at every RK4 stage",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("verify", help="check Theorem 3 / Corollary 2 on many initial errors (Dask)")
+    p.add_argument("--samples", type=int, default=10000)
+    p.add_argument("--out", default="verify-out")
+    p.add_argument("--controller", choices=["u_hom", "u_fxt"], default="u_hom")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    p.add_argument("--chunk-size", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--omega-max", type=float, default=5.0, help="bound on |omega_e(0)| [rad/s]")
+    p.add_argument("--t-final", type=float, default=None, help="simulated time (default: bound+1 s)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_verify)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(_join_negative_values(argv))
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, TypeError) as exc:
+        print(f"homatt {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        print(f"homatt {args.command}: error: {exc}", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""Command line: design output, JSON, and clean errors on invalid parameters."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from homatt.cli import main
+
+
+def test_design_json(capsys):
+    assert main(["design", "--mu", "-1/3", "--k1", "12", "--k2", "6", "--epsilon", "0.05", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["rho"] == pytest.approx(0.421568, abs=1e-6)
+    assert out["settling_time_bound"] == pytest.approx(9.8244, abs=1e-3)
+    assert out["paper_printed"] == {"rho": 0.3865, "settling_time_bound": 10.99}
+    assert len(out["P"]) == 6
+
+
+def test_design_text(capsys):
+    assert main(["design"]) == 0
+    text = capsys.readouterr().out
+    assert "rho_tilde" in text and "epsilon_tilde" in text and "G_d" in text
+
+
+def test_design_custom_xi0_and_mu_zero(capsys):
+    assert main(["design", "--mu", "0", "--xi0", "0.1,0,0,0,0,0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["bound_kind"].startswith("time to")
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["design", "--mu", "1"], "mu must lie"),
+        (["design", "--k1", "-2"], "positive definite"),
+        (["design", "--k2", "0"], "k2"),
+        (["design", "--epsilon", "0.5"], "admissible"),
+        (["design", "--xi0", "1,2"], "6 comma-separated"),
+        (["design", "--k1", "1,2"], "--k1 takes"),
+    ],
+)
+def test_design_invalid(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_console_script_entry_point():
+    res = subprocess.run(
+        [sys.executable, "-m", "homatt.cli", "design", "--mu", "-1/3", "--json"],
+        capture_output=True, text=True, check=False,
+    )
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["epsilon_chosen_by_homatt"] is True
