@@ -66,15 +66,10 @@ class _Numpy:
     abs = staticmethod(np.abs)
     all = staticmethod(np.all)
 
-    @staticmethod
-    def log(v):
-        with np.errstate(divide="ignore"):
-            return np.log(v)
-
-    @staticmethod
-    def power(v, p):
-        with np.errstate(over="ignore"):
-            return np.power(v, p)
+    # log(0) = -inf and power overflow = inf are wanted: callers run kernels inside
+    # ``np.errstate(divide="ignore", over="ignore")`` (see NUMPY_ERRSTATE).
+    log = staticmethod(np.log)
+    power = staticmethod(np.power)
 
     @staticmethod
     def absmax(values):
@@ -93,3 +88,6 @@ class _Numpy:
 
 SCALAR = _Scalar()
 NUMPY = _Numpy()
+
+#: floating-point error state under which NUMPY kernels run
+NUMPY_ERRSTATE = {"divide": "ignore", "over": "ignore"}

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ._namespace import NUMPY, SCALAR
+from ._namespace import NUMPY, NUMPY_ERRSTATE, SCALAR
 
 __all__ = ["Dilation", "HomogeneousNorm", "validate_spd"]
 
@@ -277,10 +277,11 @@ _POOL = None
 
 
 def _thread_count() -> int:
-    try:
-        return max(1, int(os.environ.get("HOMATT_NUM_THREADS", "0")) or os.cpu_count() or 1)
-    except ValueError:
-        return os.cpu_count() or 1
+    value = os.environ.get("HOMATT_NUM_THREADS", "")
+    return int(value) if value.isdigit() and int(value) > 0 else _CORES
+
+
+_CORES = os.cpu_count() or 1
 
 
 def _run_chunked(run, count: int) -> None:
@@ -365,9 +366,12 @@ class HomogeneousNorm:
         """
         lo, hi = self.slope_bounds
         if self._layout is not None:
-            if x.ndim == 1:
-                s, r, y = _block_kernel(x.tolist(), self._layout, lo, hi, SCALAR, projection)
-                return s, r, (np.array(y) if projection else None)
+            if x.ndim == 1 or x.size == self.n:
+                shape = x.shape[:-1]
+                s, r, y = _block_kernel(x.ravel().tolist(), self._layout, lo, hi, SCALAR, projection)
+                if shape:  # a batch of one vector: keep the batch shape
+                    s, r = np.full(shape, s), np.full(shape, r)
+                return s, r, (np.array(y).reshape(x.shape) if projection else None)
             shape = x.shape
             xt = np.ascontiguousarray(x.reshape(-1, self.n).T)
             count = xt.shape[1]
@@ -376,9 +380,10 @@ class HomogeneousNorm:
             y = np.empty((count, self.n)) if projection else None
 
             def run(start: int, stop: int) -> None:
-                s_c, r_c, y_c = _block_kernel(
-                    list(xt[:, start:stop]), self._layout, lo, hi, NUMPY, projection
-                )
+                with np.errstate(**NUMPY_ERRSTATE):  # per thread: errstate is thread-local
+                    s_c, r_c, y_c = _block_kernel(
+                        list(xt[:, start:stop]), self._layout, lo, hi, NUMPY, projection
+                    )
                 s[start:stop] = s_c
                 r[start:stop] = r_c
                 if projection:
@@ -419,7 +424,8 @@ class HomogeneousNorm:
             return 2.0 * logm + 2.0 * np.log(my) + np.log(q), slope, d2q / q - slope * slope
 
         lo, hi = self.slope_bounds
-        s = _safeguarded_newton(evaluate, np.zeros(len(X)), lo, hi, NUMPY)
+        with np.errstate(**NUMPY_ERRSTATE):
+            s = _safeguarded_newton(evaluate, np.zeros(len(X)), lo, hi, NUMPY)
         Y = np.einsum("kij,kj->ki", scipy.linalg.expm(-s[:, None, None] * G), Xs)
         Y = Y * np.exp(logm)[:, None]
         s = np.where(zero, -np.inf, s)

@@ -29,6 +29,7 @@ import numpy as np
 __all__ = [
     "hat",
     "vee",
+    "cross",
     "exp",
     "log",
     "right_jacobian",
@@ -128,6 +129,13 @@ def hat(x) -> np.ndarray:
     out[..., 2, 0] = -x2
     out[..., 2, 1] = x1
     return out
+
+
+def cross(a, b) -> np.ndarray:
+    """``a x b`` over the last axis (broadcasting), without ``np.cross``'s per-call overhead."""
+    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
+    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
 
 
 def vee(X) -> np.ndarray:
@@ -234,33 +242,25 @@ def matrix_to_quaternion(R, *, scalar_first: bool = False, canonical: bool = Tru
     R = np.asarray(R, dtype=np.float64)
     r00, r11, r22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
     tr = r00 + r11 + r22
-    pivots = np.stack([tr, r00, r11, r22], axis=-1)
-    k = np.argmax(pivots, axis=-1)
-    # 4 * q_k^2 = 1 + 2 * pivot - trace for k in {x, y, z}; 4 w^2 = 1 + trace.
     d21 = R[..., 2, 1] - R[..., 1, 2]
     d02 = R[..., 0, 2] - R[..., 2, 0]
     d10 = R[..., 1, 0] - R[..., 0, 1]
     s01 = R[..., 0, 1] + R[..., 1, 0]
     s02 = R[..., 0, 2] + R[..., 2, 0]
     s12 = R[..., 1, 2] + R[..., 2, 1]
-    q = np.empty(R.shape[:-2] + (4,))  # (x, y, z, w)
-    # case w
-    m = k == 0
-    if np.any(m):
-        w4 = 2.0 * np.sqrt(np.maximum(1.0 + tr[m], 0.0))  # = 4 w
-        q[m] = np.stack([d21[m] / w4, d02[m] / w4, d10[m] / w4, 0.25 * w4], axis=-1)
-    m = k == 1
-    if np.any(m):
-        x4 = 2.0 * np.sqrt(np.maximum(1.0 + 2.0 * r00[m] - tr[m], 0.0))
-        q[m] = np.stack([0.25 * x4, s01[m] / x4, s02[m] / x4, d21[m] / x4], axis=-1)
-    m = k == 2
-    if np.any(m):
-        y4 = 2.0 * np.sqrt(np.maximum(1.0 + 2.0 * r11[m] - tr[m], 0.0))
-        q[m] = np.stack([s01[m] / y4, 0.25 * y4, s12[m] / y4, d02[m] / y4], axis=-1)
-    m = k == 3
-    if np.any(m):
-        z4 = 2.0 * np.sqrt(np.maximum(1.0 + 2.0 * r22[m] - tr[m], 0.0))
-        q[m] = np.stack([s02[m] / z4, s12[m] / z4, 0.25 * z4, d10[m] / z4], axis=-1)
+    # 4 p^2 for the pivot component p in (w, x, y, z): 1 + tr, 1 + 2 R_ii - tr
+    four_sq = np.stack([1.0 + tr, 1.0 + 2.0 * r00 - tr, 1.0 + 2.0 * r11 - tr, 1.0 + 2.0 * r22 - tr], axis=-1)
+    k = np.argmax(four_sq, axis=-1)[..., None]
+    p4 = 2.0 * np.sqrt(np.maximum(np.take_along_axis(four_sq, k, axis=-1)[..., 0], 0.0))  # = 4 p
+    k = k[..., 0]
+    # the four candidate quaternions (x, y, z, w) times 4p, each exact for its own pivot
+    num = np.empty(R.shape[:-2] + (4,))
+    p2 = 0.25 * p4 * p4  # = 4 p^2
+    num[..., 0] = np.choose(k, [d21, p2, s01, s02])
+    num[..., 1] = np.choose(k, [d02, s01, p2, s12])
+    num[..., 2] = np.choose(k, [d10, s02, s12, p2])
+    num[..., 3] = np.choose(k, [p2, d21, d02, d10])
+    q = num / p4[..., None]
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     if canonical:
         q = np.where(q[..., 3:4] < 0.0, -q, q)

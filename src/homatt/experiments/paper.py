@@ -1,0 +1,280 @@
+"""The paper's Section 5, end to end: ``homatt reproduce --out DIR``.
+
+Runs Case 1 (no noise) and Case 2 (measurement noise of SPEC-NOTES item 9 over several seeds,
+perturbation delta_2 under both readings of item 10) for u_hom, u_1, u_2 and, as an extra column,
+u_fxt (Corollary 2 with mu1 = 1/3, mu2 = -1/3, the paper's K1, k2 and epsilon).  All
+4 x (1 + 2 x seeds) closed loops run as one batch (:func:`homatt.simulate.simulate_batch`).
+
+Writes ``table1.md``/``table1.csv`` (E next to the paper's Table 1), ``fig1``-``fig3`` (PNG and
+PDF), ``claims.md`` (the paper's qualitative claims, each checked with a measured figure) and
+``summary.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
+from ..design import design_attitude, design_fixed_time
+from ..disturbances import MeasurementNoise, RatePerturbation
+from ..simulate import simulate_batch
+from ..trajectories import paper_reference
+from . import constants as C
+
+__all__ = ["reproduce", "paper_controllers", "CONTROLLERS", "MODES"]
+
+CONTROLLERS = ("u_hom", "u_1", "u_2", "u_fxt")
+MODES = ("acceleration", "torque")
+ENERGY_HORIZON = 4.0
+
+
+def paper_controllers(jacobian: str = "inv_transpose") -> dict:
+    """The four controllers with the paper's gains (K1 = kp = 12 I, K2 = kd = 6 I, alpha = 1/2)."""
+    d = design_attitude(C.MU, C.K1, C.K2, C.EPSILON)
+    fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
+    return {
+        "u_hom": HomogeneousController(d),
+        "u_1": ShiFiniteTime(C.K1, C.K2, C.ALPHA, jacobian=jacobian),
+        "u_2": LinearPD(C.K1, C.K2),
+        "u_fxt": FixedTimeController(fx),
+    }, d, fx
+
+
+class _Progress:
+    """Progress bar with ETA on stderr (redrawn in place on a terminal, every 10% otherwise)."""
+
+    def __init__(self, enabled: bool, label: str):
+        self.enabled = enabled and sys.stderr is not None
+        self.tty = self.enabled and sys.stderr.isatty()
+        self.label = label
+        self.start = time.perf_counter()
+        self.last_decile = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        frac = done / max(total, 1)
+        decile = int(10 * frac)
+        if not self.tty and decile == self.last_decile:
+            return
+        self.last_decile = decile
+        el = time.perf_counter() - self.start
+        eta = f"{el / frac - el:4.1f}s" if frac > 0 else "  ? "
+        bar = "#" * int(30 * frac)
+        line = f"{self.label} [{bar:<30s}] {100 * frac:5.1f}%  {el:5.1f}s elapsed, ETA {eta}"
+        sys.stderr.write(("\r" + line) if self.tty else (line + "\n"))
+        if self.tty and done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _mean_over(res, t0: float, t1: float) -> float:
+    sel = (res.time >= t0) & (res.time <= t1)
+    return float(res.xi_norm[sel].mean())
+
+
+def _verdict(ok: bool) -> str:
+    return "holds" if ok else "does not hold"
+
+
+def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress: bool = True,
+              sampling: str = "zoh", jacobian: str = "inv_transpose") -> dict:
+    """Run Section 5 and write every artefact to ``out_dir``; returns the summary dict."""
+    if not isinstance(seeds, int) or seeds < 1:
+        raise ValueError("seeds must be an integer >= 1")
+    if t_final < 6.0:
+        raise ValueError("t_final must be >= 6 s (Case 2 accuracy is measured over [6, t_final])")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    ctrls, design, fx = paper_controllers(jacobian)
+    reference = paper_reference(horizon=t_final + 1.0)
+
+    # one batch: for each controller, Case 1, then Case 2 (acceleration) x seeds, (torque) x seeds
+    layout, controllers, noises, perts, seed_list = [], [], [], [], []
+    for name in CONTROLLERS:
+        layout.append((name, "case1", None))
+        controllers.append(ctrls[name]); noises.append(None); perts.append(None); seed_list.append(0)
+        for mode in MODES:
+            for s in range(1, seeds + 1):
+                layout.append((name, f"case2_{mode}", s))
+                controllers.append(ctrls[name])
+                noises.append(MeasurementNoise(0.05, 0.05))
+                perts.append(RatePerturbation(mode=mode))
+                seed_list.append(s)
+    N = len(layout)
+    batch = simulate_batch(
+        controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)),
+        t_final, dt=1e-3, control_period=1e-3, sampling=sampling, noise=noises, perturbation=perts,
+        seeds=seed_list, norm=design.norm, progress=_Progress(progress, f"homatt reproduce: {N} closed loops"),
+    )
+    runs: dict = {}
+    for (name, case, seed), res in zip(layout, batch.trajectories):
+        runs.setdefault(case, {}).setdefault(name, []).append(res)
+    case1 = {name: runs["case1"][name][0] for name in CONTROLLERS}
+
+    # ---- energies (Table 1)
+    energy = {"case1": {n: case1[n].control_energy(ENERGY_HORIZON) for n in CONTROLLERS}}
+    energy_std = {}
+    for mode in MODES:
+        key = f"case2_{mode}"
+        vals = {n: np.array([r.control_energy(ENERGY_HORIZON) for r in runs[key][n]]) for n in CONTROLLERS}
+        energy[key] = {n: float(v.mean()) for n, v in vals.items()}
+        energy_std[key] = {n: float(v.std(ddof=1)) if len(v) > 1 else 0.0 for n, v in vals.items()}
+    xi0 = C.initial_error()
+    rho = design.rho
+    settling = float(design.settling_time_bound(xi0))
+
+    # ---- claims
+    t_below = {thr: {n: case1[n].first_time_below(thr) for n in CONTROLLERS} for thr in (1e-3, 1e-6)}
+    accuracy = {
+        mode: {n: float(np.mean([_mean_over(r, 6.0, t_final) for r in runs[f"case2_{mode}"][n]])) for n in CONTROLLERS}
+        for mode in MODES
+    }
+    claims = []
+
+    def claim(cid, text, ok, measured):
+        claims.append({"id": cid, "claim": text, "holds": bool(ok), "measured": measured})
+
+    for thr in (1e-3, 1e-6):
+        tb = t_below[thr]
+        claim(f"case1_finite_time_faster_than_u2_{thr:g}",
+              f"Case 1: the finite-time controllers (u_hom, u_1) reach |xi| < {thr:g} before u_2",
+              max(tb["u_hom"], tb["u_1"]) < tb["u_2"],
+              {n: tb[n] for n in ("u_hom", "u_1", "u_2")})
+        claim(f"case1_u_hom_faster_than_u1_{thr:g}",
+              f"Case 1: u_hom reaches |xi| < {thr:g} before u_1", tb["u_hom"] < tb["u_1"],
+              {n: tb[n] for n in ("u_hom", "u_1")})
+    claim("case1_u_hom_less_energy_than_u1", "Case 1: u_hom needs less control energy than u_1 (E over [0, 4] s)",
+          energy["case1"]["u_hom"] < energy["case1"]["u_1"], {n: energy["case1"][n] for n in ("u_hom", "u_1")})
+    jumps1 = case1["u_hom"].jumps
+    claim("case1_norm_decays_across_jump",
+          "Fig. 2: the canonical homogeneous norm of u_hom does not increase across the jump",
+          bool(jumps1) and all(j.norm_after <= j.norm_before for j in jumps1),
+          [{"time": j.time, "norm_before": j.norm_before, "norm_after": j.norm_after} for j in jumps1])
+    for mode in MODES:
+        acc = accuracy[mode]
+        en = energy[f"case2_{mode}"]
+        claim(f"case2_{mode}_finite_time_more_accurate",
+              f"Case 2 (delta_2 as {mode}): u_hom and u_1 are more accurate than u_2 (mean |xi| over [6, {t_final:g}] s)",
+              acc["u_hom"] < acc["u_2"] and acc["u_1"] < acc["u_2"], {n: acc[n] for n in ("u_hom", "u_1", "u_2")})
+        claim(f"case2_{mode}_u_hom_least_energy",
+              f"Case 2 (delta_2 as {mode}): u_hom needs the least energy of u_hom, u_1, u_2",
+              en["u_hom"] < min(en["u_1"], en["u_2"]), {n: en[n] for n in ("u_hom", "u_1", "u_2")})
+
+    wall = time.perf_counter() - wall0
+    settings = {
+        "integrator": batch.settings["integrator"],
+        "dt": 1e-3,
+        "control_period": 1e-3,
+        "controller_sampling": sampling,
+        "energy_quadrature": batch.settings["energy_quadrature"],
+        "energy_horizon": ENERGY_HORIZON,
+        "t_final": t_final,
+        "seeds": list(range(1, seeds + 1)),
+        "noise": "R~ = Exp(n_R) R, omega~ = omega + n_w, components uniform on [-0.05, 0.05], redrawn every 1 ms",
+        "perturbation": "delta_2 = [0; 0.01 diag(2, 2, 1) omega], readings: " + ", ".join(MODES),
+        "u_1_jacobian": jacobian,
+        "u_fxt": fx.summary(),
+        "reference": "DOP853 dense output of the quaternion ODE, rtol = atol = 1e-13",
+        "closed_loops": N,
+    }
+    summary = {
+        "energy": {
+            "case1": energy["case1"],
+            "case2_acceleration": energy["case2_acceleration"],
+            "case2_torque": energy["case2_torque"],
+        },
+        "energy_std": energy_std,
+        "paper_energy": C.PRINTED_ENERGY,
+        "rho": rho,
+        "settling_time_bound": settling,
+        "paper_rho": C.PRINTED_RHO,
+        "paper_settling_time_bound": C.PRINTED_SETTLING_TIME,
+        "homogeneous_norm_xi0": float(design.norm(xi0)),
+        "jumps": {case: {n: [j.time for j in runs[case][n][0].jumps] for n in CONTROLLERS} for case in ("case1",)},
+        "jump_details_case1": {n: [j.as_dict() for j in case1[n].jumps] for n in CONTROLLERS},
+        "time_below": {f"{thr:g}": t_below[thr] for thr in t_below},
+        "case2_mean_xi_6_to_end": accuracy,
+        "claims": claims,
+        "settings": settings,
+        "runtime_s": wall,
+    }
+    _write_table(out, energy, energy_std, rho, settling, seeds)
+    _write_claims(out, claims)
+    _write_figures(out, case1, runs, seeds)
+    summary["runtime_s"] = time.perf_counter() - wall0
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    if progress:
+        print(f"homatt reproduce: {N} closed loops, wrote {out}/ in {summary['runtime_s']:.1f} s", file=sys.stderr)
+        print((out / "table1.md").read_text())
+    return summary
+
+
+def _rel(a: float, b: float) -> str:
+    return f"{100 * (a - b) / b:+.1f}%"
+
+
+def _write_table(out: Path, energy, energy_std, rho, settling, seeds):
+    P = C.PRINTED_ENERGY
+    rows = []
+    for case, paper_case, label in (
+        ("case1", "case1", "Case 1"),
+        ("case2_acceleration", "case2", f"Case 2, delta_2 as acceleration (mean of {seeds} seeds)"),
+        ("case2_torque", "case2", f"Case 2, delta_2 as torque (mean of {seeds} seeds)"),
+    ):
+        for n in CONTROLLERS:
+            paper = P[paper_case].get(n)
+            rows.append({
+                "case": label, "controller": n, "E_homatt": energy[case][n],
+                "E_std": energy_std.get(case, {}).get(n, 0.0), "E_paper": paper,
+                "relative_difference": None if paper is None else (energy[case][n] - paper) / paper,
+            })
+    with open(out / "table1.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    lines = [
+        "# Table 1: control energy E = (int_0^4 |M|^2 dt)^(1/2)",
+        "",
+        "| case | controller | E (homatt) | E (paper) | difference |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        e = f"{r['E_homatt']:.4f}" + (f" ± {r['E_std']:.4f}" if r["E_std"] else "")
+        p = "—" if r["E_paper"] is None else f"{r['E_paper']:.3f}"
+        dlt = "—" if r["E_paper"] is None else _rel(r["E_homatt"], r["E_paper"])
+        lines.append(f"| {r['case']} | {r['controller']} | {e} | {p} | {dlt} |")
+    lines += [
+        "",
+        "| quantity | homatt | paper | difference |",
+        "| --- | --- | --- | --- |",
+        f"| rho_tilde | {rho:.4f} | {C.PRINTED_RHO} | {_rel(rho, C.PRINTED_RHO)} |",
+        f"| settling-time bound (Theorem 3) | {settling:.2f} s | {C.PRINTED_SETTLING_TIME} s | {_rel(settling, C.PRINTED_SETTLING_TIME)} |",
+        "",
+        "u_fxt is homatt's extra column (Corollary 2, mu1 = 1/3, mu2 = -1/3); ± is the sample",
+        "standard deviation over seeds.",
+    ]
+    (out / "table1.md").write_text("\n".join(lines) + "\n")
+
+
+def _write_claims(out: Path, claims):
+    lines = ["# The paper's Section 5 claims, checked", ""]
+    for c in claims:
+        lines.append(f"- **{_verdict(c['holds'])}** — {c['claim']}. Measured: `{json.dumps(c['measured'], default=float)}`")
+    (out / "claims.md").write_text("\n".join(lines) + "\n")
+
+
+def _write_figures(out: Path, case1, runs, seeds):
+    from ..plotting import figure_case2, figure_jump, figure_xi_norm, save_figure
+
+    save_figure(figure_xi_norm(case1, "Case 1: norm of the tracking error"), out, "fig1")
+    save_figure(figure_jump(case1["u_hom"]), out, "fig2")
+    per_mode = {mode: {n: runs[f"case2_{mode}"][n] for n in ("u_hom", "u_1", "u_2")} for mode in MODES}
+    save_figure(figure_case2(per_mode), out, "fig3")

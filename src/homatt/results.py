@@ -1,0 +1,204 @@
+"""Time responses of closed-loop simulations: :class:`SimulationResult`, :class:`BatchResult`.
+
+Modelled on python-control's time responses: arrays ``time``, states, outputs, plus
+``plot()``, ``to_pandas()``, ``save()``/``load()`` (npz).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary"]
+
+
+@dataclass(frozen=True)
+class Jump:
+    """A reset ``theta_e -> -theta_e`` at ``|theta_e| = pi`` (eq. (att_err)), seen between samples.
+
+    ``time`` is the first sample after the sign flip of Log; ``xi_before``/``xi_after`` are the
+    true errors at the samples around it, ``norm_before``/``norm_after`` their homogeneous norms.
+    """
+
+    time: float
+    xi_before: np.ndarray
+    xi_after: np.ndarray
+    norm_before: float
+    norm_after: float
+
+    def as_dict(self) -> dict:
+        return {
+            "time": self.time,
+            "xi_before": np.asarray(self.xi_before).tolist(),
+            "xi_after": np.asarray(self.xi_after).tolist(),
+            "norm_before": self.norm_before,
+            "norm_after": self.norm_after,
+        }
+
+
+_ARRAYS = ("time", "R", "omega", "R_d", "omega_d", "theta_e", "omega_e", "torque",
+           "homogeneous_norm", "energy_sq")
+
+
+@dataclass
+class SimulationResult:
+    """One closed-loop trajectory on the recorded time grid.
+
+    Arrays: ``time (T,)``, ``R (T, 3, 3)``, ``omega (T, 3)``, ``R_d``, ``omega_d``, ``theta_e``,
+    ``omega_e``, ``torque (T, 3)`` (the controller's torque held on ``[t_k, t_k+1)``; at the last
+    sample, the torque the controller would apply next), ``homogeneous_norm (T,)`` of the true
+    xi (NaN if the run had no norm), ``energy_sq (T,)`` = integral of ``|M|^2`` from 0 to t.
+    ``jumps``: list of :class:`Jump`.  ``settings``: how it was produced.
+    """
+
+    time: np.ndarray
+    R: np.ndarray
+    omega: np.ndarray
+    R_d: np.ndarray
+    omega_d: np.ndarray
+    theta_e: np.ndarray
+    omega_e: np.ndarray
+    torque: np.ndarray
+    homogeneous_norm: np.ndarray
+    energy_sq: np.ndarray
+    jumps: list = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def xi(self) -> np.ndarray:
+        return np.concatenate([self.theta_e, self.omega_e], axis=-1)
+
+    @property
+    def states(self) -> np.ndarray:
+        """python-control style: ``[theta_e, omega_e]`` per sample, shape ``(T, 6)``."""
+        return self.xi
+
+    @property
+    def outputs(self) -> np.ndarray:
+        """The torque, shape ``(T, 3)``."""
+        return self.torque
+
+    @property
+    def xi_norm(self) -> np.ndarray:
+        """Euclidean ``|xi|`` (SPEC-NOTES item 13: the figures' "norm of the tracking error")."""
+        return np.linalg.norm(self.xi, axis=-1)
+
+    def control_energy(self, t_final: float = 4.0) -> float:
+        """``E = (int_0^t_final |M|^2 dt)^{1/2}`` (Table 1; SPEC-NOTES item 11).
+
+        The integral is accumulated during the run: exactly for the zero-order-hold torque (sum of
+        ``|M_k|^2 dt``), with the RK4 weights over the stages when the controller is evaluated at
+        every stage; between samples it is interpolated linearly.
+        """
+        t_final = float(t_final)
+        if not (self.time[0] <= t_final <= self.time[-1] + 1e-12):
+            raise ValueError(f"t_final = {t_final} is outside the simulated span [{self.time[0]}, {self.time[-1]}]")
+        return float(np.sqrt(np.interp(t_final, self.time, self.energy_sq)))
+
+    def settling_time(self, threshold: float) -> float:
+        """First recorded time after which ``|xi| < threshold`` holds to the end (inf if never)."""
+        if not threshold > 0:
+            raise ValueError("threshold must be > 0")
+        above = np.flatnonzero(self.xi_norm >= threshold)
+        if above.size == 0:
+            return float(self.time[0])
+        if above[-1] == len(self.time) - 1:
+            return float("inf")
+        return float(self.time[above[-1] + 1])
+
+    def first_time_below(self, threshold: float) -> float:
+        below = np.flatnonzero(self.xi_norm < threshold)
+        return float(self.time[below[0]]) if below.size else float("inf")
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` indexed by time (needs pandas: ``pip install homatt[pandas]``)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:  # pragma: no cover - pandas is a test dependency
+            raise ImportError("to_pandas() needs pandas: pip install 'homatt[pandas]'") from exc
+        data = {}
+        for name, arr in (("theta_e", self.theta_e), ("omega_e", self.omega_e), ("omega", self.omega),
+                          ("omega_d", self.omega_d), ("torque", self.torque)):
+            for i, ax in enumerate("xyz"):
+                data[f"{name}_{ax}"] = arr[:, i]
+        data["xi_norm"] = self.xi_norm
+        data["homogeneous_norm"] = self.homogeneous_norm
+        data["energy_sq"] = self.energy_sq
+        return pd.DataFrame(data, index=pd.Index(self.time, name="time"))
+
+    def save(self, path) -> None:
+        """Save to ``.npz`` (arrays, jumps and settings)."""
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        arrays["jumps"] = np.array(json.dumps([j.as_dict() for j in self.jumps]))
+        arrays["settings"] = np.array(json.dumps(self.settings, default=str))
+        np.savez_compressed(path, **arrays)
+
+    @classmethod
+    def load(cls, path) -> "SimulationResult":
+        with np.load(path, allow_pickle=False) as f:
+            kw = {name: f[name] for name in _ARRAYS}
+            jumps = [
+                Jump(j["time"], np.array(j["xi_before"]), np.array(j["xi_after"]), j["norm_before"], j["norm_after"])
+                for j in json.loads(str(f["jumps"]))
+            ]
+            settings = json.loads(str(f["settings"]))
+        return cls(**kw, jumps=jumps, settings=settings)
+
+    def plot(self, ax=None, label=None, quantity: str = "xi_norm"):
+        """Plot ``|xi|`` (default, log scale) or ``"homogeneous_norm"`` against time."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 3.5))
+        y = self.xi_norm if quantity == "xi_norm" else getattr(self, quantity)
+        ax.semilogy(self.time, y, label=label or self.settings.get("controller"))
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("|xi|" if quantity == "xi_norm" else quantity)
+        ax.grid(True, which="both", alpha=0.3)
+        if label or self.settings.get("controller"):
+            ax.legend()
+        return ax
+
+
+@dataclass
+class BatchSummary:
+    """Per-trajectory summaries of a batch run (``store="summary"``), arrays of shape ``(N,)``:
+
+    ``converged_time`` (first time ``|xi| < stop_tolerance``, inf if not reached),
+    ``final_xi (N, 6)``, ``final_time``, ``max_norm_increase`` (largest step-to-step increase of
+    the homogeneous norm relative to its previous value, jumps included), ``jump_count``,
+    ``max_jump_ratio`` (largest ``norm_after / norm_before`` over jumps; 0 if none),
+    ``initial_norm`` (homogeneous norm of xi(0)), ``energy_sq`` (at ``final_time``).
+    """
+
+    converged_time: np.ndarray
+    final_xi: np.ndarray
+    final_time: np.ndarray
+    max_norm_increase: np.ndarray
+    jump_count: np.ndarray
+    max_jump_ratio: np.ndarray
+    initial_norm: np.ndarray
+    energy_sq: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+
+
+@dataclass
+class BatchResult:
+    """N trajectories: ``trajectories`` (list of :class:`SimulationResult`, empty in summary
+    mode) and ``summary`` (:class:`BatchSummary`)."""
+
+    summary: BatchSummary
+    trajectories: list = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.summary.final_time)
+
+    def __getitem__(self, i: int) -> SimulationResult:
+        if not self.trajectories:
+            raise IndexError("this batch kept summaries only (store='summary')")
+        return self.trajectories[i]

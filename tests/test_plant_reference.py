@@ -1,0 +1,94 @@
+"""Plant integrator (RKMK4 on SO(3)) and reference trajectories."""
+
+import numpy as np
+import pytest
+import scipy.integrate
+
+from homatt import so3
+from homatt.experiments import constants as C
+from homatt.plant import RigidBody, rkmk4_step, validate_inertia
+from homatt.trajectories import ConstantAttitude, FunctionReference, IntegratedReference, paper_reference
+
+
+def free_body_run(h, T, J=C.INERTIA, w0=(1.0, -3.0, 2.0)):
+    body = RigidBody(J)
+    R, w = np.eye(3), np.array(w0, float)
+    zero = np.zeros(3)
+    for k in range(int(round(T / h))):
+        R, w, _ = rkmk4_step(R, w, k * h, h, lambda t, Rs, ws, st: (body.angular_acceleration(ws, zero), None), False)
+    return R, w
+
+
+def test_rkmk4_is_fourth_order():
+    R_ref, w_ref = free_body_run(1e-4, 0.5)
+    errs = []
+    for h in (4e-3, 2e-3, 1e-3):
+        R, w = free_body_run(h, 0.5)
+        errs.append(np.abs(so3.log(R @ R_ref.T)).max() + np.abs(w - w_ref).max())
+    ratios = [errs[i] / errs[i + 1] for i in range(2)]
+    assert all(12 < r < 20 for r in ratios), ratios  # 2^4 = 16
+
+
+def test_rotation_stays_on_so3_and_momentum_conserved():
+    J = C.INERTIA
+    R, w = free_body_run(1e-3, 10.0)
+    assert np.abs(R.T @ R - np.eye(3)).max() < 1e-12
+    # torque-free: inertial angular momentum R J w and kinetic energy are invariants
+    w0 = np.array([1.0, -3.0, 2.0])
+    np.testing.assert_allclose(R @ J @ w, J @ w0, rtol=1e-9)
+    assert abs(w @ J @ w - w0 @ J @ w0) < 1e-9 * (w0 @ J @ w0)
+
+
+def test_paper_reference_accuracy_against_independent_integration():
+    """R_d of the quaternion DOP853 integration vs an independent DOP853 solve of the 9-entry
+    matrix ODE dR/dt = R hat(w_d): agreement below 1e-10 over 10 s (both at rtol 1e-13/1e-14)."""
+    ref = paper_reference(horizon=10.0)
+    R0 = so3.exp(C.THETA_D0)
+
+    def rhs(t, y):
+        return (y.reshape(3, 3) @ so3.hat(C.omega_d(t))).ravel()
+
+    t_eval = np.linspace(0, 10, 101)
+    sol = scipy.integrate.solve_ivp(rhs, (0, 10), R0.ravel(), method="DOP853", rtol=2.5e-14, atol=1e-14, t_eval=t_eval)
+    R_ind = sol.y.T.reshape(-1, 3, 3)
+    R_d, w_d, dw_d = ref.evaluate(t_eval)
+    assert np.abs(R_d - R_ind).max() < 1e-10
+    assert np.abs(np.swapaxes(R_d, 1, 2) @ R_d - np.eye(3)).max() < 1e-14
+    np.testing.assert_allclose(w_d[-1], [-2.0, 1.0, 10.0])
+    np.testing.assert_allclose(dw_d, np.broadcast_to([-0.2, -0.2, 1.0], (101, 3)))
+    # kinematics: R_d^T dR_d/dt = hat(omega_d), by central differences of the dense output
+    h = 1e-5
+    for t in (0.5, 5.0, 9.5):
+        Rp, Rm = ref.evaluate(np.array([t + h, t - h]))[0]
+        Rc = ref.evaluate(np.array(t))[0]
+        np.testing.assert_allclose(so3.vee(Rc.T @ (Rp - Rm) / (2 * h)), C.omega_d(t), atol=1e-7)
+
+
+def test_reference_types_and_validation():
+    R, w, dw = ConstantAttitude(so3.exp(np.array([0.1, 0.2, 0.3]))).evaluate(np.array([0.0, 1.0]))
+    assert R.shape == (2, 3, 3) and np.all(w == 0) and np.all(dw == 0)
+    f = FunctionReference(lambda t: so3.exp(np.stack([t, 0 * t, 0 * t], -1)),
+                          lambda t: np.stack([np.ones_like(t), 0 * t, 0 * t], -1),
+                          lambda t: np.zeros(np.shape(t) + (3,)))
+    R, w, _ = f.evaluate(np.array([0.5]))
+    np.testing.assert_allclose(R[0], so3.exp(np.array([0.5, 0, 0])))
+    ref = IntegratedReference(lambda t: np.stack([0 * t, 0 * t, np.ones_like(t)], -1),
+                              lambda t: np.zeros(np.shape(t) + (3,)), horizon=2.0)
+    np.testing.assert_allclose(ref.evaluate(np.array(1.0))[0], so3.exp(np.array([0, 0, 1.0])), atol=1e-12)
+    with pytest.raises(ValueError, match="horizon"):
+        ref.evaluate(np.array(3.0))
+    with pytest.raises(ValueError, match="horizon"):
+        IntegratedReference(lambda t: t, lambda t: t, horizon=-1)
+    with pytest.raises(TypeError):
+        FunctionReference(1, 2, 3)
+
+
+@pytest.mark.parametrize("J, match", [
+    (np.diag([1.0, -1.0, 1.0]), "positive definite"),
+    (np.ones((2, 2)), "shape"),
+    (np.array([[1.0, 0.5, 0], [0, 1, 0], [0, 0, 1]]), "symmetric"),
+    (np.full((3, 3), np.nan), "NaN"),
+])
+def test_inertia_validation(J, match):
+    with pytest.raises(ValueError, match=match):
+        validate_inertia(J)

@@ -1,0 +1,44 @@
+"""`homatt reproduce` end to end on a short run (2 seeds, 6 s): every artefact is written."""
+
+import json
+
+import pytest
+
+from homatt.cli import main
+
+
+@pytest.fixture(scope="module")
+def outdir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    assert main(["reproduce", "--out", str(out), "--seeds", "2", "--t-final", "6", "--quiet"]) == 0
+    return out
+
+
+def test_artefacts_written(outdir):
+    for name in ("table1.md", "table1.csv", "claims.md", "summary.json"):
+        assert (outdir / name).stat().st_size > 0
+    for stem in ("fig1", "fig2", "fig3"):
+        for ext in ("png", "pdf"):
+            assert (outdir / f"{stem}.{ext}").stat().st_size > 1000
+
+
+def test_summary_content(outdir):
+    s = json.loads((outdir / "summary.json").read_text())
+    for case in ("case1", "case2_acceleration", "case2_torque"):
+        assert set(s["energy"][case]) == {"u_hom", "u_1", "u_2", "u_fxt"}
+    assert s["rho"] == pytest.approx(0.421568, abs=1e-6)
+    assert s["settling_time_bound"] == pytest.approx(9.8244, abs=1e-3)
+    assert 0.03 < s["jumps"]["case1"]["u_hom"][0] < 0.06
+    assert {"integrator", "control_period", "controller_sampling", "energy_quadrature", "seeds"} <= set(s["settings"])
+    ids = {c["id"] for c in s["claims"]}
+    assert "case1_u_hom_faster_than_u1_1e-06" in ids and "case2_torque_u_hom_least_energy" in ids
+    # Case 1 energies match Table 1 within 5 %
+    for n, paper in s["paper_energy"]["case1"].items():
+        assert abs(s["energy"]["case1"][n] - paper) / paper < 0.05
+    claims = (outdir / "claims.md").read_text()
+    assert "holds" in claims
+
+
+def test_reproduce_rejects_bad_arguments(capsys):
+    assert main(["reproduce", "--seeds", "0", "--quiet"]) == 2
+    assert "seeds" in capsys.readouterr().err
