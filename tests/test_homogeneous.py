@@ -131,7 +131,7 @@ def test_one_block_zero(norm):
 
 
 @given(
-    arrays(np.float64, 6, elements=st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=True)),
+    arrays(np.float64, 6, elements=st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False)),
     st.floats(-30, 30, allow_nan=False),
 )
 @settings(max_examples=300, deadline=None)
@@ -143,6 +143,19 @@ def test_homogeneity_property(x, s):
     lhs = N.log_norm(N.dilate(s, x))
     rhs = s + N.log_norm(x)
     assert abs(lhs - rhs) <= 1e-13 * (1 + abs(rhs))
+
+
+def test_subnormal_inputs_give_finite_positive_norm(norm):
+    """Subnormal entries (found by hypothesis): no NaN/inf, and the norm of a tiny vector is tiny.
+    (Homogeneity is not tested there: d(s) x itself loses digits when it is subnormal.)"""
+    for v in (2.2250738585e-313, 5e-324, 1e-310):
+        x = np.zeros(6)
+        x[0] = v
+        r = norm(x)
+        assert np.isfinite(r) and 0 < r < 1e-200
+        assert abs(r - v ** (1 / (1 - MU))) <= 1e-6 * r  # theta-only: ||x||_d = |theta|^(1/(1-mu))
+        x = np.full(6, v)
+        assert np.isfinite(norm(x)) and norm(x) > 0
 
 
 def test_gradient_matches_finite_differences(norm):
