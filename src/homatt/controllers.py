@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from . import _kernels
 from .design import AttitudeDesign, FixedTimeDesign, parse_number
 from .homogeneous import HomogeneousNorm
 from .so3 import right_jacobian_inv, validate_vectors
@@ -51,8 +52,22 @@ class Controller:
     #: homogeneous norm used to monitor this controller's Lyapunov function (None if none)
     norm: HomogeneousNorm | None = None
 
-    def evaluate(self, xi: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+    def evaluate(self, xi: np.ndarray) -> np.ndarray:
+        """``u(xi)`` without input checks: the compiled kernel when available, else NumPy."""
+        params = self.numba_params()
+        if params is None or not _kernels.AVAILABLE:
+            return self.evaluate_numpy(xi)
+        X = np.ascontiguousarray(np.asarray(xi, dtype=np.float64).reshape(-1, 6))
+        U = np.empty((len(X), 3))
+        _kernels.control_batch(X, *params, U)
+        return U.reshape(np.shape(xi)[:-1] + (3,))
+
+    def evaluate_numpy(self, xi: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def numba_params(self):
+        """Parameters of the compiled controller kernel, or None (no compiled version)."""
+        return None
 
     def __call__(self, xi) -> np.ndarray:
         return self.evaluate(validate_vectors(xi, "xi", size=6))
@@ -61,12 +76,13 @@ class Controller:
         return f"{type(self).__name__}({self.name})"
 
 
-def _homogeneous_control(norm: HomogeneousNorm, K: np.ndarray, mu: float, xi: np.ndarray) -> np.ndarray:
+def _homogeneous_control(norm: HomogeneousNorm, K: np.ndarray, mu: float, xi: np.ndarray,
+                         numpy: bool = False) -> np.ndarray:
     """``||xi||_d^{1+mu} K d(-ln||xi||_d) xi`` = ``||xi||_d^{1+mu} K pi_d(xi)``; 0 at xi = 0.
 
     Using the projection keeps the evaluation bounded (``|pi_d(xi)|_P = 1``) for every size of xi.
     """
-    _, r, y = norm.solve(xi)
+    _, r, y = norm.solve_numpy(xi) if numpy else norm.solve(xi)
     with np.errstate(over="ignore"):
         scale = np.power(r, 1.0 + mu)
     return np.asarray(scale)[..., None] * (y @ K.T)
@@ -87,8 +103,17 @@ class HomogeneousController(Controller):
         self.norm = design.norm
         self._K = np.ascontiguousarray(design.K)
 
-    def evaluate(self, xi):
-        return _homogeneous_control(self.norm, self._K, self.design.mu, xi)
+    def evaluate_numpy(self, xi):
+        return _homogeneous_control(self.norm, self._K, self.design.mu, xi, numpy=True)
+
+    def numba_params(self):
+        t = self.norm.numba_tables
+        if t is None:
+            return None
+        block_of, g, P, sl = t
+        fpar = np.array([self.design.mu, 0.0, 0.0, 0.0, 0.0])
+        z = np.zeros((3, 3))
+        return (0, fpar, self._K, z, z, block_of, g, g, P, sl, sl)
 
 
 class FixedTimeController(Controller):
@@ -106,20 +131,28 @@ class FixedTimeController(Controller):
         self._K = np.ascontiguousarray(design.K)
         self._P = design.P
 
-    def evaluate(self, xi):
+    def evaluate_numpy(self, xi):
         xi = np.asarray(xi, dtype=np.float64)
         outside = np.einsum("...i,ij,...j->...", xi, self._P, xi) >= 1.0
         outer, inner = self.design.outer, self.design.inner
         if xi.ndim == 1:
             d = outer if outside else inner
-            return _homogeneous_control(d.norm, self._K, d.mu, xi)
+            return _homogeneous_control(d.norm, self._K, d.mu, xi, numpy=True)
         u = np.empty(xi.shape[:-1] + (3,))
         if np.any(outside):
-            u[outside] = _homogeneous_control(outer.norm, self._K, outer.mu, xi[outside])
+            u[outside] = _homogeneous_control(outer.norm, self._K, outer.mu, xi[outside], numpy=True)
         if not np.all(outside):
             inside = ~outside
-            u[inside] = _homogeneous_control(inner.norm, self._K, inner.mu, xi[inside])
+            u[inside] = _homogeneous_control(inner.norm, self._K, inner.mu, xi[inside], numpy=True)
         return u
+
+    def numba_params(self):
+        ti, to = self.design.inner.norm.numba_tables, self.design.outer.norm.numba_tables
+        if ti is None or to is None or not np.array_equal(ti[0], to[0]):
+            return None
+        fpar = np.array([self.design.mu2, self.design.mu1, 0.0, 0.0, 0.0])
+        z = np.zeros((3, 3))
+        return (1, fpar, self._K, z, z, ti[0], ti[1], to[1], ti[2], ti[3], to[3])
 
 
 def _sig(x: np.ndarray, alpha: float) -> np.ndarray:
@@ -149,7 +182,11 @@ class ShiFiniteTime(Controller):
         self.alpha2 = 2.0 * alpha / (1.0 + alpha)
         self.jacobian = jacobian
 
-    def evaluate(self, xi):
+    def numba_params(self):
+        fpar = np.array([0.0, 0.0, self.alpha, self.alpha2, 1.0 if self.jacobian == "inv_transpose" else 0.0])
+        return _numba_plain(2, fpar, np.zeros((3, 6)), self.kp, self.kd)
+
+    def evaluate_numpy(self, xi):
         xi = np.asarray(xi, dtype=np.float64)
         theta, omega = xi[..., :3], xi[..., 3:]
         Ji = right_jacobian_inv(theta)
@@ -169,5 +206,16 @@ class LinearPD(Controller):
         self.kd = gain_matrix(kd, "kd")
         self._K = np.hstack([-self.kp, -self.kd])
 
-    def evaluate(self, xi):
+    def numba_params(self):
+        return _numba_plain(3, np.zeros(5), self._K, np.zeros((3, 3)), np.zeros((3, 3)))
+
+    def evaluate_numpy(self, xi):
         return np.asarray(xi, dtype=np.float64) @ self._K.T
+
+
+def _numba_plain(kind, fpar, K, kp, kd):
+    """Kernel parameters of a controller that uses no homogeneous norm (dummy norm tables)."""
+    block_of = np.zeros(6, dtype=np.int64)
+    g = np.ones(1)
+    return (kind, fpar, np.ascontiguousarray(K), np.ascontiguousarray(kp), np.ascontiguousarray(kd),
+            block_of, g, g, np.eye(6), np.array([1.0, 1.0]), np.array([1.0, 1.0]))

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import _kernels
 from ._namespace import NUMPY, NUMPY_ERRSTATE, SCALAR
 
 __all__ = ["Dilation", "HomogeneousNorm", "validate_spd"]
@@ -334,6 +335,13 @@ class HomogeneousNorm:
         self._layout = (
             _block_layout(self.dilation.weights, P) if self.dilation.is_diagonal else None
         )
+        self.numba_tables = None  # (block_of, g, P, slopes) for the compiled kernels
+        if self._layout is not None:
+            block_of = np.empty(self.n, dtype=np.int64)
+            for b, idx in enumerate(self._layout.blocks):
+                block_of[list(idx)] = b
+            self.numba_tables = (block_of, np.array(self._layout.weights), np.ascontiguousarray(P),
+                                 np.array(self.slope_bounds))
 
     @property
     def generator(self) -> np.ndarray:
@@ -365,6 +373,8 @@ class HomogeneousNorm:
         ``projection=False`` the third item is None (saves the projection's work).
         """
         lo, hi = self.slope_bounds
+        if self._layout is not None and _kernels.AVAILABLE:
+            return self._solve_compiled(x, projection)
         if self._layout is not None:
             if x.ndim == 1 or x.size == self.n:
                 shape = x.shape[:-1]
@@ -396,6 +406,29 @@ class HomogeneousNorm:
         with np.errstate(over="ignore"):
             r = np.exp(s)
         return s, r, (y if projection else None)
+
+    def _solve_compiled(self, x: np.ndarray, projection: bool):
+        block_of, g, P, sl = self.numba_tables
+        if x.ndim == 1:
+            y = np.empty(self.n)
+            s, r = _kernels.norm_solve(np.ascontiguousarray(x, dtype=np.float64), block_of, g, P, sl[0], sl[1], y)
+            return s, r, (y if projection else None)
+        X = np.ascontiguousarray(x.reshape(-1, self.n), dtype=np.float64)
+        S = np.empty(len(X))
+        Rn = np.empty(len(X))
+        Y = np.empty_like(X)
+        _kernels.norm_solve_batch(X, block_of, g, P, sl[0], sl[1], S, Rn, Y)
+        shape = x.shape[:-1]
+        return S.reshape(shape), Rn.reshape(shape), (Y.reshape(x.shape) if projection else None)
+
+    def solve_numpy(self, x: np.ndarray, projection: bool = True):
+        """:meth:`solve` forced onto the NumPy path (reference for the compiled kernels)."""
+        saved = _kernels.AVAILABLE
+        try:
+            _kernels.AVAILABLE = False
+            return self.solve(x, projection)
+        finally:
+            _kernels.AVAILABLE = saved
 
     def _general_log_norm_and_projection(self, x: np.ndarray):
         shape = x.shape

@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import _kernels
 from .controllers import Controller
 from .disturbances import MeasurementNoise, RatePerturbation, TorqueDisturbance
 from .homogeneous import HomogeneousNorm
@@ -33,6 +34,65 @@ __all__ = ["simulate", "simulate_batch", "SimulationDivergedError", "SAMPLING_MO
 
 SAMPLING_MODES = ("zoh", "stage")
 _STAGE_OFFSET = (0, 1, 1, 2)  # RK4 nodes in half steps
+
+
+def _settings(controller, dt, period, sampling, disturbance, tracker, t_final) -> dict:
+    return {
+        "controller": controller.name,
+        "integrator": "RKMK4 (Lie-group Runge-Kutta-Munthe-Kaas, order 4)",
+        "dt": dt,
+        "control_period": period,
+        "sampling": sampling,
+        "disturbance": disturbance is not None,
+        "torque_limit": None if tracker.torque_limit is None else tracker.torque_limit.tolist(),
+        "energy_quadrature": "exact sum of |M_k|^2 dt (zero-order hold)" if sampling == "zoh"
+        else "RK4 stage weights (1, 2, 2, 1)/6 on |M|^2",
+        "t_final": t_final,
+    }
+
+
+def _simulate_compiled(params, R, omega, body, R_d, w_d, dw_d, dt, n_steps, per_control, tracker, norm,
+                       stop_tolerance, progress) -> BatchSummary:
+    """simulate_batch(store="summary") for noise-free ZOH loops, in one parallel numba kernel."""
+    N = R.shape[0]
+    J = body.inertia.reshape(-1, 3, 3)
+    Jinv = body.inertia_inv.reshape(-1, 3, 3)
+    if norm is not None:
+        _, m_g, m_P, m_sl = norm.numba_tables
+        block_of = norm.numba_tables[0]
+    else:
+        m_g, m_P, m_sl = np.ones(1), np.eye(6), np.ones(2)
+    out = dict(
+        converged_time=np.empty(N), final_xi=np.empty((N, 6)), final_time=np.empty(N),
+        max_norm_increase=np.empty(N), jump_count=np.empty(N, dtype=np.int64), max_jump_ratio=np.empty(N),
+        initial_norm=np.empty(N), energy_sq=np.empty(N),
+    )
+    kind, fpar, K, kp, kd, c_block_of, g_in, g_out, P, sl_in, sl_out = params
+    # one solve serves control and monitoring when the monitored norm is the controller's (inner) one
+    shared = bool(
+        norm is not None and kind in (0, 1) and np.array_equal(block_of, c_block_of)
+        and np.array_equal(m_g, g_in) and np.array_equal(m_P, P) and np.array_equal(m_sl, sl_in)
+    )
+    if progress is not None:
+        progress(0, n_steps)
+    _kernels.simulate_summary(
+        np.ascontiguousarray(R), np.ascontiguousarray(omega), np.ascontiguousarray(J), np.ascontiguousarray(Jinv),
+        np.ascontiguousarray(R_d), np.ascontiguousarray(w_d), np.ascontiguousarray(dw_d), dt, n_steps, per_control,
+        tracker._limit, kind, fpar, K, kp, kd, c_block_of if norm is None else block_of, g_in, g_out, P, sl_in,
+        sl_out, norm is not None, shared, m_g, m_P, m_sl, -1.0 if stop_tolerance is None else stop_tolerance,
+        out["converged_time"], out["final_xi"], out["final_time"], out["max_norm_increase"], out["jump_count"],
+        out["max_jump_ratio"], out["initial_norm"], out["energy_sq"],
+    )
+    if progress is not None:
+        progress(n_steps, n_steps)
+    bad = np.flatnonzero(out["final_time"] < 0)
+    if bad.size:
+        raise SimulationDivergedError(
+            f"the closed loop diverged: state non-finite at t = {-out['final_time'][bad[0]]:.6g} s in trajectory {bad[0]}"
+        )
+    if norm is None:
+        out["initial_norm"][:] = np.nan
+    return BatchSummary(**out)
 
 
 def _describe(item):
@@ -274,6 +334,21 @@ def simulate_batch(
     has_acc = bool(np.any(gain_acc))
     has_torque = bool(np.any(gain_torque))
 
+    compiled = (
+        _kernels.AVAILABLE and store == "summary" and sampling == "zoh" and draws is None
+        and not has_acc and not has_torque and disturbance is None and not mixed
+        and controller_inertia is None and (norm is None or norm.numba_tables is not None)
+    )
+    params = controller.numba_params() if compiled else None
+    if params is not None:
+        summary = _simulate_compiled(
+            params, R, omega, body, R_d, w_d, dw_d, dt, n_steps, per_control, tracker, norm,
+            stop_tolerance, progress,
+        )
+        settings = _settings(controller, dt, period, sampling, disturbance, tracker, t_final)
+        settings["engine"] = "numba"
+        return BatchResult(summary=summary, trajectories=[], settings=settings)
+
     need_attitude = sampling == "stage" or disturbance is not None
     per_body_J = J.ndim == 3
     stage_weights = (1.0, 2.0, 2.0, 1.0)
@@ -428,19 +503,8 @@ def simulate_batch(
             record(next_rec, M_last)
             next_rec += 1
 
-    settings = {
-        "controller": controller.name,
-        "integrator": "RKMK4 (Lie-group Runge-Kutta-Munthe-Kaas, order 4)",
-        "dt": dt,
-        "control_period": period,
-        "sampling": sampling,
-
-        "disturbance": disturbance is not None,
-        "torque_limit": None if tracker.torque_limit is None else tracker.torque_limit.tolist(),
-        "energy_quadrature": "exact sum of |M_k|^2 dt (zero-order hold)" if sampling == "zoh"
-        else "RK4 stage weights (1, 2, 2, 1)/6 on |M|^2",
-        "t_final": t_final,
-    }
+    settings = _settings(controller, dt, period, sampling, disturbance, tracker, t_final)
+    settings["engine"] = "numpy"
     summary = BatchSummary(
         converged_time=converged_time, final_xi=xi.copy(), final_time=final_time,
         max_norm_increase=max_increase, jump_count=jump_count, max_jump_ratio=max_jump_ratio,

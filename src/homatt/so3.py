@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
+
 __all__ = [
     "hat",
     "vee",
@@ -223,6 +225,16 @@ def exp(x) -> np.ndarray:
     without cancellation, so tiny angles (down to 1e-300) keep full relative accuracy.
     """
     x = np.asarray(x, dtype=np.float64)
+    if _kernels.AVAILABLE and x.ndim >= 1 and x.shape[-1] == 3:
+        flat = np.ascontiguousarray(x.reshape(-1, 3))
+        out = np.empty((flat.shape[0], 3, 3))
+        _kernels.exp_batch(flat, out)
+        return out.reshape(x.shape + (3,))
+    return _exp_numpy(x)
+
+
+def _exp_numpy(x: np.ndarray) -> np.ndarray:
+    """NumPy path of :func:`exp` (also the reference the compiled kernel is tested against)."""
     t = rotation_angle(x)
     a = _sinc(t)[..., None, None]
     b = _one_minus_cos_over_t2(t)[..., None, None]
@@ -289,6 +301,15 @@ def log(R) -> np.ndarray:
 
 def _log_unchecked(R: np.ndarray) -> np.ndarray:
     """:func:`log` without input validation (for hot loops whose inputs are rotations by construction)."""
+    if _kernels.AVAILABLE:
+        flat = np.ascontiguousarray(np.asarray(R, dtype=np.float64).reshape(-1, 3, 3))
+        out = np.empty((flat.shape[0], 3))
+        _kernels.log_batch(flat, out)
+        return out.reshape(np.shape(R)[:-2] + (3,))
+    return _log_numpy(R)
+
+
+def _log_numpy(R: np.ndarray) -> np.ndarray:
     q = matrix_to_quaternion(R, canonical=True)
     v = q[..., :3]
     w = q[..., 3]

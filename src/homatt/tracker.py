@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernels
 from .controllers import Controller
 from .plant import validate_inertia
 from .so3 import cross, validate_rotation, validate_vectors
@@ -67,9 +68,21 @@ class AttitudeTracker:
         self.inertia = validate_inertia(inertia)
         self.reference = reference
         self.torque_limit = _validate_limit(torque_limit)
+        self._compiled = controller.numba_params() if _kernels.AVAILABLE and self.inertia.shape == (3, 3) else None
+        self._limit = np.full(3, np.inf) if self.torque_limit is None else self.torque_limit
 
     def torque_unchecked(self, R, omega, R_d, omega_d, domega_d) -> TrackerOutput:
-        """The control period without input checks (the simulator's hot path)."""
+        """The control period without input checks (the simulator's hot path).
+
+        A single state (R of shape (3, 3)) runs one compiled kernel when numba is available."""
+        if self._compiled is not None and np.ndim(R) == 2 and np.ndim(R_d) == 2:
+            M, xi, u = np.empty(3), np.empty(6), np.empty(3)
+            _kernels.tracker_torque(
+                np.ascontiguousarray(R, dtype=np.float64), np.ascontiguousarray(omega, dtype=np.float64),
+                np.ascontiguousarray(R_d), np.ascontiguousarray(omega_d), np.ascontiguousarray(domega_d),
+                self.inertia, self._limit, *self._compiled, M, xi, u,
+            )
+            return TrackerOutput(M, xi, u)
         xi = tracking_error_unchecked(R, omega, R_d, omega_d)
         u = self.controller.evaluate(xi)
         M = torque_law(u, R_d, omega, omega_d, domega_d, self.inertia)
