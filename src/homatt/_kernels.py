@@ -460,17 +460,29 @@ if AVAILABLE:
                 R_out[a, b] = R[a, 0] * E[0, b] + R[a, 1] * E[1, b] + R[a, 2] * E[2, b]
 
     # ------------------------------------------------------------------ batched closed loop
+    @njit(**_opts)
+    def _monitor(xi, block_of, m_g, m_P, m_sl, m_switch, m_g2, m_sl2, y, work, hint):
+        if m_switch:
+            q = 0.0
+            for i in range(6):
+                for j in range(6):
+                    q += xi[i] * m_P[i, j] * xi[j]
+            if q >= 1.0:
+                return norm_solve_work(xi, block_of, m_g2, m_P, m_sl2[0], m_sl2[1], y, work, work[0:0])[1]
+        return norm_solve_work(xi, block_of, m_g, m_P, m_sl[0], m_sl[1], y, work, hint)[1]
+
     @njit(parallel=True, **_opts)
     def simulate_summary(R0, w0, J, Jinv, Rd, wd, dwd, dt, n_steps, per_control, limit,
                          kind, fpar, K, kp, kd, block_of, g_in, g_out, P, sl_in, sl_out,
-                         monitor, shared, m_g, m_P, m_sl, stop_tol,
+                         monitor, shared, m_g, m_P, m_sl, m_switch, m_g2, m_sl2, stop_tol,
                          converged_time, final_xi, final_time, max_inc, jump_count, max_jump_ratio,
                          initial_norm, energy):
         """Noise-free closed loops with a zero-order-hold controller, summaries only
         (simulate.simulate_batch with store="summary"), one trajectory per parallel task.
 
         Noise-free, the controller's xi at a control instant is the true xi of that sample, so
-        when the monitored norm is the controller's own (``shared``) one solve serves both."""
+        when the monitored norm is the controller's own (``shared``) one solve serves both.
+        ``m_switch``: monitor Corollary 2's switched norm (``m_g2`` where xi^T P xi >= 1)."""
         N = R0.shape[0]
         for i in prange(N):
             Ji = J[i] if J.shape[0] == N else J[0]
@@ -502,7 +514,7 @@ if AVAILABLE:
                 if shared and r_c == r_c:
                     V = r_c
                 else:
-                    _, V = norm_solve_work(xi, block_of, m_g, m_P, m_sl[0], m_sl[1], ynorm, work2, hint_m)
+                    V = _monitor(xi, block_of, m_g, m_P, m_sl, m_switch, m_g2, m_sl2, ynorm, work2, hint_m)
             initial_norm[i] = V
             e = 0.0
             mi = 0.0
@@ -538,7 +550,7 @@ if AVAILABLE:
                         if shared and r_c == r_c:
                             V_new = r_c
                         else:
-                            _, V_new = norm_solve_work(xi, block_of, m_g, m_P, m_sl[0], m_sl[1], ynorm, work2, hint_m)
+                            V_new = _monitor(xi, block_of, m_g, m_P, m_sl, m_switch, m_g2, m_sl2, ynorm, work2, hint_m)
                     d = (xi[0] - th0) ** 2 + (xi[1] - th1) ** 2 + (xi[2] - th2) ** 2
                     if math.sqrt(d) > math.pi:
                         jc += 1

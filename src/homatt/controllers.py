@@ -127,7 +127,7 @@ class FixedTimeController(Controller):
         if not isinstance(design, FixedTimeDesign):
             raise TypeError("FixedTimeController needs a FixedTimeDesign (see design_fixed_time)")
         self.design = design
-        self.norm = design.inner.norm  # the Lyapunov function inside the unit ball
+        self.norm = design.lyapunov_function  # ||.||_d1 outside xi^T P xi = 1, ||.||_d2 inside
         self._K = np.ascontiguousarray(design.K)
         self._P = design.P
 

@@ -325,6 +325,29 @@ def design_attitude(mu, K1, k2, epsilon=None) -> AttitudeDesign:
     )
 
 
+class SwitchedNorm:
+    """Lyapunov function of Corollary 2: ``||xi||_{d1}`` where ``xi^T P xi >= 1``, ``||xi||_{d2}``
+    inside.  Both equal 1 on ``xi^T P xi = 1``, so it is continuous; it is what u_fxt decreases."""
+
+    def __init__(self, inner: HomogeneousNorm, outer: HomogeneousNorm):
+        if not np.array_equal(inner.P, outer.P):
+            raise ValueError("the two norms of Corollary 2 share P")
+        self.inner, self.outer, self.P = inner, outer, inner.P
+        self.numba_tables = inner.numba_tables
+        self.numba_outer = None if outer.numba_tables is None else (outer.numba_tables[1], outer.numba_tables[3])
+
+    def solve(self, x, projection: bool = False):
+        x = np.asarray(x, dtype=np.float64)
+        outside = np.einsum("...i,ij,...j->...", x, self.P, x) >= 1.0
+        s_i, r_i, y_i = self.inner.solve(x, projection)
+        s_o, r_o, y_o = self.outer.solve(x, projection)
+        y = np.where(outside[..., None], y_o, y_i) if projection else None
+        return np.where(outside, s_o, s_i), np.where(outside, r_o, r_i), y
+
+    def __call__(self, x):
+        return self.solve(x)[1]
+
+
 @dataclass(frozen=True)
 class FixedTimeDesign:
     """Corollary 2: two homogeneous controllers sharing ``P``, switched on ``xi^T P xi = 1``.
@@ -344,6 +367,10 @@ class FixedTimeDesign:
     @property
     def P(self) -> np.ndarray:
         return self.inner.P
+
+    @property
+    def lyapunov_function(self) -> SwitchedNorm:
+        return SwitchedNorm(self.inner.norm, self.outer.norm)
 
     @property
     def K(self) -> np.ndarray:

@@ -57,11 +57,13 @@ def _simulate_compiled(params, R, omega, body, R_d, w_d, dw_d, dt, n_steps, per_
     N = R.shape[0]
     J = body.inertia.reshape(-1, 3, 3)
     Jinv = body.inertia_inv.reshape(-1, 3, 3)
+    switched = norm is not None and getattr(norm, "numba_outer", None) is not None
     if norm is not None:
         _, m_g, m_P, m_sl = norm.numba_tables
         block_of = norm.numba_tables[0]
     else:
         m_g, m_P, m_sl = np.ones(1), np.eye(6), np.ones(2)
+    m_g2, m_sl2 = norm.numba_outer if switched else (m_g, m_sl)
     out = dict(
         converged_time=np.empty(N), final_xi=np.empty((N, 6)), final_time=np.empty(N),
         max_norm_increase=np.empty(N), jump_count=np.empty(N, dtype=np.int64), max_jump_ratio=np.empty(N),
@@ -70,7 +72,7 @@ def _simulate_compiled(params, R, omega, body, R_d, w_d, dw_d, dt, n_steps, per_
     kind, fpar, K, kp, kd, c_block_of, g_in, g_out, P, sl_in, sl_out = params
     # one solve serves control and monitoring when the monitored norm is the controller's (inner) one
     shared = bool(
-        norm is not None and kind in (0, 1) and np.array_equal(block_of, c_block_of)
+        norm is not None and not switched and kind in (0, 1) and np.array_equal(block_of, c_block_of)
         and np.array_equal(m_g, g_in) and np.array_equal(m_P, P) and np.array_equal(m_sl, sl_in)
     )
     if progress is not None:
@@ -79,7 +81,8 @@ def _simulate_compiled(params, R, omega, body, R_d, w_d, dw_d, dt, n_steps, per_
         np.ascontiguousarray(R), np.ascontiguousarray(omega), np.ascontiguousarray(J), np.ascontiguousarray(Jinv),
         np.ascontiguousarray(R_d), np.ascontiguousarray(w_d), np.ascontiguousarray(dw_d), dt, n_steps, per_control,
         tracker._limit, kind, fpar, K, kp, kd, c_block_of if norm is None else block_of, g_in, g_out, P, sl_in,
-        sl_out, norm is not None, shared, m_g, m_P, m_sl, -1.0 if stop_tolerance is None else stop_tolerance,
+        sl_out, norm is not None, shared, m_g, m_P, m_sl, switched, m_g2, m_sl2,
+        -1.0 if stop_tolerance is None else stop_tolerance,
         out["converged_time"], out["final_xi"], out["final_time"], out["max_norm_increase"], out["jump_count"],
         out["max_jump_ratio"], out["initial_norm"], out["energy_sq"],
     )
@@ -167,8 +170,8 @@ def _check_options(sampling, disturbance, norm):
         raise ValueError(f"sampling must be one of {SAMPLING_MODES}, got {sampling!r}")
     if disturbance is not None and not isinstance(disturbance, TorqueDisturbance):
         raise TypeError("disturbance must be a homatt.disturbances.TorqueDisturbance or None")
-    if norm is not None and not isinstance(norm, HomogeneousNorm):
-        raise TypeError("norm must be a HomogeneousNorm or None")
+    if norm is not None and not hasattr(norm, "solve"):
+        raise TypeError("norm must be a HomogeneousNorm (or SwitchedNorm) or None")
 
 
 def simulate(
@@ -337,7 +340,7 @@ def simulate_batch(
     compiled = (
         _kernels.AVAILABLE and store == "summary" and sampling == "zoh" and draws is None
         and not has_acc and not has_torque and disturbance is None and not mixed
-        and controller_inertia is None and (norm is None or norm.numba_tables is not None)
+        and controller_inertia is None and (norm is None or getattr(norm, "numba_tables", None) is not None)
     )
     params = controller.numba_params() if compiled else None
     if params is not None:

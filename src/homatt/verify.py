@@ -1,0 +1,308 @@
+"""``homatt verify``: Theorem 3 (u_hom) or Corollary 2 (u_fxt) checked on many initial errors, on Dask.
+
+Samples ``xi(0) = [theta_e; omega_e]`` over the state space the theorem covers: ``theta_e``
+uniform in the ball ``B^3[pi]``, plus a dedicated shell ``pi - 1e-3 <= |theta_e| <= pi``
+(``shell_fraction`` of the samples), ``omega_e`` uniform in the ball of radius ``omega_max``.
+Each closed loop (the paper's plant, gains and trajectory; 1 ms ZOH; RKMK4) runs until
+``|xi| < tolerance`` and is checked for
+
+(a) convergence before the bound: Theorem 3's ``||xi(0)||_d^{-mu}/(-mu rho)`` for u_hom, the
+    fixed-time bound of Corollary 2 for u_fxt;
+(b) the Lyapunov function (canonical homogeneous norm; switched norm for u_fxt) never increasing
+    from one 1 ms sample to the next, jumps included, by more than ``increase_tolerance``
+    (relative).
+
+Work is split into chunks; chunk ``c`` draws its samples from
+``numpy.random.SeedSequence([seed, c])``, so results do not depend on which worker ran it.  Each
+finished chunk is written to ``OUT/chunks/chunk-NNNNNN.parquet`` (atomically); a restarted run with
+the same arguments skips the finished chunks and gives bit-identical files.  The default cluster
+is an embedded ``dask.distributed.LocalCluster`` with one single-threaded process per core;
+``scheduler=ADDRESS`` uses an existing cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_verification", "verify_chunk", "sample_initial_errors", "replay_sample", "VerificationSettings"]
+
+TOLERANCE = 1e-5
+INCREASE_TOLERANCE = 1e-6
+SHELL_FRACTION = 0.1
+SHELL_WIDTH = 1e-3
+
+
+def _require(module: str):
+    try:
+        return __import__(module)
+    except ImportError as exc:
+        raise ImportError(
+            f"homatt verify needs {module}: pip install 'homatt[dask]' (dask[distributed], pandas, pyarrow)"
+        ) from exc
+
+
+def sample_initial_errors(rng: np.random.Generator, n: int, omega_max: float,
+                          shell_fraction: float = SHELL_FRACTION, shell_width: float = SHELL_WIDTH):
+    """``(xi0 (n, 6), in_shell (n,))``: theta uniform in B^3[pi] or in the shell near |theta| = pi,
+    omega_e uniform in B^3[omega_max]."""
+    def directions(k):
+        v = rng.normal(size=(k, 3))
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+    in_shell = rng.random(n) < shell_fraction
+    radius = np.where(in_shell, np.pi - shell_width * rng.random(n), np.pi * rng.random(n) ** (1 / 3))
+    theta = directions(n) * radius[:, None]
+    omega = directions(n) * (omega_max * rng.random(n) ** (1 / 3))[:, None]
+    return np.concatenate([theta, omega], axis=1), in_shell
+
+
+class VerificationSettings(dict):
+    """The arguments that determine a run's results (written to OUT/settings.json)."""
+
+
+def _setup(controller: str):
+    from .controllers import FixedTimeController, HomogeneousController
+    from .design import design_attitude, design_fixed_time
+    from .experiments import constants as C
+
+    if controller == "u_hom":
+        d = design_attitude(C.MU, C.K1, C.K2, C.EPSILON)
+        return HomogeneousController(d), d.norm, (lambda xi0: np.asarray(d.settling_time_bound(xi0))), C
+    if controller == "u_fxt":
+        fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
+        return FixedTimeController(fx), fx.lyapunov_function, (lambda xi0: np.full(len(xi0), fx.fixed_time_bound)), C
+    raise ValueError(f"controller must be 'u_hom' or 'u_fxt', got {controller!r}")
+
+
+def _chunk_samples(settings: dict, chunk: int):
+    start = chunk * settings["chunk_size"]
+    n = min(settings["chunk_size"], settings["samples"] - start)
+    rng = np.random.default_rng(np.random.SeedSequence([settings["seed"], chunk]))
+    xi0, shell = sample_initial_errors(rng, n, settings["omega_max"], settings["shell_fraction"], SHELL_WIDTH)
+    return start, xi0, shell
+
+
+def _initial_states(xi0: np.ndarray, reference):
+    """(R0, omega0) with tracking error exactly xi0 at t = 0: R0 = Exp(theta) R_d(0),
+    omega0 = omega_d(0) + R_d(0)^T omega_e."""
+    from .so3 import exp
+
+    R_d, w_d, _ = reference.evaluate(np.array(0.0))
+    R0 = exp(xi0[:, :3]) @ R_d
+    w0 = w_d + xi0[:, 3:] @ R_d  # R_d^T omega_e, row-wise
+    return R0, w0
+
+
+def verify_chunk(settings: dict, chunk: int) -> dict:
+    """Run one chunk; returns its columns (also what a worker writes to Parquet)."""
+    try:  # one thread per worker process: the cluster provides the parallelism
+        import numba
+
+        numba.set_num_threads(1)
+    except Exception:  # pragma: no cover - numba absent or threading layer fixed
+        pass
+    from .simulate import simulate_batch
+    from .trajectories import paper_reference
+
+    controller, norm, bound_of, C = _setup(settings["controller"])
+    start, xi0, shell = _chunk_samples(settings, chunk)
+    bound = bound_of(xi0)
+    t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
+    reference = paper_reference(horizon=t_final + 0.01)
+    R0, w0 = _initial_states(xi0, reference)
+    res = simulate_batch(
+        controller, C.INERTIA, reference, R0, w0, float(t_final), store="summary", norm=norm,
+        stop_tolerance=settings["tolerance"],
+    )
+    sm = res.summary
+    ratio = sm.converged_time / bound
+    ok_time = np.isfinite(sm.converged_time) & (sm.converged_time <= bound)
+    ok_norm = sm.max_norm_increase <= settings["increase_tolerance"]
+    cols = {
+        "sample": np.arange(start, start + len(xi0)),
+        "chunk": np.full(len(xi0), chunk),
+        "index_in_chunk": np.arange(len(xi0)),
+        "in_shell": shell,
+        "converged_time": sm.converged_time,
+        "bound": bound,
+        "ratio": ratio,
+        "max_norm_increase": sm.max_norm_increase,
+        "jump_count": sm.jump_count,
+        "max_jump_ratio": sm.max_jump_ratio,
+        "initial_norm": sm.initial_norm,
+        "ok_time": ok_time,
+        "ok_norm": ok_norm,
+        "engine": np.array([res.settings.get("engine", "numpy")] * len(xi0)),
+    }
+    for i, name in enumerate(("theta_x", "theta_y", "theta_z", "omega_x", "omega_y", "omega_z")):
+        cols[f"xi0_{name}"] = xi0[:, i]
+    return cols
+
+
+def _write_chunk(out: Path, settings: dict, chunk: int) -> str:
+    import pandas as pd
+
+    path = out / "chunks" / f"chunk-{chunk:06d}.parquet"
+    if path.exists():
+        return str(path)
+    cols = verify_chunk(settings, chunk)
+    tmp = path.with_suffix(f".tmp-{os.getpid()}")
+    pd.DataFrame(cols).to_parquet(tmp, index=False)
+    os.replace(tmp, path)  # atomic: a killed run never leaves a partial chunk behind
+    return str(path)
+
+
+def replay_sample(out_dir, sample: int):
+    """Re-run one sample of a finished (or partial) run with full recording: a SimulationResult."""
+    from .simulate import simulate
+    from .trajectories import paper_reference
+
+    settings = json.loads((Path(out_dir) / "settings.json").read_text())
+    chunk, idx = divmod(int(sample), settings["chunk_size"])
+    controller, norm, bound_of, C = _setup(settings["controller"])
+    _, xi0, _ = _chunk_samples(settings, chunk)
+    bound = bound_of(xi0)
+    t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
+    reference = paper_reference(horizon=t_final + 0.01)
+    R0, w0 = _initial_states(xi0[idx:idx + 1], reference)
+    return simulate(controller, C.INERTIA, reference, R0[0], w0[0], float(t_final), norm=norm)
+
+
+class _Bar:
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.t0 = total, enabled, time.perf_counter()
+        self.tty = enabled and sys.stderr.isatty()
+
+    def __call__(self, done: int, samples_done: int):
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        frac = done / max(self.total, 1)
+        eta = f"{el / frac - el:6.1f}s" if frac > 0 else "     ?"
+        line = (f"homatt verify [{'#' * int(30 * frac):<30s}] {done}/{self.total} chunks, "
+                f"{samples_done} samples, {el:6.1f}s elapsed, ETA {eta}")
+        if self.tty:
+            sys.stderr.write("\r" + line + ("\n" if done == self.total else ""))
+        else:
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+
+def run_verification(samples: int = 10000, out="verify-out", controller: str = "u_hom", workers: int | None = None,
+                     scheduler: str | None = None, chunk_size: int = 1000, seed: int = 0, omega_max: float = 5.0,
+                     t_final: float | None = None, progress: bool = True, tolerance: float = TOLERANCE,
+                     increase_tolerance: float = INCREASE_TOLERANCE, shell_fraction: float = SHELL_FRACTION) -> dict:
+    """Run (or resume) a verification; returns the summary (also ``OUT/summary.json``)."""
+    for name, v in (("samples", samples), ("chunk_size", chunk_size)):
+        if not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be an integer >= 1")
+    if not (omega_max > 0 and math.isfinite(omega_max)):
+        raise ValueError("omega_max must be a finite number > 0")
+    if t_final is not None and not t_final > 0:
+        raise ValueError("t_final must be > 0")
+    if workers is not None and workers < 1:
+        raise ValueError("workers must be >= 1")
+    _setup(controller)  # validates the name
+    _require("pandas")
+    _require("pyarrow")
+    distributed = _require("distributed")
+
+    out = Path(out)
+    (out / "chunks").mkdir(parents=True, exist_ok=True)
+    settings = VerificationSettings(
+        samples=samples, controller=controller, chunk_size=chunk_size, seed=seed, omega_max=float(omega_max),
+        t_final=None if t_final is None else float(t_final), tolerance=tolerance,
+        increase_tolerance=increase_tolerance, shell_fraction=shell_fraction, dt=1e-3, control_period=1e-3,
+    )
+    settings_path = out / "settings.json"
+    if settings_path.exists():
+        previous = json.loads(settings_path.read_text())
+        if previous != dict(settings):
+            raise ValueError(f"{out} holds a run with other arguments ({previous}); use another --out")
+    else:
+        settings_path.write_text(json.dumps(settings, indent=2))
+    for stale in (out / "chunks").glob("*.tmp-*"):  # a killed run's half-written chunk
+        stale.unlink()
+    n_chunks = (samples + chunk_size - 1) // chunk_size
+    todo = [c for c in range(n_chunks) if not (out / "chunks" / f"chunk-{c:06d}.parquet").exists()]
+    bar = _Bar(n_chunks, progress)
+    t0 = time.perf_counter()
+    if todo:
+        if scheduler:
+            client = distributed.Client(scheduler)
+            cluster = None
+        else:
+            n = workers or os.cpu_count() or 1
+            cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                               dashboard_address=None, silence_logs=40)
+            client = distributed.Client(cluster)
+        try:
+            futures = [client.submit(_write_chunk, out, dict(settings), c, key=f"homatt-verify-{seed}-{c}", pure=False)
+                       for c in todo]
+            done = n_chunks - len(todo)
+            bar(done, min(done * chunk_size, samples))
+            for fut in distributed.as_completed(futures):
+                fut.result()
+                done += 1
+                bar(done, min(done * chunk_size, samples))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    wall = time.perf_counter() - t0
+    return _summarise(out, settings, n_chunks, wall)
+
+
+def _summarise(out: Path, settings: dict, n_chunks: int, wall: float) -> dict:
+    import pandas as pd
+
+    df = pd.concat([pd.read_parquet(out / "chunks" / f"chunk-{c:06d}.parquet") for c in range(n_chunks)],
+                   ignore_index=True)
+    bad = df[~(df["ok_time"] & df["ok_norm"])]
+    bad.to_csv(out / "violations.csv", index=False)
+    finite = df["ratio"][np.isfinite(df["ratio"])]
+    summary = {
+        "settings": dict(settings),
+        "samples": int(len(df)),
+        "shell_samples": int(df["in_shell"].sum()),
+        "converged": int(np.isfinite(df["converged_time"]).sum()),
+        "worst_ratio_time_over_bound": float(finite.max()) if len(finite) else None,
+        "median_ratio": float(finite.median()) if len(finite) else None,
+        "violations_time": int((~df["ok_time"]).sum()),
+        "violations_norm_increase": int((~df["ok_norm"]).sum()),
+        "worst_norm_increase": float(df["max_norm_increase"].max()),
+        "samples_with_jumps": int((df["jump_count"] > 0).sum()),
+        "worst_jump_ratio": float(df["max_jump_ratio"].max()),
+        "engine": sorted(set(df["engine"])),
+        "wall_time_s": wall,
+        "violating_samples": [int(s) for s in bad["sample"].head(100)],
+        "replay": "homatt.verify.replay_sample(OUT, sample) re-runs a sample with full recording",
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    _histogram(out, df)
+    return summary
+
+
+def _histogram(out: Path, df) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    r = df["ratio"][np.isfinite(df["ratio"])]
+    ax.hist(r, bins=60, color="C3", alpha=0.8)
+    ax.axvline(1.0, color="k", lw=1, label="bound")
+    ax.set_xlabel("convergence time / bound")
+    ax.set_ylabel("samples")
+    ax.set_title(f"{df.shape[0]} initial errors, worst ratio {r.max():.3f}")
+    ax.legend()
+    fig.savefig(out / "ratio_histogram.png", dpi=130, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,103 @@
+"""`homatt verify` on a real dask LocalCluster: checks, outputs, and kill-and-resume determinism."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pd = pytest.importorskip("pandas")
+pytest.importorskip("pyarrow")
+pytest.importorskip("distributed")
+
+from homatt.verify import replay_sample, run_verification, sample_initial_errors  # noqa: E402
+
+ARGS = dict(samples=3000, chunk_size=250, seed=7, omega_max=5.0)
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("verify-full")
+    summary = run_verification(out=out, workers=2, progress=False, **ARGS)
+    return out, summary
+
+
+def read_chunks(out):
+    files = sorted((out / "chunks").glob("chunk-*.parquet"))
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True), files
+
+
+def test_sampling_covers_ball_and_shell():
+    rng = np.random.default_rng(0)
+    xi, shell = sample_initial_errors(rng, 20000, 5.0)
+    r = np.linalg.norm(xi[:, :3], axis=1)
+    assert r.max() <= np.pi and np.all(r[shell] >= np.pi - 1e-3)
+    assert 0.08 < shell.mean() < 0.12
+    inner = r[~shell]
+    assert abs(np.mean(inner <= np.pi / 2) - 1 / 8) < 0.01  # uniform in the ball: P(r <= pi/2) = 1/8
+    assert np.linalg.norm(xi[:, 3:], axis=1).max() <= 5.0
+
+
+def test_theorem3_holds_on_all_samples(full_run):
+    out, s = full_run
+    assert s["samples"] == 3000 and s["converged"] == 3000
+    assert s["violations_time"] == 0 and s["violations_norm_increase"] == 0
+    assert 0 < s["worst_ratio_time_over_bound"] < 1
+    assert s["samples_with_jumps"] > 0 and s["worst_jump_ratio"] <= 1.0
+    for name in ("summary.json", "settings.json", "violations.csv", "ratio_histogram.png"):
+        assert (out / name).exists()
+    df, files = read_chunks(out)
+    assert len(files) == 12
+    np.testing.assert_array_equal(df["sample"].to_numpy(), np.arange(3000))
+
+
+def test_replay_reproduces_a_sample(full_run):
+    out, _ = full_run
+    df, _ = read_chunks(out)
+    k = int(df["converged_time"].idxmax())
+    res = replay_sample(out, int(df.loc[k, "sample"]))
+    np.testing.assert_allclose(res.xi[0], df.loc[k, [c for c in df.columns if c.startswith("xi0_")]].to_numpy(dtype=float), atol=1e-12)
+    assert abs(res.first_time_below(1e-5) - df.loc[k, "converged_time"]) < 1.5e-3
+
+
+def test_killed_run_resumes_bit_identically(full_run, tmp_path):
+    out_full, _ = full_run
+    out = tmp_path / "verify-killed"
+    cmd = [sys.executable, "-m", "homatt.cli", "verify", "--samples", "3000", "--chunk-size", "250", "--seed", "7",
+           "--omega-max", "5", "--workers", "2", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 240
+        while time.time() < deadline:
+            done = list((out / "chunks").glob("chunk-*.parquet")) if (out / "chunks").exists() else []
+            if len(done) >= 2 or proc.poll() is not None:
+                break
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    partial = sorted((out / "chunks").glob("chunk-*.parquet"))
+    assert 1 <= len(partial) < 12, "the run should have been killed midway"
+    summary = run_verification(out=out, workers=2, progress=False, **ARGS)
+    assert not list((out / "chunks").glob("*.tmp-*"))  # half-written chunks of the killed run removed
+    assert summary["samples"] == 3000
+    a, _ = read_chunks(out)
+    b, _ = read_chunks(out_full)
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_other_arguments_refused_in_same_dir(full_run):
+    out, _ = full_run
+    with pytest.raises(ValueError, match="other arguments"):
+        run_verification(out=out, samples=100, chunk_size=50, progress=False)
+
+
+def test_verify_argument_validation(tmp_path):
+    with pytest.raises(ValueError, match="samples"):
+        run_verification(samples=0, out=tmp_path)
+    with pytest.raises(ValueError, match="controller"):
+        run_verification(samples=10, out=tmp_path, controller="u_3")
