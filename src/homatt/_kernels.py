@@ -189,6 +189,132 @@ if AVAILABLE:
         return norm_solve_work(x, block_of, g, P, slope_lo, slope_hi, y, work, work[0:0])
 
     @njit(**_opts)
+    def _eval2(delta, l0, l1, g0, g1, A00, A01, A11):
+        e0 = l0 - g0 * delta
+        e1 = l1 - g1 * delta
+        F = e0 if e0 > e1 else e1
+        z0 = math.exp(e0 - F)
+        z1 = math.exp(e1 - F)
+        t00 = A00 * z0 * z0
+        t01 = A01 * z0 * z1
+        t11 = A11 * z1 * z1
+        w00 = 2.0 * g0
+        w01 = g0 + g1
+        w11 = 2.0 * g1
+        q = t00 + t01 + t11
+        dq = -(w00 * t00 + w01 * t01 + w11 * t11)
+        d2q = w00 * w00 * t00 + w01 * w01 * t01 + w11 * w11 * t11
+        slope = dq / q
+        return 2.0 * F + math.log(q), slope, d2q / q - slope * slope
+
+    @njit(**_opts)
+    def _norm_solve_2(x, block_of, g, P, slope_lo, slope_hi, y, hint):
+        """Two blocks (the attitude generator): the same algorithm as norm_solve_work, on scalars."""
+        n = x.shape[0]
+        g0, g1 = g[0], g[1]
+        m0 = 0.0
+        m1 = 0.0
+        for i in range(n):
+            v = abs(x[i])
+            if block_of[i] == 0:
+                if v > m0:
+                    m0 = v
+            elif v > m1:
+                m1 = v
+        if m0 == 0.0 and m1 == 0.0:
+            for i in range(n):
+                y[i] = 0.0
+            return -math.inf, 0.0
+        lm0 = math.log(m0) if m0 > 0.0 else -math.inf
+        lm1 = math.log(m1) if m1 > 0.0 else -math.inf
+        r0 = lm0 / g0
+        r1 = lm1 / g1
+        sigma = r0 if r0 > r1 else r1
+        l0 = 0.0 if r0 == sigma else lm0 - g0 * sigma
+        l1 = 0.0 if r1 == sigma else lm1 - g1 * sigma
+        s0 = 1.0 / m0 if m0 > 0.0 else 0.0
+        s1 = 1.0 / m1 if m1 > 0.0 else 0.0
+        A00 = 0.0
+        A01 = 0.0
+        A11 = 0.0
+        for i in range(n):
+            bi = block_of[i]
+            xi_ = x[i] / m0 if bi == 0 else x[i] / m1
+            if xi_ != xi_ or xi_ == 0.0:  # zero block (0/0) or zero entry
+                continue
+            for j in range(i, n):
+                bj = block_of[j]
+                xj = x[j] / m0 if bj == 0 else x[j] / m1
+                if xj != xj:
+                    continue
+                c = P[i, j] * xi_ * xj
+                if i != j:
+                    c *= 2.0
+                if bi == 0 and bj == 0:
+                    A00 += c
+                elif bi == 1 and bj == 1:
+                    A11 += c
+                else:
+                    A01 += c
+        if hint.shape[0] > 0 and math.isfinite(hint[0]):
+            delta = hint[0] - sigma
+        else:
+            delta = -math.inf
+            if A00 > 0.0:
+                delta = (2.0 * l0 + math.log(A00)) / (2.0 * g0)
+            if A11 > 0.0:
+                d1 = (2.0 * l1 + math.log(A11)) / (2.0 * g1)
+                if d1 > delta:
+                    delta = d1
+        h, dh, d2h = _eval2(delta, l0, l1, g0, g1, A00, A01, A11)
+        r_near = h / (slope_hi * (1.0 + 1e-9))
+        r_far = h / (slope_lo * (1.0 - 1e-9))
+        lo = delta + min(r_near, r_far)
+        hi = delta + max(r_near, r_far)
+        step_old = math.inf
+        frozen = h == 0.0
+        for _ in range(_MAX_ITER):
+            if frozen:
+                break
+            denom = 2.0 * dh * dh - h * d2h
+            if denom > dh * dh:
+                step = -2.0 * h * dh / denom
+            else:
+                step = -h / dh
+            trial = delta + step
+            if trial < lo or trial > hi or abs(step) > 0.5 * abs(step_old):
+                trial = 0.5 * (lo + hi)
+            step = trial - delta
+            if abs(step) <= _TOL * (1.0 + abs(trial)):
+                frozen = True
+            delta = trial
+            if frozen:
+                break
+            h, dh, d2h = _eval2(delta, l0, l1, g0, g1, A00, A01, A11)
+            if h == 0.0:
+                break
+            if h > 0.0:
+                lo = delta
+            else:
+                hi = delta
+            step_old = step
+        s = sigma + delta
+        if hint.shape[0] > 0:
+            hint[0] = s
+        p0 = m0 ** (1.0 / g0) if m0 > 0.0 else 0.0
+        p1 = m1 ** (1.0 / g1) if m1 > 0.0 else 0.0
+        ref_power = p0 if p0 > p1 else p1
+        r = ref_power * math.exp(delta) if ref_power < math.inf else math.exp(s)
+        f0 = math.exp(l0 - g0 * delta) * s0 if m0 > 0.0 else 0.0
+        f1 = math.exp(l1 - g1 * delta) * s1 if m1 > 0.0 else 0.0
+        for i in range(n):
+            if block_of[i] == 0:
+                y[i] = x[i] * f0 if m0 > 0.0 else 0.0
+            else:
+                y[i] = x[i] * f1 if m1 > 0.0 else 0.0
+        return s, r
+
+    @njit(**_opts)
     def norm_solve_work(x, block_of, g, P, slope_lo, slope_hi, y, work, hint):
         """:func:`norm_solve` with scratch space ``work`` (size >= n + nb (nb + 4)); same algorithm
         as homogeneous._block_kernel + _safeguarded_newton.
@@ -198,6 +324,8 @@ if AVAILABLE:
         there, so the hint changes the iteration count, not the root (to 4 ulp)."""
         n = x.shape[0]
         nb = g.shape[0]
+        if nb == 2:
+            return _norm_solve_2(x, block_of, g, P, slope_lo, slope_hi, y, hint)
         m = work[0:nb]
         logm = work[nb:2 * nb]
         ell = work[2 * nb:3 * nb]
@@ -302,8 +430,27 @@ if AVAILABLE:
 
     @njit(parallel=True, **_opts)
     def norm_solve_batch(X, block_of, g, P, slope_lo, slope_hi, S, Rn, Y):
-        for k in prange(X.shape[0]):
-            S[k], Rn[k] = norm_solve(X[k], block_of, g, P, slope_lo, slope_hi, Y[k])
+        n = X.shape[0]
+        chunk = 1024
+        nchunks = (n + chunk - 1) // chunk
+        nb = g.shape[0]
+        for c in prange(nchunks):
+            work = np.empty(X.shape[1] + nb * (nb + 4))
+            for k in range(c * chunk, min(n, (c + 1) * chunk)):
+                S[k], Rn[k] = norm_solve_work(X[k], block_of, g, P, slope_lo, slope_hi, Y[k], work, work[0:0])
+
+    @njit(**_opts)
+    def rotation_defect(R):
+        """(max |R^T R - I|, det R) of one 3x3 matrix."""
+        worst = 0.0
+        for a in range(3):
+            for b in range(3):
+                v = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b] - (1.0 if a == b else 0.0)
+                if abs(v) > worst or v != v:
+                    worst = abs(v) if v == v else math.inf
+        det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1]) - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+               + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+        return worst, det
 
     # ------------------------------------------------------------------ controllers
     # kind: 0 u_hom, 1 u_fxt, 2 u_1 (Shi), 3 u_2 (linear).  Parameters packed in arrays:
@@ -375,9 +522,12 @@ if AVAILABLE:
 
     @njit(parallel=True, **_opts)
     def control_batch(X, kind, fpar, K, kp, kd, block_of, g_in, g_out, P, sl_in, sl_out, U):
-        for k in prange(X.shape[0]):
+        n = X.shape[0]
+        chunk = 512
+        for c in prange((n + chunk - 1) // chunk):
             work = np.empty(WORK)
-            control(X[k], kind, fpar, K, kp, kd, block_of, g_in, g_out, P, sl_in, sl_out, U[k], work, work[0:0])
+            for k in range(c * chunk, min(n, (c + 1) * chunk)):
+                control(X[k], kind, fpar, K, kp, kd, block_of, g_in, g_out, P, sl_in, sl_out, U[k], work, work[0:0])
 
     # ------------------------------------------------------------------ error map, torque law
     @njit(**_opts)

@@ -91,6 +91,10 @@ def validate_rotation(R, name: str = "R", tol: float = ROTATION_TOLERANCE) -> np
         raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
     if arr.ndim < 2 or arr.shape[-2:] != (3, 3):
         raise ValueError(f"{name} must have shape (..., 3, 3), got {arr.shape}")
+    if arr.ndim == 2 and _kernels.AVAILABLE:  # one matrix: a compiled check (real-time path)
+        ortho, det = _kernels.rotation_defect(arr)
+        if ortho <= 1e-12 and abs(det - 1.0) <= tol:
+            return arr
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or inf")
     gram = np.swapaxes(arr, -1, -2) @ arr
