@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary"]
+__all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary", "jumps_from_samples"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,15 @@ class Jump:
             "norm_before": self.norm_before,
             "norm_after": self.norm_after,
         }
+
+
+def jumps_from_samples(time, xi, norms) -> list:
+    """The jumps of a sampled trajectory (:func:`homatt.tracking_error.log_sign_flipped`)."""
+    from .tracking_error import log_sign_flipped
+
+    xi = np.asarray(xi)
+    idx = np.flatnonzero(log_sign_flipped(xi[:-1, :3], xi[1:, :3])) + 1
+    return [Jump(float(time[k]), xi[k - 1].copy(), xi[k].copy(), float(norms[k - 1]), float(norms[k])) for k in idx]
 
 
 _ARRAYS = ("time", "R", "omega", "R_d", "omega_d", "theta_e", "omega_e", "torque",

@@ -28,7 +28,7 @@ from .plant import RigidBody, rkmk4_step, validate_inertia
 from .results import BatchResult, BatchSummary, Jump, SimulationResult
 from .so3 import cross, exp, validate_rotation, validate_vectors
 from .tracker import AttitudeTracker
-from .tracking_error import tracking_error_unchecked
+from .tracking_error import log_sign_flipped, tracking_error_unchecked
 
 __all__ = ["simulate", "simulate_batch", "SimulationDivergedError", "SAMPLING_MODES"]
 
@@ -475,7 +475,7 @@ def simulate_batch(
         xi_new = tracking_error_unchecked(R_new, w_new, R_d[ih + 2], w_d[ih + 2])
         V_prev = V[rows]
         V_new = xi_norm_of(xi_new)
-        flipped = np.linalg.norm(xi_new[:, :3] - xi_prev[:, :3], axis=1) > np.pi
+        flipped = log_sign_flipped(xi_prev[:, :3], xi_new[:, :3])
         if np.any(flipped):
             for b in np.flatnonzero(flipped):
                 i = int(np.arange(N)[rows][b])

@@ -99,7 +99,7 @@ class AttitudeTracker:
         t = np.asarray(t, dtype=np.float64)
         if not np.all(np.isfinite(t)):
             raise ValueError("t must be finite")
-        R_d, omega_d, domega_d = self.reference.evaluate(t)
+        R_d, omega_d, domega_d = self.reference.evaluate(float(t) if t.ndim == 0 else t)
         return self.torque_unchecked(R, omega, R_d, omega_d, domega_d)
 
     def __call__(self, t, R, omega) -> np.ndarray:

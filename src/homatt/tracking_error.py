@@ -12,7 +12,17 @@ import numpy as np
 
 from .so3 import _log_unchecked, validate_rotation, validate_vectors
 
-__all__ = ["tracking_error", "tracking_error_unchecked"]
+__all__ = ["tracking_error", "tracking_error_unchecked", "log_sign_flipped"]
+
+
+def log_sign_flipped(theta_prev, theta_new) -> np.ndarray:
+    """True where Log jumped between two samples: ``|theta_new - theta_prev| > pi``.
+
+    Between nearby samples theta_e moves by O(dt); a jump of the impulsive model (eq. (att_err):
+    theta_e -> -theta_e at |theta_e| = pi) moves it by ~2 pi.  Batched over leading dimensions.
+    """
+    d = np.asarray(theta_new) - np.asarray(theta_prev)
+    return np.einsum("...i,...i->...", d, d) > np.pi**2
 
 
 def tracking_error_unchecked(R, omega, R_d, omega_d) -> np.ndarray:

@@ -22,6 +22,7 @@ is an embedded ``dask.distributed.LocalCluster`` with one single-threaded proces
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -81,6 +82,18 @@ def _setup(controller: str):
     raise ValueError(f"controller must be 'u_hom' or 'u_fxt', got {controller!r}")
 
 
+@functools.lru_cache(maxsize=4)
+def _reference(horizon: float):
+    """The paper's reference, built once per worker process and horizon (5 s steps)."""
+    from .trajectories import paper_reference
+
+    return paper_reference(horizon=horizon)
+
+
+def _horizon(t_final: float) -> float:
+    return 5.0 * math.ceil((t_final + 0.01) / 5.0)
+
+
 def _chunk_samples(settings: dict, chunk: int):
     start = chunk * settings["chunk_size"]
     n = min(settings["chunk_size"], settings["samples"] - start)
@@ -109,13 +122,12 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
     except Exception:  # pragma: no cover - numba absent or threading layer fixed
         pass
     from .simulate import simulate_batch
-    from .trajectories import paper_reference
 
     controller, norm, bound_of, C = _setup(settings["controller"])
     start, xi0, shell = _chunk_samples(settings, chunk)
     bound = bound_of(xi0)
     t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
-    reference = paper_reference(horizon=t_final + 0.01)
+    reference = _reference(_horizon(t_final))
     R0, w0 = _initial_states(xi0, reference)
     res = simulate_batch(
         controller, C.INERTIA, reference, R0, w0, float(t_final), store="summary", norm=norm,
@@ -162,7 +174,6 @@ def _write_chunk(out: Path, settings: dict, chunk: int) -> str:
 def replay_sample(out_dir, sample: int):
     """Re-run one sample of a finished (or partial) run with full recording: a SimulationResult."""
     from .simulate import simulate
-    from .trajectories import paper_reference
 
     settings = json.loads((Path(out_dir) / "settings.json").read_text())
     chunk, idx = divmod(int(sample), settings["chunk_size"])
@@ -170,7 +181,7 @@ def replay_sample(out_dir, sample: int):
     _, xi0, _ = _chunk_samples(settings, chunk)
     bound = bound_of(xi0)
     t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
-    reference = paper_reference(horizon=t_final + 0.01)
+    reference = _reference(_horizon(t_final))
     R0, w0 = _initial_states(xi0[idx:idx + 1], reference)
     return simulate(controller, C.INERTIA, reference, R0[0], w0[0], float(t_final), norm=norm)
 

@@ -1,0 +1,1 @@
+"""Hosts for homatt's tracker outside its own simulator (``homatt.integrations.mujoco``)."""

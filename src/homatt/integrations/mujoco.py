@@ -1,0 +1,125 @@
+"""Close homatt's loop in MuJoCo: an independent physics engine for the rigid body.
+
+:class:`MujocoRigidBody` builds an MJCF model of a free-floating rigid body with inertia J (zero
+gravity, no contacts), with three site motors whose ``gear`` rows ``0 0 0 1 0 0``, ``0 0 0 0 1 0``,
+``0 0 0 0 0 1`` apply a *body-frame* torque (``xfrc_applied`` would be a world-frame torque).
+R is read from the free joint's quaternion (MuJoCo stores ``w, x, y, z``) and omega from
+``qvel[3:6]`` (body frame).  :meth:`MujocoRigidBody.run` runs an
+:class:`~homatt.tracker.AttitudeTracker` every control period inside MuJoCo's own stepping
+(timestep 1 ms or finer, its RK4 integrator) and returns a :class:`~homatt.results.SimulationResult`.
+
+Needs ``pip install homatt[mujoco]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..plant import validate_inertia
+from ..results import SimulationResult, jumps_from_samples
+from ..so3 import matrix_to_quaternion, quaternion_to_matrix, validate_rotation, validate_vectors
+from ..tracking_error import tracking_error_unchecked
+
+__all__ = ["MujocoRigidBody", "rigid_body_mjcf"]
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise ImportError("homatt.integrations.mujoco needs MuJoCo: pip install 'homatt[mujoco]'") from exc
+    return mujoco
+
+
+def rigid_body_mjcf(inertia, timestep: float = 1e-3, integrator: str = "RK4", mass: float = 1.0) -> str:
+    """MJCF text of a free rigid body with inertia ``inertia`` (about its centre of mass, body frame)."""
+    J = validate_inertia(inertia)
+    if J.shape != (3, 3):
+        raise ValueError("rigid_body_mjcf takes one 3x3 inertia")
+    if not (0 < timestep <= 1e-3):
+        raise ValueError("timestep must lie in (0, 1e-3] s")
+    if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
+        raise ValueError(f"unknown MuJoCo integrator {integrator!r}")
+    full = " ".join(f"{float(v):.17g}" for v in (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]))
+    return f"""<mujoco model="homatt_rigid_body">
+  <option timestep="{float(timestep):.17g}" integrator="{integrator}" gravity="0 0 0"/>
+  <worldbody>
+    <body name="body">
+      <freejoint name="free"/>
+      <inertial pos="0 0 0" mass="{float(mass):.17g}" fullinertia="{full}"/>
+      <site name="torque_site"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="torque_x" site="torque_site" gear="0 0 0 1 0 0"/>
+    <motor name="torque_y" site="torque_site" gear="0 0 0 0 1 0"/>
+    <motor name="torque_z" site="torque_site" gear="0 0 0 0 0 1"/>
+  </actuator>
+</mujoco>
+"""
+
+
+class MujocoRigidBody:
+    """A MuJoCo rigid body driven by body-frame torques."""
+
+    def __init__(self, inertia, timestep: float = 1e-3, integrator: str = "RK4"):
+        mujoco = _mujoco()
+        self._mj = mujoco
+        self.inertia = validate_inertia(inertia)
+        self.integrator = integrator
+        self.mjcf = rigid_body_mjcf(self.inertia, timestep, integrator)
+        self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        self.data = mujoco.MjData(self.model)
+        self.timestep = float(self.model.opt.timestep)
+
+    def set_state(self, R, omega) -> None:
+        R = validate_rotation(R, "R")
+        omega = validate_vectors(omega, "omega")
+        self._mj.mj_resetData(self.model, self.data)
+        self.data.qpos[3:7] = matrix_to_quaternion(R, scalar_first=True)
+        self.data.qvel[3:6] = omega
+        self._mj.mj_forward(self.model, self.data)
+
+    def state(self):
+        """``(R, omega)``: attitude from the free-joint quaternion (w, x, y, z), body rate qvel[3:6]."""
+        return quaternion_to_matrix(self.data.qpos[3:7].copy(), scalar_first=True), self.data.qvel[3:6].copy()
+
+    def run(self, tracker, R0, omega0, t_final: float, control_period: float = 1e-3, norm=None) -> SimulationResult:
+        """Closed loop in MuJoCo: every control period read (R, omega), set ``ctrl`` to the tracker's
+        torque, then take ``control_period / timestep`` MuJoCo steps."""
+        mj = self._mj
+        per = int(round(control_period / self.timestep))
+        if per < 1 or abs(per * self.timestep - control_period) > 1e-9 * control_period:
+            raise ValueError("control_period must be a whole multiple of the MuJoCo timestep")
+        n = int(round(t_final / control_period))
+        if n < 1:
+            raise ValueError("t_final must be at least one control period")
+        self.set_state(R0, omega0)
+        times = np.arange(n + 1) * control_period
+        R_d, w_d, dw_d = tracker.reference.evaluate(times)
+        Rs = np.empty((n + 1, 3, 3))
+        ws = np.empty((n + 1, 3))
+        Ms = np.empty((n + 1, 3))
+        for k in range(n + 1):
+            R, w = self.state()
+            Rs[k], ws[k] = R, w
+            M = tracker.torque_unchecked(R, w, R_d[k], w_d[k], dw_d[k]).torque
+            Ms[k] = M
+            if k == n:
+                break
+            self.data.ctrl[:] = M
+            for _ in range(per):
+                mj.mj_step(self.model, self.data)
+            if not np.all(np.isfinite(self.data.qvel)):
+                raise ValueError(f"MuJoCo state became non-finite at t = {(k + 1) * control_period:.6g} s")
+        xi = tracking_error_unchecked(Rs, ws, R_d, w_d)
+        norm = tracker.controller.norm if norm is None else norm
+        V = norm.solve(xi, projection=False)[1] if norm is not None else np.full(n + 1, np.nan)
+        energy = np.concatenate([[0.0], np.cumsum(np.sum(Ms[:-1] ** 2, axis=1) * control_period)])
+        return SimulationResult(
+            time=times, R=Rs, omega=ws, R_d=R_d, omega_d=w_d, theta_e=xi[:, :3], omega_e=xi[:, 3:], torque=Ms,
+            homogeneous_norm=V, energy_sq=energy, jumps=jumps_from_samples(times, xi, V),
+            settings={"engine": f"MuJoCo {mj.__version__}", "integrator": f"MuJoCo {self.integrator}",
+                      "timestep": self.timestep, "control_period": control_period,
+                      "controller": tracker.controller.name},
+        )

@@ -1,0 +1,55 @@
+"""homatt's tracker in MuJoCo: agreement with homatt's simulator (skipped only without mujoco)."""
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco", reason="mujoco is not installed (pip install homatt[mujoco])")
+
+from homatt import so3  # noqa: E402
+from homatt.experiments import constants as C  # noqa: E402
+from homatt.experiments.paper import paper_controllers  # noqa: E402
+from homatt.integrations.mujoco import MujocoRigidBody, rigid_body_mjcf  # noqa: E402
+from homatt.simulate import simulate  # noqa: E402
+from homatt.tracker import AttitudeTracker  # noqa: E402
+from homatt.trajectories import paper_reference  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def setup():
+    ctrls, design, _ = paper_controllers()
+    return ctrls, design, paper_reference(horizon=5.0)
+
+
+def test_body_frame_torque_and_state_conventions():
+    body = MujocoRigidBody(C.INERTIA)
+    R0 = so3.exp(np.array([0.4, -0.3, 1.0]))
+    body.set_state(R0, np.zeros(3))
+    R, w = body.state()
+    np.testing.assert_allclose(R, R0, atol=1e-15)
+    body.data.ctrl[:] = [0.0, 0.01, 0.0]  # body-frame torque about y
+    mujoco.mj_step(body.model, body.data)
+    _, w = body.state()
+    np.testing.assert_allclose(w, [0.0, 0.01 / C.INERTIA[1, 1] * 1e-3, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["u_hom", "u_1", "u_2"])
+def test_case1_mujoco_agrees_with_homatt(setup, name):
+    """|xi(t)| of MuJoCo and of homatt agree to 1e-9 (absolute) until |xi| < 1e-3; measured ~1e-14."""
+    ctrls, design, ref = setup
+    tr = AttitudeTracker(ctrls[name], C.INERTIA, ref)
+    mj = MujocoRigidBody(C.INERTIA).run(tr, C.R0, C.OMEGA0, 4.0, norm=design.norm)
+    hm = simulate(ctrls[name], C.INERTIA, ref, C.R0, C.OMEGA0, 4.0, norm=design.norm)
+    until = np.flatnonzero(hm.xi_norm < 1e-3)[0]
+    assert np.abs(mj.xi_norm - hm.xi_norm)[:until].max() < 1e-9
+    assert [round(j.time, 6) for j in mj.jumps] == [round(j.time, 6) for j in hm.jumps]
+    if name == "u_hom":
+        assert mj.first_time_below(1e-3) < 4.0
+        assert mj.jumps and mj.jumps[0].norm_after < mj.jumps[0].norm_before
+
+
+def test_mjcf_validation():
+    with pytest.raises(ValueError, match="positive definite"):
+        rigid_body_mjcf(-np.eye(3))
+    with pytest.raises(ValueError, match="timestep"):
+        rigid_body_mjcf(C.INERTIA, timestep=0.01)
+    assert 'gear="0 0 0 1 0 0"' in rigid_body_mjcf(C.INERTIA)
