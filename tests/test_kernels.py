@@ -94,3 +94,22 @@ def test_compiled_batch_simulation_matches_numpy(design, controller, monkeypatch
     np.testing.assert_allclose(a.max_norm_increase, b.max_norm_increase, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(a.jump_count, b.jump_count)
     np.testing.assert_array_equal(a.converged_time, b.converged_time)
+
+
+def test_compiled_switched_lyapunov_monitor_matches_numpy(monkeypatch):
+    """u_fxt monitored with Corollary 2's switched norm (its default), compiled vs NumPy."""
+    fx = design_fixed_time(None, -1 / 3, 12, 6, 0.05)
+    ctrl = FixedTimeController(fx)
+    rng = np.random.default_rng(4)
+    N = 8
+    R0 = so3.exp(rng.normal(size=(N, 3)))
+    w0 = rng.normal(size=(N, 3)) * 4
+    ref = paper_reference(horizon=1.0)
+    fast = simulate_batch(ctrl, C.INERTIA, ref, R0, w0, 0.5, store="summary")
+    monkeypatch.setattr(_kernels, "AVAILABLE", False)
+    slow = simulate_batch(ctrl, C.INERTIA, ref, R0, w0, 0.5, store="summary")
+    assert fast.settings["engine"] == "numba" and slow.settings["engine"] == "numpy"
+    np.testing.assert_allclose(fast.summary.initial_norm, slow.summary.initial_norm, rtol=1e-12)
+    np.testing.assert_allclose(fast.summary.max_norm_increase, slow.summary.max_norm_increase, rtol=0, atol=1e-12)
+    assert np.all(fast.summary.max_norm_increase <= 1e-9)  # Corollary 2: the switched norm decreases
+    np.testing.assert_allclose(fast.summary.final_xi, slow.summary.final_xi, rtol=0, atol=1e-12)

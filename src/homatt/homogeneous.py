@@ -38,6 +38,7 @@ import scipy.linalg
 
 from . import _kernels
 from ._namespace import NUMPY, NUMPY_ERRSTATE, SCALAR
+from .so3 import as_float_array
 
 __all__ = ["Dilation", "HomogeneousNorm", "validate_spd"]
 
@@ -47,12 +48,7 @@ _MAX_ITER = 200
 
 
 def _as_square(M, name: str) -> np.ndarray:
-    if isinstance(M, (str, bytes)):
-        raise TypeError(f"{name} must be a square array of numbers")
-    try:
-        A = np.array(M, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a square array of real numbers: {exc}") from None
+    A = as_float_array(M, name, copy=True)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ValueError(f"{name} must be a non-empty square matrix, got shape {A.shape}")
     if not np.all(np.isfinite(A)):
@@ -352,12 +348,7 @@ class HomogeneousNorm:
 
     # ---------------------------------------------------------------- validation
     def _check(self, x) -> np.ndarray:
-        if isinstance(x, (str, bytes)):
-            raise TypeError("x must be an array of numbers")
-        try:
-            x = np.asarray(x, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise TypeError(f"x must be an array of real numbers: {exc}") from None
+        x = as_float_array(x, "x")
         if x.ndim == 0 or x.shape[-1] != self.n:
             raise ValueError(f"x must have shape (..., {self.n}), got {x.shape}")
         # x.sum() is finite iff no entry is NaN/inf (barring overflow of the sum, checked next)

@@ -12,19 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .so3 import cross, exp, right_jacobian_inv
+from .so3 import as_float_array, cross, exp, right_jacobian_inv
 
 __all__ = ["RigidBody", "validate_inertia", "rkmk4_step"]
 
 
 def validate_inertia(J) -> np.ndarray:
     """Inertia as float64 ``(3, 3)`` or ``(..., 3, 3)``, symmetric positive definite; else ValueError."""
-    if isinstance(J, (str, bytes)):
-        raise TypeError("inertia must be an array of numbers")
-    try:
-        J = np.array(J, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"inertia must be an array of real numbers: {exc}") from None
+    J = as_float_array(J, "inertia", copy=True)
     if J.ndim < 2 or J.shape[-2:] != (3, 3):
         raise ValueError(f"inertia must have shape (3, 3) or (..., 3, 3), got {J.shape}")
     if not np.all(np.isfinite(J)):

@@ -60,14 +60,19 @@ _CANCELLATION_ANGLE = 0.2
 # --------------------------------------------------------------------------------------------
 # validation helpers (public boundary)
 # --------------------------------------------------------------------------------------------
-def validate_vectors(x, name: str = "x", size: int = 3) -> np.ndarray:
-    """Return ``x`` as a float64 array of shape ``(..., size)``; raise on bad shape or NaN/inf."""
+def as_float_array(x, name: str, copy: bool = False) -> np.ndarray:
+    """``x`` as a float64 array, or ``TypeError`` naming ``name`` (strings, objects, complex...)."""
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name} must be an array of numbers, got {type(x).__name__}")
     try:
-        arr = np.asarray(x, dtype=np.float64)
+        return np.array(x, dtype=np.float64) if copy else np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
+
+
+def validate_vectors(x, name: str = "x", size: int = 3) -> np.ndarray:
+    """Return ``x`` as a float64 array of shape ``(..., size)``; raise on bad shape or NaN/inf."""
+    arr = as_float_array(x, name)
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise ValueError(f"{name} must have shape (..., {size}), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -83,12 +88,7 @@ def validate_rotation(R, name: str = "R", tol: float = ROTATION_TOLERANCE) -> np
     Matrices whose defect is between 1e-12 and ``tol`` are replaced by their nearest rotation
     (polar factor, via SVD), so that later products do not accumulate the defect.
     """
-    if isinstance(R, (str, bytes)):
-        raise TypeError(f"{name} must be an array of numbers, got {type(R).__name__}")
-    try:
-        arr = np.asarray(R, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
+    arr = as_float_array(R, name)
     if arr.ndim < 2 or arr.shape[-2:] != (3, 3):
         raise ValueError(f"{name} must have shape (..., 3, 3), got {arr.shape}")
     if arr.ndim == 2 and _kernels.AVAILABLE:  # one matrix: a compiled check (real-time path)
