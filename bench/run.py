@@ -51,7 +51,9 @@ def bench_norm(quick: bool) -> dict:
         norm(x1)
         norm(X[:10])
         res["compiled_single_call_us"] = median_call_time(lambda: norm(x1)) * 1e6
-        res["compiled_batch_norms_per_s"] = n / best_time(lambda: norm(X), 3)
+        # the compiled kernel itself (solve() hands batches above 2^15 vectors to the NumPy kernel)
+        res["compiled_batch_norms_per_s"] = n / best_time(lambda: norm._solve_compiled(X, False), 3)
+        res["default_batch_norms_per_s"] = n / best_time(lambda: norm(X), 3)
         res["compiled_inside_kernel_ns"] = _inside_kernel_ns(norm)
     G, P = d.G_d, d.P
     res["hcs_single_call_us"] = median_call_time(lambda: hcs_hnorm(x1, G, P), calls=300, warmup=5) * 1e6
@@ -60,7 +62,7 @@ def bench_norm(quick: bool) -> dict:
     for x in X[:m]:
         hcs_hnorm(x, G, P)
     res["hcs_batch_norms_per_s"] = m / (time.perf_counter() - t0)
-    best = res.get("compiled_batch_norms_per_s", res["numpy_batch_norms_per_s"])
+    best = res.get("default_batch_norms_per_s", res["numpy_batch_norms_per_s"])
     res["batch_ratio_vs_hcs"] = best / res["hcs_batch_norms_per_s"]
     res["single_ratio_vs_hcs"] = res["hcs_single_call_us"] / res.get("compiled_single_call_us", res["numpy_single_call_us"])
     return res
@@ -226,7 +228,9 @@ def main() -> None:
         row("norm: single call, compiled path [us]", n["compiled_single_call_us"], n["hcs_single_call_us"],
             n["single_ratio_vs_hcs"])
         row("norm: one call inside compiled code [ns]", n["compiled_inside_kernel_ns"])
-        row("norm: batch, compiled, 2 cores [norms/s]", n["compiled_batch_norms_per_s"], n["hcs_batch_norms_per_s"],
+        row("norm: batch, compiled kernel, 2 cores [norms/s]", n["compiled_batch_norms_per_s"],
+            n["hcs_batch_norms_per_s"], n["compiled_batch_norms_per_s"] / n["hcs_batch_norms_per_s"])
+        row("norm: batch, default dispatch [norms/s]", n["default_batch_norms_per_s"], n["hcs_batch_norms_per_s"],
             n["batch_ratio_vs_hcs"])
     row("norm: batch, NumPy path, 2 threads [norms/s]", n["numpy_batch_norms_per_s"], n["hcs_batch_norms_per_s"],
         n["numpy_batch_norms_per_s"] / n["hcs_batch_norms_per_s"])

@@ -271,6 +271,9 @@ def _block_kernel(cols, layout: _BlockLayout, slope_lo: float, slope_hi: float, 
 # the GIL, so chunks run in parallel on a thread pool (HOMATT_NUM_THREADS, default: all cores).
 _CHUNK = 1 << 14
 _POOL = None
+# Above this many vectors the vectorised NumPy kernel on the thread pool beats the compiled
+# per-vector kernel (bench/run.py here: 7.6e6 vs 5.3e6 norms/s at N = 1e6), so it is used.
+_COMPILED_MAX_BATCH = 1 << 15
 
 
 def _thread_count() -> int:
@@ -364,7 +367,7 @@ class HomogeneousNorm:
         ``projection=False`` the third item is None (saves the projection's work).
         """
         lo, hi = self.slope_bounds
-        if self._layout is not None and _kernels.AVAILABLE:
+        if self._layout is not None and _kernels.AVAILABLE and x.size <= _COMPILED_MAX_BATCH * self.n:
             return self._solve_compiled(x, projection)
         if self._layout is not None:
             if x.ndim == 1 or x.size == self.n:
