@@ -204,3 +204,21 @@ def test_negative_noise_amplitude_rejected():
 def test_unknown_perturbation_mode_rejected():
     with pytest.raises(ValueError, match="mode"):
         RatePerturbation(mode="state")
+
+
+def test_per_trajectory_inertia_with_early_stop_matches_single_runs(design, reference):
+    """Different inertias in one batch, with per-trajectory early stop (rows drop out)."""
+    J = np.stack([C.INERTIA, 2 * C.INERTIA, np.diag([0.02, 0.01, 0.03])])
+    R0 = np.stack([np.eye(3), so3.exp(np.array([0.2, 0, 0])), so3.exp(np.array([0, 0.1, 0.3]))])
+    w0 = np.array([[0.0, -1, 0], [0.1, 0, 0], [0, 0, 0.2]])
+    u = HomogeneousController(design)
+    b = simulate_batch(u, J, reference, R0, w0, 3.0, stop_tolerance=1e-2, norm=design.norm)
+    assert len(set(np.round(b.summary.converged_time, 6))) > 1  # they stop at different times
+    for i in range(3):
+        s = simulate_batch(u, J[i], reference, R0[i:i + 1], w0[i:i + 1], 3.0, stop_tolerance=1e-2, norm=design.norm)
+        assert b.summary.converged_time[i] == s.summary.converged_time[0]
+        np.testing.assert_allclose(b.summary.final_xi[i], s.summary.final_xi[0], atol=1e-12)
+    # the summary-only engine (compiled when numba is there) gives the same summaries
+    c = simulate_batch(u, J, reference, R0, w0, 3.0, stop_tolerance=1e-2, norm=design.norm, store="summary")
+    np.testing.assert_array_equal(c.summary.converged_time, b.summary.converged_time)
+    np.testing.assert_allclose(c.summary.final_xi, b.summary.final_xi, atol=1e-12)

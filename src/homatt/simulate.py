@@ -354,6 +354,10 @@ def simulate_batch(
 
     need_attitude = sampling == "stage" or disturbance is not None
     per_body_J = J.ndim == 3
+
+    def Jc(rows):
+        """The torque law's inertia for these rows (None: the tracker's own, shared by all)."""
+        return tracker.inertia[rows] if tracker.inertia.ndim == 3 else None
     stage_weights = (1.0, 2.0, 2.0, 1.0)
 
     def measured(Rs, ws, rows, j):
@@ -424,26 +428,27 @@ def simulate_batch(
             j = k // per_control
             Rm, wm = measured(Ra, wa, rows, j)
             if sampling == "zoh":
-                M_hold[rows] = tracker.torque_unchecked(Rm, wm, R_d[ih], w_d[ih], dw_d[ih]).torque
+                M_hold[rows] = tracker.torque_unchecked(Rm, wm, R_d[ih], w_d[ih], dw_d[ih], Jc(rows)).torque
             noise_now = None if draws is None else draws[rows, j]
         if full and rec_idx[next_rec] == k:
             if sampling == "stage":  # torque at the sample itself
                 Rm0, wm0 = measured(Ra, wa, rows, k // per_control)
-                M_hold[rows] = tracker.torque_unchecked(Rm0, wm0, R_d[ih], w_d[ih], dw_d[ih]).torque
+                M_hold[rows] = tracker.torque_unchecked(Rm0, wm0, R_d[ih], w_d[ih], dw_d[ih], Jc(rows)).torque
             record(next_rec, M_hold)
             next_rec += 1
         Mz = M_hold[rows]
         Ga = gain_acc[rows] if has_acc else None
         Gt = gain_torque[rows] if has_torque else None
 
-        def acceleration(ts, Rs, ws, stage, Mz=Mz, ih=ih, noise_now=noise_now, Ja=Ja, Jia=Jia, Ga=Ga, Gt=Gt):
+        def acceleration(ts, Rs, ws, stage, Mz=Mz, ih=ih, noise_now=noise_now, Ja=Ja, Jia=Jia, Ga=Ga, Gt=Gt,
+                         rows=rows):
             idx = ih + _STAGE_OFFSET[stage]
             if sampling == "stage":
                 if noise_now is None:
                     Rms, wms = Rs, ws
                 else:
                     Rms, wms = exp(noise_now[:, :3]) @ Rs, ws + noise_now[:, 3:]
-                Ms = tracker.torque_unchecked(Rms, wms, R_d[idx], w_d[idx], dw_d[idx]).torque
+                Ms = tracker.torque_unchecked(Rms, wms, R_d[idx], w_d[idx], dw_d[idx], Jc(rows)).torque
             else:
                 Ms = Mz
             applied = Ms

@@ -71,11 +71,14 @@ class AttitudeTracker:
         self._compiled = controller.numba_params() if _kernels.AVAILABLE and self.inertia.shape == (3, 3) else None
         self._limit = np.full(3, np.inf) if self.torque_limit is None else self.torque_limit
 
-    def torque_unchecked(self, R, omega, R_d, omega_d, domega_d) -> TrackerOutput:
+    def torque_unchecked(self, R, omega, R_d, omega_d, domega_d, inertia=None) -> TrackerOutput:
         """The control period without input checks (the simulator's hot path).
 
-        A single state (R of shape (3, 3)) runs one compiled kernel when numba is available."""
-        if self._compiled is not None and np.ndim(R) == 2 and np.ndim(R_d) == 2:
+        ``inertia`` overrides the tracker's J for this call (the simulator passes the rows of a
+        per-trajectory inertia).  A single state (R of shape (3, 3)) runs one compiled kernel
+        when numba is available."""
+        J = self.inertia if inertia is None else inertia
+        if self._compiled is not None and inertia is None and np.ndim(R) == 2 and np.ndim(R_d) == 2:
             M, xi, u = np.empty(3), np.empty(6), np.empty(3)
             _kernels.tracker_torque(
                 np.ascontiguousarray(R, dtype=np.float64), np.ascontiguousarray(omega, dtype=np.float64),
@@ -85,7 +88,7 @@ class AttitudeTracker:
             return TrackerOutput(M, xi, u)
         xi = tracking_error_unchecked(R, omega, R_d, omega_d)
         u = self.controller.evaluate(xi)
-        M = torque_law(u, R_d, omega, omega_d, domega_d, self.inertia)
+        M = torque_law(u, R_d, omega, omega_d, domega_d, J)
         if self.torque_limit is not None:
             M = np.clip(M, -self.torque_limit, self.torque_limit)
         return TrackerOutput(M, xi, u)
