@@ -484,7 +484,7 @@ def simulate_batch(
         if np.any(flipped):
             for b in np.flatnonzero(flipped):
                 i = int(np.arange(N)[rows][b])
-                jumps[i].append(Jump(float(t + dt), xi_prev[b].copy(), xi_new[b].copy(), float(V_prev[b]), float(V_new[b])))
+                jumps[i].append(Jump(float((k + 1) * dt), xi_prev[b].copy(), xi_new[b].copy(), float(V_prev[b]), float(V_new[b])))
                 jump_count[i] += 1
                 if V_prev[b] > 0:
                     max_jump_ratio[i] = max(max_jump_ratio[i], V_new[b] / V_prev[b])
@@ -496,8 +496,8 @@ def simulate_batch(
             done = np.linalg.norm(xi_new, axis=1) < stop_tolerance
             if np.any(done):
                 idx_done = np.arange(N)[rows][done]
-                converged_time[idx_done] = t + dt
-                final_time[idx_done] = t + dt
+                converged_time[idx_done] = (k + 1) * dt  # as the compiled loop: no t + dt rounding drift
+                final_time[idx_done] = (k + 1) * dt
                 active[idx_done] = False
     if progress is not None:
         progress(n_steps, n_steps)
