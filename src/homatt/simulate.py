@@ -98,6 +98,56 @@ def _simulate_compiled(params, R, omega, body, R_d, w_d, dw_d, dt, n_steps, per_
     return BatchSummary(**out)
 
 
+def _full_trajectories(rec, rec_idx, dt, R_d, w_d, jumps, norm, record_every, summary, per_run) -> list:
+    """SimulationResults of a full run; the monitored norm is evaluated here on all recorded
+    samples at once (and at the jumps), and the summaries' norm checks derived from it."""
+    N = rec["xi"].shape[1]
+    if norm is not None:
+        rec["V"] = norm.solve(rec["xi"], projection=False)[1]
+        for i in range(N):
+            for jmp in jumps[i]:
+                jmp_norms = norm.solve(np.stack([jmp.xi_before, jmp.xi_after]), projection=False)[1]
+                object.__setattr__(jmp, "norm_before", float(jmp_norms[0]))
+                object.__setattr__(jmp, "norm_after", float(jmp_norms[1]))
+            if record_every == 1:
+                V_i = rec["V"][:, i]
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    inc = np.where(V_i[:-1] > 0, np.diff(V_i) / V_i[:-1], 0.0)
+                summary.max_norm_increase[i] = float(np.max(inc, initial=0.0))
+                summary.max_jump_ratio[i] = max(
+                    (j.norm_after / j.norm_before for j in jumps[i] if j.norm_before > 0), default=0.0
+                )
+        summary.initial_norm[:] = rec["V"][0]
+    times = rec_idx * dt
+    rd_rec, wd_rec = R_d[2 * rec_idx], w_d[2 * rec_idx]
+    return [
+        SimulationResult(
+            time=times, R=rec["R"][:, i], omega=rec["omega"][:, i], R_d=rd_rec, omega_d=wd_rec,
+            theta_e=rec["xi"][:, i, :3], omega_e=rec["xi"][:, i, 3:], torque=rec["torque"][:, i],
+            homogeneous_norm=rec["V"][:, i], energy_sq=rec["E"][:, i], jumps=jumps[i], settings=per_run[i],
+        )
+        for i in range(N)
+    ]
+
+
+def _disturbance_tables(noises, perturbations, seeds, n_controls):
+    """Noise draws ``(N, n_controls, 6)`` (None if no trajectory is noisy) and the delta_2 gains
+    per trajectory by where they enter (SPEC-NOTES item 10): acceleration, torque ``(N, 3, 3)``."""
+    N = len(noises)
+    draws = None
+    if any(n is not None for n in noises):
+        draws = np.stack([
+            n.draw(s, n_controls) if n is not None else np.zeros((n_controls, 6))
+            for n, s in zip(noises, seeds)
+        ])
+    gain_acc = np.zeros((N, 3, 3))
+    gain_torque = np.zeros((N, 3, 3))
+    for i, p in enumerate(perturbations):
+        if p is not None:
+            (gain_acc if p.mode == "acceleration" else gain_torque)[i] = p.gain
+    return draws, gain_acc, gain_torque
+
+
 def _describe(item):
     if item is None:
         return None
@@ -322,18 +372,7 @@ def simulate_batch(
     half_times = np.arange(2 * n_steps + 1) * (0.5 * dt)
     R_d, w_d, dw_d = reference.evaluate(half_times)
     n_controls = (n_steps + per_control - 1) // per_control + 1
-    draws = None
-    if any(n is not None for n in noises):
-        draws = np.stack([
-            n.draw(s, n_controls) if n is not None else np.zeros((n_controls, 6))
-            for n, s in zip(noises, seeds)
-        ])
-    # delta_2 gains per trajectory, by where they enter (SPEC-NOTES item 10)
-    gain_acc = np.zeros((N, 3, 3))
-    gain_torque = np.zeros((N, 3, 3))
-    for i, p in enumerate(perturbations):
-        if p is not None:
-            (gain_acc if p.mode == "acceleration" else gain_torque)[i] = p.gain
+    draws, gain_acc, gain_torque = _disturbance_tables(noises, perturbations, seeds, n_controls)
     has_acc = bool(np.any(gain_acc))
     has_torque = bool(np.any(gain_torque))
 
@@ -519,34 +558,9 @@ def simulate_batch(
         initial_norm=initial_norm, energy_sq=energy.copy(),
     )
     trajectories = []
-    if full and norm is not None:
-        rec["V"] = norm.solve(rec["xi"], projection=False)[1]
-        for i in range(N):
-            for jmp in jumps[i]:
-                jmp_norms = norm.solve(np.stack([jmp.xi_before, jmp.xi_after]), projection=False)[1]
-                object.__setattr__(jmp, "norm_before", float(jmp_norms[0]))
-                object.__setattr__(jmp, "norm_after", float(jmp_norms[1]))
-            if record_every == 1:
-                V_i = rec["V"][:, i]
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    inc = np.where(V_i[:-1] > 0, np.diff(V_i) / V_i[:-1], 0.0)
-                summary.max_norm_increase[i] = float(np.max(inc, initial=0.0))
-                summary.max_jump_ratio[i] = max(
-                    (j.norm_after / j.norm_before for j in jumps[i] if j.norm_before > 0), default=0.0
-                )
-        summary.initial_norm[:] = rec["V"][0]
     if full:
-        times = np.array(rec_idx) * dt
-        rd_rec = R_d[2 * np.array(rec_idx)]
-        wd_rec = w_d[2 * np.array(rec_idx)]
-        for i in range(N):
-            trajectories.append(
-                SimulationResult(
-                    time=times, R=rec["R"][:, i], omega=rec["omega"][:, i], R_d=rd_rec, omega_d=wd_rec,
-                    theta_e=rec["xi"][:, i, :3], omega_e=rec["xi"][:, i, 3:], torque=rec["torque"][:, i],
-                    homogeneous_norm=rec["V"][:, i], energy_sq=rec["E"][:, i], jumps=jumps[i],
-                    settings=dict(settings, controller=names[i], seed=seeds[i], noise=_describe(noises[i]),
-                                  perturbation=_describe(perturbations[i])),
-                )
-            )
+        per_run = [dict(settings, controller=names[i], seed=seeds[i], noise=_describe(noises[i]),
+                        perturbation=_describe(perturbations[i])) for i in range(N)]
+        trajectories = _full_trajectories(rec, np.array(rec_idx), dt, R_d, w_d, jumps, norm, record_every,
+                                          summary, per_run)
     return BatchResult(summary=summary, trajectories=trajectories, settings=settings)
