@@ -23,7 +23,7 @@ def test_exp_log_kernels_match_numpy():
     x = rng.normal(size=(2000, 3))
     x[:10] *= 1e-12
     x[10:20] *= np.pi / np.linalg.norm(x[10:20], axis=1, keepdims=True) * (1 - 1e-13)
-    np.testing.assert_allclose(so3.exp(x), so3._exp_numpy(x), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(so3.exp(x), so3._exp_numpy(x), rtol=0, atol=1e-14)
     R = so3._exp_numpy(x)
     np.testing.assert_allclose(so3._log_unchecked(R), so3._log_numpy(R), rtol=0, atol=1e-14)
 

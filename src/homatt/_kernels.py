@@ -56,6 +56,9 @@ if AVAILABLE:
 
     @njit(**_opts)
     def _angle(x0, x1, x2):
+        s = x0 * x0 + x1 * x1 + x2 * x2
+        if 1e-290 < s < 1e290:  # no over/underflow of the squares: plain sqrt is exact enough
+            return math.sqrt(s)
         return math.hypot(math.hypot(x0, x1), x2)
 
     @njit(**_opts)
@@ -232,21 +235,21 @@ if AVAILABLE:
         sigma = r0 if r0 > r1 else r1
         l0 = 0.0 if r0 == sigma else lm0 - g0 * sigma
         l1 = 0.0 if r1 == sigma else lm1 - g1 * sigma
-        s0 = 1.0 / m0 if m0 > 0.0 else 0.0
-        s1 = 1.0 / m1 if m1 > 0.0 else 0.0
+        # y holds the block-scaled x until the end (then the projection)
+        for i in range(n):
+            mb = m0 if block_of[i] == 0 else m1
+            y[i] = x[i] / mb if mb > 0.0 else 0.0
         A00 = 0.0
         A01 = 0.0
         A11 = 0.0
         for i in range(n):
             bi = block_of[i]
-            xi_ = x[i] / m0 if bi == 0 else x[i] / m1
-            if xi_ != xi_ or xi_ == 0.0:  # zero block (0/0) or zero entry
+            xi_ = y[i]
+            if xi_ == 0.0:
                 continue
             for j in range(i, n):
                 bj = block_of[j]
-                xj = x[j] / m0 if bj == 0 else x[j] / m1
-                if xj != xj:
-                    continue
+                xj = y[j]
                 c = P[i, j] * xi_ * xj
                 if i != j:
                     c *= 2.0
@@ -305,13 +308,10 @@ if AVAILABLE:
         p1 = m1 ** (1.0 / g1) if m1 > 0.0 else 0.0
         ref_power = p0 if p0 > p1 else p1
         r = ref_power * math.exp(delta) if ref_power < math.inf else math.exp(s)
-        f0 = math.exp(l0 - g0 * delta) * s0 if m0 > 0.0 else 0.0
-        f1 = math.exp(l1 - g1 * delta) * s1 if m1 > 0.0 else 0.0
+        f0 = math.exp(l0 - g0 * delta) if m0 > 0.0 else 0.0
+        f1 = math.exp(l1 - g1 * delta) if m1 > 0.0 else 0.0
         for i in range(n):
-            if block_of[i] == 0:
-                y[i] = x[i] * f0 if m0 > 0.0 else 0.0
-            else:
-                y[i] = x[i] * f1 if m1 > 0.0 else 0.0
+            y[i] *= f0 if block_of[i] == 0 else f1
         return s, r
 
     @njit(**_opts)
