@@ -219,7 +219,7 @@ def main() -> None:
 
     def row(name, value, base=None, ratio=None, fmt="{:14.3g}"):
         b = "" if base is None else fmt.format(base)
-        r = "" if ratio is None else f"{ratio:8.0f}x"
+        r = "" if ratio is None else (f"{ratio:8.0f}x" if ratio >= 10 else f"{ratio:8.2f}x")
         print(f"{name:46s}{fmt.format(value)}{b:>14s}{r:>9s}")
 
     row("norm: single call, NumPy path [us]", n["numpy_single_call_us"], n["hcs_single_call_us"],
