@@ -160,35 +160,9 @@ if AVAILABLE:
 
     # ------------------------------------------------------------------ homogeneous norm
     @njit(**_opts)
-    def _evaluate(delta, ell, g, A, nb, z):
-        F = -math.inf
-        for b in range(nb):
-            e = ell[b] - g[b] * delta
-            if e > F:
-                F = e
-        for b in range(nb):
-            z[b] = math.exp(ell[b] - g[b] * delta - F)
-        q = 0.0
-        dq = 0.0
-        d2q = 0.0
-        for b in range(nb):
-            for bb in range(b, nb):
-                a = A[b, bb]
-                if a == 0.0:
-                    continue
-                term = a * z[b] * z[bb]
-                w = g[b] + g[bb]
-                q += term
-                dq -= w * term
-                d2q += w * w * term
-        slope = dq / q
-        return 2.0 * F + math.log(q), slope, d2q / q - slope * slope
-
-    @njit(**_opts)
     def norm_solve(x, block_of, g, P, slope_lo, slope_hi, y):
-        """(ln ||x||_d, ||x||_d) for a diagonal generator; y <- pi_d(x) (zeros at x = 0)."""
-        nb = g.shape[0]
-        work = np.empty(x.shape[0] + nb * (nb + 4))
+        """(ln ||x||_d, ||x||_d); y <- pi_d(x) (zeros at x = 0)."""
+        work = np.empty(0)
         return norm_solve_work(x, block_of, g, P, slope_lo, slope_hi, y, work, work[0:0])
 
     @njit(**_opts)
@@ -212,7 +186,7 @@ if AVAILABLE:
 
     @njit(**_opts)
     def _norm_solve_2(x, block_of, g, P, slope_lo, slope_hi, y, hint):
-        """Two blocks (the attitude generator): the same algorithm as norm_solve_work, on scalars."""
+        """homogeneous._block_kernel + _safeguarded_newton for two blocks, on scalars."""
         n = x.shape[0]
         g0, g1 = g[0], g[1]
         m0 = 0.0
@@ -316,126 +290,22 @@ if AVAILABLE:
 
     @njit(**_opts)
     def norm_solve_work(x, block_of, g, P, slope_lo, slope_hi, y, work, hint):
-        """:func:`norm_solve` with scratch space ``work`` (size >= n + nb (nb + 4)); same algorithm
-        as homogeneous._block_kernel + _safeguarded_newton.
+        """(ln ||x||_d, ||x||_d), y <- pi_d(x), for a diagonal generator with two distinct weights
+        (the attitude generator; HomogeneousNorm compiles no other layout).
 
         ``hint[0]``, if finite, is a first guess of ``ln ||x||_d`` (e.g. the previous sample's in a
         simulation) and receives the result; the bracket is still proven from the evaluation
-        there, so the hint changes the iteration count, not the root (to 4 ulp)."""
-        n = x.shape[0]
-        nb = g.shape[0]
-        if nb == 2:
-            return _norm_solve_2(x, block_of, g, P, slope_lo, slope_hi, y, hint)
-        m = work[0:nb]
-        logm = work[nb:2 * nb]
-        ell = work[2 * nb:3 * nb]
-        z = work[3 * nb:4 * nb]
-        xs = work[4 * nb:4 * nb + n]
-        A = work[4 * nb + n:4 * nb + n + nb * nb].reshape((nb, nb))
-        for b in range(nb):
-            m[b] = 0.0
-            for bb in range(nb):
-                A[b, bb] = 0.0
-        for i in range(n):
-            v = abs(x[i])
-            if v > m[block_of[i]]:
-                m[block_of[i]] = v
-        for i in range(n):
-            mb = m[block_of[i]]
-            xs[i] = x[i] / mb if mb > 0.0 else 0.0
-        sigma = -math.inf
-        for b in range(nb):
-            logm[b] = math.log(m[b]) if m[b] > 0.0 else -math.inf
-            r = logm[b] / g[b]
-            if r > sigma:
-                sigma = r
-        if sigma == -math.inf:
-            for i in range(n):
-                y[i] = 0.0
-            return -math.inf, 0.0
-        for b in range(nb):
-            r = logm[b] / g[b]
-            ell[b] = 0.0 if r == sigma else logm[b] - g[b] * sigma
-        for i in range(n):
-            bi = block_of[i]
-            xi_ = xs[i]
-            if xi_ == 0.0:
-                continue
-            for j in range(i, n):
-                bj = block_of[j]
-                c = P[i, j] * xi_ * xs[j]
-                if i != j:
-                    c *= 2.0
-                if bj >= bi:
-                    A[bi, bj] += c
-                else:
-                    A[bj, bi] += c
-        delta = -math.inf
-        if hint.shape[0] > 0 and math.isfinite(hint[0]):
-            delta = hint[0] - sigma
-        else:
-            for b in range(nb):
-                if A[b, b] > 0.0:
-                    guess = (2.0 * ell[b] + math.log(A[b, b])) / (2.0 * g[b])
-                    if guess > delta:
-                        delta = guess
-        # safeguarded Halley/Newton (homogeneous._safeguarded_newton)
-        h, dh, d2h = _evaluate(delta, ell, g, A, nb, z)
-        r_near = h / (slope_hi * (1.0 + 1e-9))
-        r_far = h / (slope_lo * (1.0 - 1e-9))
-        lo = delta + min(r_near, r_far)
-        hi = delta + max(r_near, r_far)
-        step_old = math.inf
-        frozen = h == 0.0
-        for _ in range(_MAX_ITER):
-            if frozen:
-                break
-            denom = 2.0 * dh * dh - h * d2h
-            if denom > dh * dh:
-                step = -2.0 * h * dh / denom
-            else:
-                step = -h / dh
-            trial = delta + step
-            if trial < lo or trial > hi or abs(step) > 0.5 * abs(step_old):
-                trial = 0.5 * (lo + hi)
-            step = trial - delta
-            if abs(step) <= _TOL * (1.0 + abs(trial)):
-                frozen = True
-            delta = trial
-            if frozen:
-                break
-            h, dh, d2h = _evaluate(delta, ell, g, A, nb, z)
-            if h == 0.0:
-                break
-            if h > 0.0:
-                lo = delta
-            else:
-                hi = delta
-            step_old = step
-        s = sigma + delta
-        if hint.shape[0] > 0:
-            hint[0] = s
-        ref_power = 0.0
-        for b in range(nb):
-            if m[b] > 0.0:
-                p = m[b] ** (1.0 / g[b])
-                if p > ref_power:
-                    ref_power = p
-        r = ref_power * math.exp(delta) if ref_power < math.inf else math.exp(s)
-        for b in range(nb):
-            z[b] = math.exp(ell[b] - g[b] * delta)
-        for i in range(n):
-            y[i] = xs[i] * z[block_of[i]]
-        return s, r
+        there, so the hint changes the iteration count, not the root (to 4 ulp).  ``work`` is
+        unused (kept for the callers' uniform signature)."""
+        return _norm_solve_2(x, block_of, g, P, slope_lo, slope_hi, y, hint)
 
     @njit(parallel=True, **_opts)
     def norm_solve_batch(X, block_of, g, P, slope_lo, slope_hi, S, Rn, Y):
         n = X.shape[0]
         chunk = 1024
         nchunks = (n + chunk - 1) // chunk
-        nb = g.shape[0]
         for c in prange(nchunks):
-            work = np.empty(X.shape[1] + nb * (nb + 4))
+            work = np.empty(0)
             for k in range(c * chunk, min(n, (c + 1) * chunk)):
                 S[k], Rn[k] = norm_solve_work(X[k], block_of, g, P, slope_lo, slope_hi, Y[k], work, work[0:0])
 
@@ -456,7 +326,7 @@ if AVAILABLE:
     # kind: 0 u_hom, 1 u_fxt, 2 u_1 (Shi), 3 u_2 (linear).  Parameters packed in arrays:
     #   fpar = [mu, mu_outer, alpha, alpha2, jac_transpose]; K (3, 6); kp, kd (3, 3)
     #   norm tables: block_of (6,), g_in/g_out (nb,), P (6, 6), slopes_in/out (2,)
-    WORK = 64  # scratch doubles per trajectory (>= 6 + 6 + nb (nb + 4) + 12)
+    WORK = 64  # scratch doubles per trajectory (controller: 6 + 9, integrator step: 12)
 
     @njit(**_opts)
     def _sig(v, a):

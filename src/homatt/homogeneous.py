@@ -334,8 +334,10 @@ class HomogeneousNorm:
         self._layout = (
             _block_layout(self.dilation.weights, P) if self.dilation.is_diagonal else None
         )
-        self.numba_tables = None  # (block_of, g, P, slopes) for the compiled kernels
-        if self._layout is not None:
+        # (block_of, g, P, slopes) for the compiled kernel, which handles two distinct weights
+        # (the attitude generator diag((1 - mu) I, I), mu != 0); other layouts run on NumPy
+        self.numba_tables = None
+        if self._layout is not None and len(self._layout.blocks) == 2:
             block_of = np.empty(self.n, dtype=np.int64)
             for b, idx in enumerate(self._layout.blocks):
                 block_of[list(idx)] = b
@@ -367,7 +369,8 @@ class HomogeneousNorm:
         ``projection=False`` the third item is None (saves the projection's work).
         """
         lo, hi = self.slope_bounds
-        if self._layout is not None and _kernels.AVAILABLE and x.size <= _COMPILED_MAX_BATCH * self.n:
+        if (self.numba_tables is not None and _kernels.AVAILABLE
+                and x.size <= _COMPILED_MAX_BATCH * self.n):
             return self._solve_compiled(x, projection)
         if self._layout is not None:
             if x.ndim == 1 or x.size == self.n:
