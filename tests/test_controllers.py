@@ -105,7 +105,6 @@ def test_torque_law_gives_domega_e_equal_u(design):
     """Proof of Theorem 3: with M of eq. (att_control), d omega_e/dt = u exactly."""
     rng = np.random.default_rng(6)
     n = 20
-    R = so3.exp(rng.normal(size=(n, 3)))
     R_d = so3.exp(rng.normal(size=(n, 3)))
     w, w_d, dw_d = rng.normal(size=(3, n, 3))
     u = rng.normal(size=(n, 3))

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.optimize
 
 from homatt import design_attitude, design_fixed_time
@@ -66,8 +67,6 @@ def test_paper_printed_rho_and_settling_time_differ_and_why(d):
     # the printed P (0.083 I) barely moves rho
     I3 = np.eye(3)
     P83 = np.block([[I3, 0.05 * I3], [0.05 * I3, 0.083 * I3]])
-    import scipy.linalg
-
     mW = np.block([[1.2 * I3, 0.3 * I3], [0.3 * I3, I3 - 0.1 * I3]])
     num = scipy.linalg.eigh(mW, P83, eigvals_only=True)[0]
     den = scipy.linalg.eigh(P83 @ d.G_d + d.G_d.T @ P83, P83, eigvals_only=True)[-1]

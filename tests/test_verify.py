@@ -1,6 +1,5 @@
 """`homatt verify` on a real dask LocalCluster: checks, outputs, and kill-and-resume determinism."""
 
-import json
 import os
 import signal
 import subprocess

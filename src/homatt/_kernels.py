@@ -19,7 +19,6 @@ import numpy as np
 try:  # pragma: no cover - exercised when numba is installed
     if os.environ.get("HOMATT_DISABLE_NUMBA", "") not in ("", "0"):
         raise ImportError("disabled by HOMATT_DISABLE_NUMBA")
-    import numba
     from numba import njit, prange
 
     AVAILABLE = True

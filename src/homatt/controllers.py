@@ -12,12 +12,11 @@ input; ``controller.evaluate(xi)`` is the unchecked core used in the simulator's
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from . import _kernels
-from .design import AttitudeDesign, FixedTimeDesign, parse_number
+from .design import AttitudeDesign, FixedTimeDesign, gain_matrix, parse_number
 from .homogeneous import HomogeneousNorm
 from .so3 import right_jacobian_inv, validate_vectors
 
@@ -29,20 +28,6 @@ __all__ = [
     "LinearPD",
     "gain_matrix",
 ]
-
-
-def gain_matrix(k, name: str) -> np.ndarray:
-    """A gain as a 3x3 matrix: a positive scalar means ``k I_3``; a matrix must be 3x3 SPD."""
-    arr = np.asarray(k if not isinstance(k, str) else parse_number(k, name), dtype=np.float64)
-    if arr.ndim == 0:
-        if not math.isfinite(float(arr)) or float(arr) <= 0:
-            raise ValueError(f"{name} must be > 0, got {float(arr)}")
-        return float(arr) * np.eye(3)
-    if arr.shape != (3, 3) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be a positive scalar or a finite 3x3 matrix")
-    if np.abs(arr - arr.T).max() > 1e-12 * np.abs(arr).max() or np.linalg.eigvalsh(0.5 * (arr + arr.T))[0] <= 0:
-        raise ValueError(f"{name} must be symmetric positive definite")
-    return arr
 
 
 class Controller:

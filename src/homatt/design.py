@@ -27,7 +27,7 @@ import scipy.linalg
 import scipy.optimize
 
 from .homogeneous import HomogeneousNorm, validate_spd
-from .so3 import right_jacobian_inv
+from .so3 import as_float_array, right_jacobian_inv
 
 __all__ = [
     "AttitudeDesign",
@@ -38,6 +38,7 @@ __all__ = [
     "epsilon_bounds",
     "convergence_rate",
     "parse_number",
+    "gain_matrix",
 ]
 
 
@@ -59,19 +60,20 @@ def parse_number(value, name: str) -> float:
     return out
 
 
-def _gain_matrix(K1) -> np.ndarray:
-    """K_1 as a 3x3 SPD matrix; a scalar k means k I_3."""
-    arr = np.asarray(K1, dtype=np.float64) if not isinstance(K1, str) else None
-    if arr is None:
-        arr = np.asarray(parse_number(K1, "K1"))
+def gain_matrix(k, name: str = "K1") -> np.ndarray:
+    """A gain as a 3x3 symmetric positive definite matrix; a positive scalar k means ``k I_3``.
+
+    Raises ``ValueError`` naming ``name`` (a non-positive scalar, a wrong shape, NaN/inf, a
+    non-symmetric or non-positive-definite matrix)."""
+    arr = np.asarray(parse_number(k, name)) if isinstance(k, str) else as_float_array(k, name)
     if arr.ndim == 0:
-        k = float(arr)
-        if not math.isfinite(k) or k <= 0.0:
-            raise ValueError(f"K1 must be positive definite: scalar K1 = {k} must be > 0")
-        return k * np.eye(3)
+        value = float(arr)
+        if not math.isfinite(value) or value <= 0.0:
+            raise ValueError(f"{name} must be positive definite: scalar {name} = {value} must be > 0")
+        return value * np.eye(3)
     if arr.shape != (3, 3):
-        raise ValueError(f"K1 must be a scalar or a 3x3 matrix, got shape {arr.shape}")
-    return validate_spd(arr, "K1")
+        raise ValueError(f"{name} must be a scalar or a 3x3 matrix, got shape {arr.shape}")
+    return validate_spd(arr, name)
 
 
 def _check_mu(mu, lo_closed: float = -1.0, hi_open: float = 1.0, name: str = "mu") -> float:
@@ -129,7 +131,7 @@ def _jacobian_bound_cached() -> float:
 
 def epsilon_bounds(mu: float, K1, k2: float, c: float | None = None) -> tuple[float, float]:
     """``(eps_mu, eps_tilde)`` of Theorem 3 (eq. (P)); admissible ``eps`` lies in ``(0, min)``."""
-    K1 = _gain_matrix(K1)
+    K1 = gain_matrix(K1)
     c = jacobian_bound() if c is None else float(c)
     lam = float(np.linalg.eigvalsh(K1)[-1])
     eps_mu = 2.0 * math.sqrt(1.0 - mu) / ((2.0 - mu) * math.sqrt(lam))
@@ -158,7 +160,7 @@ def convergence_rate(mu: float, K1, k2: float, eps: float, c: float | None = Non
     ``lambda_max(P^{1/2} G P^{-1/2} + P^{-1/2} G^T P^{1/2})`` are the extreme eigenvalues of the
     symmetric pencils ``(-W, P)`` and ``(P G + G^T P, P)`` (same spectra, no matrix square roots).
     """
-    K1 = _gain_matrix(K1)
+    K1 = gain_matrix(K1)
     c = jacobian_bound() if c is None else float(c)
     P = _lyapunov_matrix(K1, eps)
     G = _generator(mu)
@@ -301,7 +303,7 @@ def design_attitude(mu, K1, k2, epsilon=None) -> AttitudeDesign:
     Raises ``ValueError`` naming the violated condition.
     """
     mu = _check_mu(mu)
-    K1m = _gain_matrix(K1)
+    K1m = gain_matrix(K1)
     k2 = _check_k2(k2)
     c = jacobian_bound()
     eps_mu, eps_tilde = epsilon_bounds(mu, K1m, k2, c)
@@ -403,7 +405,7 @@ def design_fixed_time(mu1=None, mu2=-1.0 / 3.0, K1=12.0, k2=6.0, epsilon=None) -
     mu1 = parse_number(mu1, "mu1")
     if not (0.0 < mu1 < 1.0):
         raise ValueError(f"mu1 must lie in (0, 1), got {mu1:g} (Corollary 2)")
-    K1m = _gain_matrix(K1)
+    K1m = gain_matrix(K1)
     k2 = _check_k2(k2)
     c = jacobian_bound()
     e1, et = epsilon_bounds(mu1, K1m, k2, c)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .so3 import as_float_array, cross, exp, right_jacobian_inv
 
-__all__ = ["RigidBody", "validate_inertia", "rkmk4_step"]
+__all__ = ["RigidBody", "validate_inertia", "rkmk4_step", "euler_acceleration"]
 
 
 def validate_inertia(J) -> np.ndarray:
@@ -41,8 +41,13 @@ class RigidBody:
 
     def angular_acceleration(self, omega: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """``J^{-1} (M - omega x J omega)``, batched."""
-        Jw = np.einsum("...ij,...j->...i", self.inertia, omega)
-        return np.einsum("...ij,...j->...i", self.inertia_inv, torque - cross(omega, Jw))
+        return euler_acceleration(self.inertia, self.inertia_inv, omega, torque)
+
+
+def euler_acceleration(J, J_inv, omega, torque) -> np.ndarray:
+    """Euler's equation (dyn2): ``J^{-1} (M - omega x J omega)``; J, J_inv ``(3, 3)`` or batched."""
+    Jw = np.einsum("...ij,...j->...i", J, omega)
+    return np.einsum("...ij,...j->...i", J_inv, torque - cross(omega, Jw))
 
 
 def rkmk4_step(R, omega, t, h, acceleration, need_attitude: bool = True):

@@ -24,9 +24,9 @@ from . import _kernels
 from .controllers import Controller
 from .disturbances import MeasurementNoise, RatePerturbation, TorqueDisturbance
 from .homogeneous import HomogeneousNorm
-from .plant import RigidBody, rkmk4_step, validate_inertia
+from .plant import RigidBody, euler_acceleration, rkmk4_step, validate_inertia
 from .results import BatchResult, BatchSummary, Jump, SimulationResult
-from .so3 import cross, exp, validate_rotation, validate_vectors
+from .so3 import exp, validate_rotation, validate_vectors
 from .tracker import AttitudeTracker
 from .tracking_error import log_sign_flipped, tracking_error_unchecked
 
@@ -495,8 +495,7 @@ def simulate_batch(
                 applied = applied + np.einsum("nij,nj->ni", Gt, ws)
             if disturbance is not None:
                 applied = applied + np.asarray(disturbance.function(ts, Rs, ws), dtype=np.float64)
-            Jw = np.einsum("...ij,...j->...i", Ja, ws)
-            acc = np.einsum("...ij,...j->...i", Jia, applied - cross(ws, Jw))
+            acc = euler_acceleration(Ja, Jia, ws, applied)
             if Ga is not None:
                 # delta_2 adds gain @ omega to d omega_e/dt = R_d (... + d omega/dt): body frame R_d^T
                 acc = acc + np.einsum("ji,nj->ni", R_d[idx], np.einsum("nij,nj->ni", Ga, ws))
