@@ -1,7 +1,7 @@
 """Array namespaces that let one kernel run on NumPy arrays and on plain Python floats.
 
 The homogeneous-norm solver is written once against a tiny namespace (``exp``, ``log``,
-``where``, ``maximum``, ``minimum``, ``abs``, ``all``, ``absmax``, ``maxof``).  With :data:`NUMPY` it is vectorised over a
+``where``, ``maximum``, ``minimum``, ``abs``, ``all``, ``any``, ``absmax``, ``maxof``).  With :data:`NUMPY` it is vectorised over a
 batch; with :data:`SCALAR` the very same code runs on Python floats, which is ~10x faster than
 NumPy for a single 6-vector (each NumPy call costs ~1 us of overhead, a ``math`` call ~50 ns).
 """
@@ -48,6 +48,8 @@ class _Scalar:
     def all(v) -> bool:
         return bool(v)
 
+    any = all
+
     @staticmethod
     def absmax(values):
         return max(map(abs, values))
@@ -65,6 +67,7 @@ class _Numpy:
     minimum = staticmethod(np.minimum)
     abs = staticmethod(np.abs)
     all = staticmethod(np.all)
+    any = staticmethod(np.any)
 
     # log(0) = -inf and power overflow = inf are wanted: callers run kernels inside
     # ``np.errstate(divide="ignore", over="ignore")`` (see NUMPY_ERRSTATE).

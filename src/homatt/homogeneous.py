@@ -232,7 +232,7 @@ def _block_kernel(cols, layout: _BlockLayout, slope_lo: float, slope_hi: float, 
         for i, j, c in triples:
             a = a + c * scaled[i] * scaled[j]
         coefs.append(a)
-    if xp.all(zero) if xp is SCALAR else np.any(zero):
+    if xp.any(zero):
         # x = 0: solve a dummy problem (a_00 = 1, ell = 0); the result is overridden below
         ell[0] = xp.where(zero, 0.0, ell[0])
         coefs[0] = xp.where(zero, 1.0, coefs[0])
@@ -271,6 +271,7 @@ def _block_kernel(cols, layout: _BlockLayout, slope_lo: float, slope_hi: float, 
 # the GIL, so chunks run in parallel on a thread pool (HOMATT_NUM_THREADS, default: all cores).
 _CHUNK = 1 << 14
 _POOL = None
+_POOL_SIZE = [0]
 # Above this many vectors the vectorised NumPy kernel on the thread pool beats the compiled
 # per-vector kernel (bench/run.py here: 7.6e6 vs 5.3e6 norms/s at N = 1e6), so it is used.
 _COMPILED_MAX_BATCH = 1 << 15
@@ -293,8 +294,9 @@ def _run_chunked(run, count: int) -> None:
         for a, b in bounds:
             run(a, b)
         return
-    if _POOL is None or _POOL._max_workers != threads:
+    if _POOL is None or _POOL_SIZE[0] != threads:
         _POOL = concurrent.futures.ThreadPoolExecutor(threads, thread_name_prefix="homatt")
+        _POOL_SIZE[0] = threads
     for future in [_POOL.submit(run, a, b) for a, b in bounds]:
         future.result()
 

@@ -191,9 +191,6 @@ class BatchSummary:
     initial_norm: np.ndarray
     energy_sq: np.ndarray
 
-    def to_dict(self) -> dict:
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
-
 
 @dataclass
 class BatchResult:
