@@ -4,19 +4,51 @@ import numpy as np
 import pytest
 import scipy.integrate
 
+from typing import NamedTuple
+
 from homatt import so3
+import numba
+from homatt.controllers.base import CONTROL_LAWS, Controller
 from homatt.experiments import constants as C
-from homatt.plant import RigidBody, rkmk4_step, validate_inertia
+from homatt.plant import RigidBody, validate_inertia
+from homatt.simulate import simulate
 from homatt.trajectories import ConstantAttitude, FunctionReference, IntegratedReference, paper_reference
 
 
+class _FreeRecord(NamedTuple):
+    J: np.ndarray
+    J_inv: np.ndarray
+
+
+@CONTROL_LAWS.register(_FreeRecord)
+@numba.njit
+def _free_law(p, xi, u, memory):  # a plain numba function (it may allocate)
+    # with R_d = I and omega_d = 0, omega_e = omega: u = -J^{-1}(omega x J omega) makes the torque of
+    # eq. (att_control) zero, so the engine integrates the torque-free body
+    w = xi[3:6]
+    Jw = p.J @ w
+    c = np.array([w[1] * Jw[2] - w[2] * Jw[1], w[2] * Jw[0] - w[0] * Jw[2], w[0] * Jw[1] - w[1] * Jw[0]])
+    for a in range(3):
+        u[a] = -(p.J_inv[a, 0] * c[0] + p.J_inv[a, 1] * c[1] + p.J_inv[a, 2] * c[2])
+    return np.nan
+
+
+class TorqueFree(Controller):
+    """A controller written outside homatt: its record and compiled law are all it takes."""
+
+    name = "torque-free"
+
+    def __init__(self, J):
+        self._record = _FreeRecord(np.array(J), np.linalg.inv(J))
+
+    def record(self):
+        return self._record
+
+
 def free_body_run(h, T, J=C.INERTIA, w0=(1.0, -3.0, 2.0)):
-    body = RigidBody(J)
-    R, w = np.eye(3), np.array(w0, float)
-    zero = np.zeros(3)
-    for k in range(int(round(T / h))):
-        R, w, _ = rkmk4_step(R, w, k * h, h, lambda t, Rs, ws, st: (body.angular_acceleration(ws, zero), None), False)
-    return R, w
+    r = simulate(TorqueFree(J), J, ConstantAttitude(), np.eye(3), np.array(w0, float), T, dt=h, norm=None)
+    assert np.abs(r.torque).max() < 1e-15  # the engine saw (to rounding) no torque
+    return r.R[-1], r.omega[-1]
 
 
 def test_rkmk4_is_fourth_order():

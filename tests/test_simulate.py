@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from homatt import design_attitude, design_fixed_time, so3
-from homatt.controllers import Controller, FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
+from homatt.controllers import FixedTimeController, HomogeneousController, LinearPD, PythonController, ShiFiniteTime
 from homatt.disturbances import MeasurementNoise, RatePerturbation, TorqueDisturbance
 from homatt.experiments import constants as C
 from homatt.results import SimulationResult
@@ -160,16 +160,10 @@ def test_result_methods_roundtrip(tmp_path, case1_hom):
     assert r.settling_time(1e-9) == float("inf")
 
 
-class _Exploding(Controller):
-    name = "explode"
-
-    def evaluate(self, xi):
-        return np.full(np.shape(xi)[:-1] + (3,), 1e300) * np.exp(np.linalg.norm(xi, axis=-1, keepdims=True) * 1e3)
-
-
 def test_divergence_is_reported_not_nan(reference):
+    exploding = PythonController(lambda xi: np.full(3, 1e300) * np.exp(np.linalg.norm(xi) * 1e3), "explode")
     with pytest.raises(SimulationDivergedError, match="t = "):
-        simulate(_Exploding(), C.INERTIA, reference, C.R0, C.OMEGA0, 1.0)
+        simulate(exploding, C.INERTIA, reference, C.R0, C.OMEGA0, 1.0)
 
 
 @pytest.mark.parametrize(

@@ -112,18 +112,17 @@ def test_right_jacobian_inv_finite_and_accurate_on_closed_ball():
     # reference: inverse of J_r computed by numpy
     np.testing.assert_allclose(Ji, np.linalg.inv(so3.right_jacobian(x)), atol=1e-13)
     # coefficient at pi is 1/pi^2 exactly in exact arithmetic
-    c = so3._jr_inv_coefficient(np.array([np.pi]))[0]
+    c = so3.jr_inv_coefficient(np.pi)
     assert abs(c - 1 / np.pi**2) < 1e-16
 
 
 def test_right_jacobian_series_branch_is_continuous():
     for edge, fs in [
-        (so3._SMALL_ANGLE, (so3._sinc,)),
-        (so3._CANCELLATION_ANGLE, (so3._t_minus_sin_over_t3, so3._jr_inv_coefficient)),
+        (so3.SMALL_ANGLE, (so3.sinc,)),
+        (so3.CANCELLATION_ANGLE, (so3.t_minus_sin_over_t3, so3.jr_inv_coefficient)),
     ]:
-        t = np.array([edge * (1 - 1e-12), edge * (1 + 1e-12)])
         for f in fs:
-            a, b = f(t)
+            a, b = f(edge * (1 - 1e-12)), f(edge * (1 + 1e-12))
             assert abs(a - b) < 1e-13 * abs(a)
 
 

@@ -3,28 +3,84 @@
 Implements Zhou, Polyakov, Zheng, "Generalized Homogeneous Rigid-Body Attitude Control":
 SO(3) maps (:mod:`homatt.so3`), dilations and the canonical homogeneous norm
 (:mod:`homatt.homogeneous`), the Theorem 3 / Corollary 2 design (:mod:`homatt.design`), the
-controllers and the real-time tracker (:mod:`homatt.controllers`), the plant, references and
-simulator (:mod:`homatt.plant`, :mod:`homatt.trajectories`, :mod:`homatt.simulate`).
+controllers (:mod:`homatt.controllers`) and the real-time tracker (:mod:`homatt.tracker`), the
+plant, references, sensor, disturbances and integrators, and one compiled closed-loop engine
+(:mod:`homatt.engine`) behind :func:`simulate`, :func:`simulate_batch` and :func:`solve`.
 
 Conventions: R maps body to inertial frame, omega is the body angular velocity,
 ``R_e = R R_d^T = Exp(theta_e)`` with ``|theta_e| <= pi``, ``omega_e = R_d (omega - omega_d)``,
 ``xi = [theta_e; omega_e]``; SI units, float64; arrays carry leading batch dimensions.
 """
 
-from . import so3
-from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
-from .homogeneous import Dilation, HomogeneousNorm
-from .tracking_error import tracking_error
+from importlib.metadata import PackageNotFoundError, version
 
-__version__ = "0.1.0"
+from . import so3
+from ._jit import get_num_threads, set_num_threads
+from .controllers import (Controller, FixedTimeController, HomogeneousController, LinearPD, PythonController,
+                          ShiFiniteTime)
+from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
+from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+from .homogeneous import Dilation, HomogeneousNorm, SwitchedNorm
+from .integrators import LIE_EULER, RKMK4, ExplicitRKMK
+from .plant import RigidBody
+from .results import BatchResult, BatchSummary, SimulationResult
+from .sensors import MeasurementNoise
+from .simulate import SaveAt, SimulationDivergedError, simulate, simulate_batch, solve
+from .tracker import AttitudeTracker, torque_law
+from .tracking_error import tracking_error
+from .trajectories import ConstantAttitude, FunctionReference, IntegratedReference, PolynomialRate, paper_reference
+
+try:
+    __version__ = version("homatt")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
+    __version__ = "0.2.0"
 
 __all__ = [
+    # math
     "so3",
     "Dilation",
     "HomogeneousNorm",
+    "SwitchedNorm",
+    # design
     "AttitudeDesign",
     "FixedTimeDesign",
     "design_attitude",
     "design_fixed_time",
+    # controllers and tracker
+    "Controller",
+    "HomogeneousController",
+    "FixedTimeController",
+    "ShiFiniteTime",
+    "LinearPD",
+    "PythonController",
+    "AttitudeTracker",
+    "torque_law",
     "tracking_error",
+    # the world around the controller
+    "RigidBody",
+    "ConstantAttitude",
+    "IntegratedReference",
+    "PolynomialRate",
+    "FunctionReference",
+    "paper_reference",
+    "MeasurementNoise",
+    "RatePerturbation",
+    "ConstantTorque",
+    "RandomTorque",
+    "TorqueDisturbance",
+    # simulation
+    "ExplicitRKMK",
+    "RKMK4",
+    "LIE_EULER",
+    "SaveAt",
+    "solve",
+    "simulate",
+    "simulate_batch",
+    "SimulationResult",
+    "BatchResult",
+    "BatchSummary",
+    "SimulationDivergedError",
+    # threads
+    "get_num_threads",
+    "set_num_threads",
 ]

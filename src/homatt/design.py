@@ -10,10 +10,10 @@ Theorem 3 (paper Section 4.3): for ``mu in [-1, 1)``, ``K = [-K_1, -k_2 I_3]`` w
   ``eps_mu = 2 (1 - mu)^{1/2} / ((2 - mu) lambda_max(K_1)^{1/2})`` and
   ``eps_tilde = 4 k_2 / (2 c lambda_max(K_1) + k_2^2)``,
   ``c = max_{|theta| <= pi} lambda_max(J_r^{-1}(theta) + J_r^{-T}(theta))``;
-* ``rho_tilde`` of eq. (tilde_rho) (with ``K_2 = k_2 I_3``, SPEC-NOTES item 4): the ratio of the
+* ``rho_tilde`` of eq. (tilde_rho) (with ``K_2 = k_2 I_3``, ``docs/interpretation.md`` item 4): the ratio of the
   smallest eigenvalue of the pencil ``(-W, P)`` to the largest of ``(P G_d + G_d^T P, P)``, where
   ``-W = [[2 eps K_1, eps k_2 I], [eps k_2 I, 2 k_2 K_1^{-1} - eps c I]]``;
-* settling time ``||xi(0)||_d^{-mu} / (-mu rho_tilde)`` for ``mu < 0`` (SPEC-NOTES item 6).
+* settling time ``||xi(0)||_d^{-mu} / (-mu rho_tilde)`` for ``mu < 0`` (``docs/interpretation.md`` item 6).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from .homogeneous import HomogeneousNorm, validate_spd
+from .homogeneous import HomogeneousNorm, SwitchedNorm, validate_spd
 from .so3 import as_float_array, right_jacobian_inv
 
 __all__ = [
@@ -327,29 +327,6 @@ def design_attitude(mu, K1, k2, epsilon=None) -> AttitudeDesign:
     )
 
 
-class SwitchedNorm:
-    """Lyapunov function of Corollary 2: ``||xi||_{d1}`` where ``xi^T P xi >= 1``, ``||xi||_{d2}``
-    inside.  Both equal 1 on ``xi^T P xi = 1``, so it is continuous; it is what u_fxt decreases."""
-
-    def __init__(self, inner: HomogeneousNorm, outer: HomogeneousNorm):
-        if not np.array_equal(inner.P, outer.P):
-            raise ValueError("the two norms of Corollary 2 share P")
-        self.inner, self.outer, self.P = inner, outer, inner.P
-        self.numba_tables = inner.numba_tables
-        self.numba_outer = None if outer.numba_tables is None else (outer.numba_tables[1], outer.numba_tables[3])
-
-    def solve(self, x, projection: bool = False):
-        x = np.asarray(x, dtype=np.float64)
-        outside = np.einsum("...i,ij,...j->...", x, self.P, x) >= 1.0
-        s_i, r_i, y_i = self.inner.solve(x, projection)
-        s_o, r_o, y_o = self.outer.solve(x, projection)
-        y = np.where(outside[..., None], y_o, y_i) if projection else None
-        return np.where(outside, s_o, s_i), np.where(outside, r_o, r_i), y
-
-    def __call__(self, x):
-        return self.solve(x)[1]
-
-
 @dataclass(frozen=True)
 class FixedTimeDesign:
     """Corollary 2: two homogeneous controllers sharing ``P``, switched on ``xi^T P xi = 1``.
@@ -393,7 +370,7 @@ class FixedTimeDesign:
 def design_fixed_time(mu1=None, mu2=-1.0 / 3.0, K1=12.0, k2=6.0, epsilon=None) -> FixedTimeDesign:
     """Design the fixed-time switched controller of Corollary 2.
 
-    ``-1 <= mu2 < 0 < mu1 < 1``.  The paper does not give ``mu1`` (SPEC-NOTES item 7):
+    ``-1 <= mu2 < 0 < mu1 < 1``.  The paper does not give ``mu1`` (``docs/interpretation.md`` item 7):
     ``mu1=None`` takes ``mu1 = -mu2`` (the same speed-up far from the origin as the slow-down
     near it), clipped to ``< 1``.  ``epsilon`` must lie in
     ``(0, min(eps_mu1, eps_mu2, eps_tilde))``; ``None`` picks the one that minimises the

@@ -8,50 +8,47 @@ projector on the unit sphere is ``pi_d(x) = d(-ln||x||_d) x``.
 
 Solver
 ------
-``h(s) = ln ||d(-s) x||_P^2`` is strictly decreasing with ``-h'(s)`` in
-``[lambda_min, lambda_max]`` of the pencil ``(P G + G^T P, P)``.  One evaluation at a first
-guess ``s0`` therefore gives a *proven* bracket of the root, ``s0 + h(s0) / [lambda_max,
-lambda_min]``; a safeguarded Newton iteration (bisection whenever a Newton step leaves the
-bracket or fails to halve the previous step, as in ``rtsafe``) converges in 3-6 steps and never
-more than ``_MAX_ITER`` (enough bisections to shrink any bracket to machine precision).
+``h(s) = ln ||d(-s) x||_P^2`` is strictly decreasing with ``-h'(s)`` in ``[lambda_min,
+lambda_max]`` of the pencil ``(P G + G^T P, P)``.  One evaluation at a first guess ``s0``
+therefore gives a *proven* bracket of the root, ``s0 + h(s0) / [lambda_max, lambda_min]``; a
+safeguarded Halley/Newton iteration (bisection whenever a step leaves the bracket or fails to
+halve the previous step, as in ``rtsafe``) converges in 1-6 steps and never takes more than
+``MAX_ITER`` (enough bisections to shrink any bracket to machine precision).
 
-Everything is done in log space, so there is no overflow or underflow for ``|x|`` anywhere in
-float64: for a generator that is diagonal (the attitude case ``G_d = diag((1-mu) I_3, I_3)``
-and every weighted dilation) each block ``b`` is scaled by its own ``m_b = max|x_b|`` and the
-root is written ``s = sigma + delta`` with ``sigma = max_b ln(m_b)/g_b``, so that Newton solves
-for an O(1) ``delta``.  A general (non-diagonal) generator uses ``scipy.linalg.expm`` inside the
-same Newton driver and is limited to ``|s| * max Re eig(G) < ~700``.
-
-For a single vector (``x.ndim == 1``) with a diagonal generator the same kernel runs on Python
-floats (see :mod:`homatt._namespace`), which keeps a call near 10 microseconds.
+For a diagonal generator (the attitude generator ``G_d = diag((1 - mu) I_3, I_3)`` and every
+weighted dilation) the solver is the compiled :func:`norm_solve`, in log space: each block ``b`` of
+equal weights is scaled by its own ``m_b = max|x_b|`` and the root is written ``s = sigma + delta``
+with ``sigma = max_b ln(m_b)/g_b``, so Newton solves for an O(1) ``delta`` and nothing overflows or
+underflows for any ``|x|`` in float64.  A non-diagonal generator has no compiled solver (numba has
+no matrix exponential): the same safeguarded iteration runs in NumPy with ``scipy.linalg.expm``
+and is limited to ``|s| * max Re eig(G) < ~700``.
 """
 
 from __future__ import annotations
 
-import concurrent.futures
 import math
-import os
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 
-from . import _kernels
-from ._namespace import NUMPY, NUMPY_ERRSTATE, SCALAR
+from ._jit import jit, run_chunked
 from .so3 import as_float_array
 
-__all__ = ["Dilation", "HomogeneousNorm", "validate_spd"]
+__all__ = ["Dilation", "HomogeneousNorm", "SwitchedNorm", "NormTables", "LyapunovRecord",
+           "validate_spd", "norm_solve", "lyapunov_value", "norm_work_size"]
 
-_EPS = np.finfo(np.float64).eps
-_TOL = 4.0 * _EPS
-_MAX_ITER = 200
+_EPS = float(np.finfo(np.float64).eps)
+TOLERANCE = 4.0 * _EPS
+MAX_ITER = 200
+_CHUNK = 1 << 14
 
 
 def _as_square(M, name: str) -> np.ndarray:
     A = as_float_array(M, name, copy=True)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ValueError(f"{name} must be a non-empty square matrix, got shape {A.shape}")
-    if not np.all(np.isfinite(A)):
+    if not np.isfinite(A).all():
         raise ValueError(f"{name} contains NaN or inf")
     return A
 
@@ -65,17 +62,14 @@ def validate_spd(M, name: str = "P") -> np.ndarray:
     A = 0.5 * (A + A.T)
     lam = np.linalg.eigvalsh(A)
     if lam[0] <= 0.0:
-        raise ValueError(
-            f"{name} must be positive definite (smallest eigenvalue {lam[0]:.6g} <= 0)"
-        )
+        raise ValueError(f"{name} must be positive definite (smallest eigenvalue {lam[0]:.6g} <= 0)")
     return A
 
 
 class Dilation:
     """Linear dilation ``d(s) = expm(s G)`` (paper eq. (dilation)); ``G`` must be anti-Hurwitz.
 
-    A diagonal ``G`` (weighted dilation; block-scalar generators such as
-    ``G_d = diag((1 - mu) I_3, I_3)``) takes an exact fast path ``d(s) = diag(e^{g_i s})``.
+    A diagonal ``G`` (weighted dilation) takes the exact path ``d(s) = diag(e^{g_i s})``.
     """
 
     def __init__(self, generator):
@@ -89,8 +83,7 @@ class Dilation:
         self.generator = G
         self.generator.setflags(write=False)
         self.n = G.shape[0]
-        off = G - np.diag(np.diag(G))
-        self.is_diagonal = bool(np.all(off == 0.0))
+        self.is_diagonal = bool(np.all(G - np.diag(np.diag(G)) == 0.0))
         self.weights = np.diag(G).copy() if self.is_diagonal else None
 
     def __repr__(self) -> str:
@@ -107,11 +100,20 @@ class Dilation:
         return scipy.linalg.expm(s[..., None, None] * self.generator)
 
     def apply(self, s, x) -> np.ndarray:
-        """``d(s) x``, broadcasting ``s (...)`` against ``x (..., n)``."""
+        """``d(s) x``, broadcasting ``s (...)`` against ``x (..., n)``.
+
+        For a diagonal generator the factors ``e^{g_i s}`` are formed as ``exp(g_i s)`` and
+        products that overflow only in the intermediate (tiny x, huge s) are kept representable
+        by scaling ``x`` first."""
         s = np.asarray(s, dtype=np.float64)
         x = np.asarray(x, dtype=np.float64)
         if self.is_diagonal:
-            return x * np.exp(s[..., None] * self.weights)
+            with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+                e = s[..., None] * self.weights
+                f = np.exp(e)
+                # where e^{g s} alone over- or underflows, combine in log space
+                logs = np.where(x == 0.0, 0.0, np.sign(x) * np.exp(np.log(np.abs(x)) + e))
+                return np.where((f > 0.0) & np.isfinite(f), x * f, logs)
         return np.einsum("...ij,...j->...i", self.matrix(s), x)
 
     def is_monotone(self, P) -> bool:
@@ -126,179 +128,221 @@ class Dilation:
         return bool(np.linalg.eigvalsh(0.5 * (M + M.T))[0] > 0.0)
 
 
-@dataclass(frozen=True)
-class _BlockLayout:
-    """Structure of a diagonal generator: blocks of equal weights and the terms of q(s)."""
+# ============================================================================== records
+class NormTables(NamedTuple):
+    """What the compiled solver needs of a canonical norm with a diagonal generator.
 
-    blocks: tuple  # tuple of index tuples
-    weights: tuple  # weight g_b of each block
-    terms: tuple  # (b, b', ((i, j, coef), ...)) for b <= b'
+    ``block_of[i]``: block of coordinate i (blocks: coordinates of equal weight),
+    ``weights[b]``: weight ``g_b`` of block b, ``P``, and the slope bounds of ``h(s)``."""
+
+    block_of: np.ndarray
+    weights: np.ndarray
+    P: np.ndarray
+    slope_lo: float
+    slope_hi: float
 
 
-def _block_layout(weights: np.ndarray, P: np.ndarray) -> _BlockLayout:
-    values = []
+class LyapunovRecord(NamedTuple):
+    """A Lyapunov function the engine monitors: a canonical norm, or Corollary 2's switched
+    norm (``outer`` where ``x^T P x >= 1``, ``inner`` inside)."""
+
+    inner: NormTables
+    outer: NormTables
+    switched: bool
+
+
+def norm_work_size(tables: NormTables) -> int:
+    """Length of the ``work`` array :func:`norm_solve` needs (``work[0]`` is the hint)."""
+    nb = len(tables.weights)
+    return 1 + 3 * nb + nb * nb
+
+
+# ======================================================================= compiled solver
+@jit
+def _evaluate(delta, ell, z, A, g, nb):
+    """``(h, h', h'')`` at ``delta`` of ``h = ln sum_{b <= b'} A_bb' e^{ell_b + ell_b' - (g_b + g_b') delta}``."""
+    F = -math.inf
+    for b in range(nb):
+        e = ell[b] - g[b] * delta
+        z[b] = e
+        if e > F:
+            F = e
+    for b in range(nb):
+        z[b] = math.exp(z[b] - F)
+    q = 0.0
+    dq = 0.0
+    d2q = 0.0
+    for b in range(nb):
+        for c in range(b, nb):
+            a = A[b * nb + c]
+            if a != 0.0:
+                w = g[b] + g[c]
+                term = a * z[b] * z[c]
+                q += term
+                dq -= w * term
+                d2q += w * w * term
+    slope = dq / q
+    return 2.0 * F + math.log(q), slope, d2q / q - slope * slope
+
+
+@jit
+def norm_solve(T, x, y, work):
+    """Canonical homogeneous norm of ``x`` for a diagonal generator (tables ``T``).
+
+    Returns ``(ln ||x||_d, ||x||_d)`` and writes ``y <- pi_d(x)`` (zeros at ``x = 0``, where the
+    result is ``(-inf, 0)``).  ``work`` (length :func:`norm_work_size`): ``work[0]``, if finite,
+    is a first guess of ``ln ||x||_d`` (a simulation passes the previous sample's) and receives
+    the result; the bracket is proven from the evaluation there, so the hint changes the
+    iteration count, not the root (to 4 ulp).
+    """
+    n = x.shape[0]
+    g = T.weights
+    nb = g.shape[0]
+    m = work[1:1 + nb]
+    ell = work[1 + nb:1 + 2 * nb]
+    z = work[1 + 2 * nb:1 + 3 * nb]
+    A = work[1 + 3 * nb:1 + 3 * nb + nb * nb]
+    for b in range(nb):
+        m[b] = 0.0
+    for i in range(n):
+        v = abs(x[i])
+        b = T.block_of[i]
+        if v > m[b]:
+            m[b] = v
+    sigma = -math.inf
+    for b in range(nb):
+        if m[b] > 0.0:
+            ell[b] = math.log(m[b])
+            r = ell[b] / g[b]
+            if r > sigma:
+                sigma = r
+        else:
+            ell[b] = -math.inf
+    if sigma == -math.inf:
+        for i in range(n):
+            y[i] = 0.0
+        return -math.inf, 0.0
+    for b in range(nb):  # the block that attains sigma gets ell_b = 0 exactly
+        if m[b] > 0.0:
+            ell[b] = 0.0 if ell[b] / g[b] == sigma else ell[b] - g[b] * sigma
+    # y holds the block-scaled x until the end; A_bb' are the coefficients of q in those
+    for i in range(n):
+        mb = m[T.block_of[i]]
+        y[i] = x[i] / mb if mb > 0.0 else 0.0
+    for k in range(nb * nb):
+        A[k] = 0.0
+    for i in range(n):
+        yi = y[i]
+        if yi == 0.0:
+            continue
+        bi = T.block_of[i]
+        for j in range(i, n):
+            c = T.P[i, j] * yi * y[j]
+            if i != j:
+                c *= 2.0
+            bj = T.block_of[j]
+            if bi <= bj:
+                A[bi * nb + bj] += c
+            else:
+                A[bj * nb + bi] += c
+    if math.isfinite(work[0]):
+        delta = work[0] - sigma
+    else:  # the largest root of a diagonal term alone
+        delta = -math.inf
+        for b in range(nb):
+            a = A[b * nb + b]
+            if a > 0.0:
+                d = (2.0 * ell[b] + math.log(a)) / (2.0 * g[b])
+                if d > delta:
+                    delta = d
+    h, dh, d2h = _evaluate(delta, ell, z, A, g, nb)
+    r_near = h / (T.slope_hi * (1.0 + 1e-9))
+    r_far = h / (T.slope_lo * (1.0 - 1e-9))
+    lo = delta + min(r_near, r_far)
+    hi = delta + max(r_near, r_far)
+    step_old = math.inf
+    if h != 0.0:
+        for _ in range(MAX_ITER):
+            denom = 2.0 * dh * dh - h * d2h
+            # Halley's step where its correction keeps it within 2x of Newton's, else Newton's
+            step = -2.0 * h * dh / denom if denom > dh * dh else -h / dh
+            trial = delta + step
+            if trial < lo or trial > hi or abs(step) > 0.5 * abs(step_old):
+                trial = 0.5 * (lo + hi)
+            step = trial - delta
+            delta = trial
+            if abs(step) <= TOLERANCE * (1.0 + abs(trial)):
+                break
+            h, dh, d2h = _evaluate(delta, ell, z, A, g, nb)
+            if h == 0.0:
+                break
+            if h > 0.0:
+                lo = delta
+            else:
+                hi = delta
+            step_old = step
+    s = sigma + delta
+    work[0] = s
+    if abs(s) < 30.0:
+        r = math.exp(s)
+    else:  # e^s would inherit the rounding of s itself (~|s| eps): use m_b^(1/g_b) e^delta
+        ref = 0.0
+        for b in range(nb):
+            if m[b] > 0.0:
+                p = m[b] ** (1.0 / g[b])
+                if p > ref:
+                    ref = p
+        r = ref * math.exp(delta) if ref < math.inf else math.exp(s)
+    for b in range(nb):
+        z[b] = math.exp(ell[b] - g[b] * delta) if m[b] > 0.0 else 0.0
+    for i in range(n):
+        y[i] *= z[T.block_of[i]]
+    return s, r
+
+
+@jit
+def quadratic_form(P, x):
+    """``x^T P x``."""
+    n = x.shape[0]
+    q = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += P[i, j] * x[j]
+        q += x[i] * acc
+    return q
+
+
+@jit
+def lyapunov_value(L, x, y, work):
+    """``V(x)`` of a :class:`LyapunovRecord` (``y``, ``work``: as for :func:`norm_solve`)."""
+    if L.switched and quadratic_form(L.inner.P, x) >= 1.0:
+        return norm_solve(L.outer, x, y, work)[1]
+    return norm_solve(L.inner, x, y, work)[1]
+
+
+@jit
+def _solve_rows(T, X, S, Rn, Y, work):
+    for k in range(X.shape[0]):
+        work[0] = math.nan
+        S[k], Rn[k] = norm_solve(T, X[k], Y[k], work)
+
+
+@jit
+def _lyapunov_rows(L, X, V, y, work):
+    for k in range(X.shape[0]):
+        work[0] = math.nan
+        V[k] = lyapunov_value(L, X[k], y, work)
+
+
+def _tables(weights: np.ndarray, P: np.ndarray, slopes) -> NormTables:
+    values: list = []
     for g in weights.tolist():
         if g not in values:
             values.append(g)
-    blocks = tuple(tuple(i for i, g in enumerate(weights.tolist()) if g == v) for v in values)
-    terms = []
-    for b in range(len(blocks)):
-        for bb in range(b, len(blocks)):
-            triples = []
-            for i in blocks[b]:
-                for j in blocks[bb]:
-                    if b == bb and j < i:
-                        continue
-                    coef = P[i, j] if (b == bb and i == j) else 2.0 * P[i, j]
-                    if coef != 0.0:
-                        triples.append((i, j, float(coef)))
-            terms.append((b, bb, tuple(triples)))
-    return _BlockLayout(blocks, tuple(float(v) for v in values), tuple(terms))
-
-
-def _safeguarded_newton(evaluate, x0, slope_lo, slope_hi, xp):
-    """Root of a decreasing ``h`` whose slope ``-h'`` lies in ``[slope_lo, slope_hi]``.
-
-    ``evaluate(x) -> (h, h', h'')``.  The first evaluation yields a proven bracket
-    ``x0 + h(x0) / [slope_hi, slope_lo]``.  Each step is Halley's (cubic convergence; Newton's
-    where Halley's denominator is not safely positive) when it stays inside the bracket and at
-    least halves the previous step, else a bisection, so the bracket shrinks geometrically
-    whatever ``h`` looks like.  An entry whose step fell below 4 ulp is frozen; the loop stops when
-    all are, after at most ``_MAX_ITER`` iterations (enough bisections for any float64 bracket).
-    Written against the namespace ``xp`` so it runs on arrays and on Python floats alike.
-    """
-    x = x0
-    h, dh, d2h = evaluate(x)
-    r_near = h / (slope_hi * (1.0 + 1e-9))
-    r_far = h / (slope_lo * (1.0 - 1e-9))
-    lo = x + xp.minimum(r_near, r_far)
-    hi = x + xp.maximum(r_near, r_far)
-    step_old = math.inf
-    frozen = h == 0.0
-    for _ in range(_MAX_ITER):
-        denom = 2.0 * dh * dh - h * d2h
-        halley = denom > dh * dh  # Halley's correction keeps the step within 2x of Newton's
-        step = xp.where(halley, -2.0 * h * dh / xp.where(halley, denom, 1.0), -h / dh)
-        trial = x + step
-        bisect = (trial < lo) | (trial > hi) | (xp.abs(step) > 0.5 * xp.abs(step_old))
-        trial = xp.where(bisect, 0.5 * (lo + hi), trial)
-        trial = xp.where(frozen, x, trial)
-        step = trial - x
-        frozen = frozen | (xp.abs(step) <= _TOL * (1.0 + xp.abs(trial)))
-        x = trial
-        if xp.all(frozen):
-            break
-        h, dh, d2h = evaluate(x)
-        frozen = frozen | (h == 0.0)
-        above = h > 0.0  # root lies above x
-        lo = xp.where(above, x, lo)
-        hi = xp.where(above, hi, x)
-        step_old = step
-    return x
-
-
-def _block_kernel(cols, layout: _BlockLayout, slope_lo: float, slope_hi: float, xp,
-                  projection: bool = True):
-    """Canonical homogeneous norm for a diagonal generator, on columns ``cols[i]`` (arrays or floats).
-
-    Returns ``(s, r, y)``: ``s = ln ||x||_d`` (``-inf`` at x = 0), ``r = ||x||_d`` and
-    ``y = pi_d(x)`` as a list of columns (zeros at x = 0; None unless ``projection``).
-    ``r`` is formed as ``m_ref^(1/g_ref) e^delta`` (a power of the reference block's scale), not
-    as ``e^s``: ``e^s`` would inherit the rounding of ``s`` itself, ~|s| eps = 1e-13 at 1e200.
-    """
-    g = layout.weights
-    # per-block scale m_b = max |x_b| and scaled columns
-    logm = []
-    scales = []
-    scaled = list(cols)
-    for idx in layout.blocks:
-        m = xp.absmax([cols[i] for i in idx])
-        safe = xp.where(m > 0.0, m, 1.0)
-        for i in idx:
-            scaled[i] = cols[i] / safe  # a division: 1/m overflows for subnormal m
-        logm.append(xp.log(m))
-        scales.append(m)
-    # reference scale sigma = max_b ln(m_b)/g_b; the block attaining it gets ell_b = 0 exactly,
-    # so Newton solves for an O(1) delta = s - sigma
-    ratios = [lm / gb for lm, gb in zip(logm, g)]
-    sigma = xp.maxof(ratios)
-    zero = sigma == -math.inf
-    sigma = xp.where(zero, 0.0, sigma)
-    ell = [xp.where(r == sigma, 0.0, lm - gb * sigma) for r, lm, gb in zip(ratios, logm, g)]
-    # coefficients of q(delta) = sum_t a_t exp(ell_b + ell_b' - (g_b + g_b') delta)
-    coefs = []
-    for _, _, triples in layout.terms:
-        a = 0.0
-        for i, j, c in triples:
-            a = a + c * scaled[i] * scaled[j]
-        coefs.append(a)
-    if xp.any(zero):
-        # x = 0: solve a dummy problem (a_00 = 1, ell = 0); the result is overridden below
-        ell[0] = xp.where(zero, 0.0, ell[0])
-        coefs[0] = xp.where(zero, 1.0, coefs[0])
-    pairs = [(b, bb, g[b] + g[bb], a) for (b, bb, _), a in zip(layout.terms, coefs)]
-
-    def evaluate(delta):
-        expo = [e - gb * delta for e, gb in zip(ell, g)]
-        F = xp.maxof(expo)
-        z = [xp.exp(e - F) for e in expo]
-        q = dq = d2q = 0.0
-        for b, bb, w, a in pairs:
-            term = a * z[b] * z[bb]
-            q = q + term
-            dq = dq - w * term
-            d2q = d2q + w * w * term
-        slope = dq / q
-        return 2.0 * F + xp.log(q), slope, d2q / q - slope * slope
-
-    # first guess: the largest root of a diagonal term alone
-    delta0 = xp.maxof([(2.0 * ell[b] + xp.log(a)) / w for b, bb, w, a in pairs if b == bb])
-    delta = _safeguarded_newton(evaluate, delta0, slope_lo, slope_hi, xp)
-    s = xp.where(zero, -math.inf, sigma + delta)
-    ref_power = xp.maxof([xp.power(m, 1.0 / gb) for m, gb in zip(scales, g)])
-    r = xp.where(ref_power < math.inf, ref_power * xp.exp(delta), xp.exp(s))
-    if not projection:
-        return s, r, None
-    y = list(cols)
-    for b, idx in enumerate(layout.blocks):
-        factor = xp.where(zero, 0.0, xp.exp(ell[b] - g[b] * delta))
-        for i in idx:
-            y[i] = scaled[i] * factor
-    return s, r, y
-
-
-# Chunks of this many vectors keep the kernel's temporaries in cache; NumPy's ufuncs release
-# the GIL, so chunks run in parallel on a thread pool (HOMATT_NUM_THREADS, default: all cores).
-_CHUNK = 1 << 14
-_POOL = None
-_POOL_SIZE = [0]
-# Above this many vectors the vectorised NumPy kernel on the thread pool beats the compiled
-# per-vector kernel (bench/run.py here: 7.6e6 vs 5.3e6 norms/s at N = 1e6), so it is used.
-_COMPILED_MAX_BATCH = 1 << 15
-
-
-def _thread_count() -> int:
-    value = os.environ.get("HOMATT_NUM_THREADS", "")
-    return int(value) if value.isdigit() and int(value) > 0 else _CORES
-
-
-_CORES = os.cpu_count() or 1
-
-
-def _run_chunked(run, count: int) -> None:
-    """Call ``run(start, stop)`` over ``[0, count)`` in chunks, in parallel when it pays."""
-    global _POOL
-    bounds = [(a, min(a + _CHUNK, count)) for a in range(0, count, _CHUNK)]
-    threads = _thread_count()
-    if len(bounds) < 4 or threads == 1:
-        for a, b in bounds:
-            run(a, b)
-        return
-    if _POOL is None or _POOL_SIZE[0] != threads:
-        _POOL = concurrent.futures.ThreadPoolExecutor(threads, thread_name_prefix="homatt")
-        _POOL_SIZE[0] = threads
-    for future in [_POOL.submit(run, a, b) for a, b in bounds]:
-        future.result()
+    block_of = np.array([values.index(g) for g in weights.tolist()], dtype=np.int64)
+    return NormTables(block_of, np.array(values, dtype=np.float64), np.array(P, dtype=np.float64),
+                      float(slopes[0]), float(slopes[1]))
 
 
 class HomogeneousNorm:
@@ -313,6 +357,7 @@ class HomogeneousNorm:
         ``ValueError``.
 
     All methods take ``x`` of shape ``(..., n)`` and are vectorised over the leading dimensions.
+    Relative error <= 1e-13 for ``|x|`` from 1e-200 to 1e200.
     """
 
     def __init__(self, generator, P):
@@ -333,18 +378,7 @@ class HomogeneousNorm:
         self.P.setflags(write=False)
         self.n = G.shape[0]
         self.slope_bounds = (float(lam[0]), float(lam[-1]))
-        self._layout = (
-            _block_layout(self.dilation.weights, P) if self.dilation.is_diagonal else None
-        )
-        # (block_of, g, P, slopes) for the compiled kernel, which handles two distinct weights
-        # (the attitude generator diag((1 - mu) I, I), mu != 0); other layouts run on NumPy
-        self.numba_tables = None
-        if self._layout is not None and len(self._layout.blocks) == 2:
-            block_of = np.empty(self.n, dtype=np.int64)
-            for b, idx in enumerate(self._layout.blocks):
-                block_of[list(idx)] = b
-            self.numba_tables = (block_of, np.array(self._layout.weights), np.ascontiguousarray(P),
-                                 np.array(self.slope_bounds))
+        self.tables = _tables(self.dilation.weights, P, self.slope_bounds) if self.dilation.is_diagonal else None
 
     @property
     def generator(self) -> np.ndarray:
@@ -353,13 +387,18 @@ class HomogeneousNorm:
     def __repr__(self) -> str:
         return f"HomogeneousNorm(G={self.generator.tolist()}, P={self.P.tolist()})"
 
+    def lyapunov_record(self) -> LyapunovRecord:
+        """This norm as the engine's monitored Lyapunov function (diagonal generators only)."""
+        if self.tables is None:
+            raise ValueError("the compiled engine monitors norms with a diagonal generator only")
+        return LyapunovRecord(self.tables, self.tables, False)
+
     # ---------------------------------------------------------------- validation
     def _check(self, x) -> np.ndarray:
         x = as_float_array(x, "x")
         if x.ndim == 0 or x.shape[-1] != self.n:
             raise ValueError(f"x must have shape (..., {self.n}), got {x.shape}")
-        # x.sum() is finite iff no entry is NaN/inf (barring overflow of the sum, checked next)
-        if not math.isfinite(x.sum()) and not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise ValueError("x contains NaN or inf")
         return x
 
@@ -367,69 +406,27 @@ class HomogeneousNorm:
     def solve(self, x: np.ndarray, projection: bool = True):
         """``(ln ||x||_d, ||x||_d, pi_d(x))`` without input checks; ``(-inf, 0, 0)`` at ``x = 0``.
 
-        This is the single solver behind every public method and every controller.  With
-        ``projection=False`` the third item is None (saves the projection's work).
-        """
-        lo, hi = self.slope_bounds
-        if (self.numba_tables is not None and _kernels.AVAILABLE
-                and x.size <= _COMPILED_MAX_BATCH * self.n):
-            return self._solve_compiled(x, projection)
-        if self._layout is not None:
-            if x.ndim == 1 or x.size == self.n:
-                shape = x.shape[:-1]
-                s, r, y = _block_kernel(x.ravel().tolist(), self._layout, lo, hi, SCALAR, projection)
-                if shape:  # a batch of one vector: keep the batch shape
-                    s, r = np.full(shape, s), np.full(shape, r)
-                return s, r, (np.array(y).reshape(x.shape) if projection else None)
-            shape = x.shape
-            xt = np.ascontiguousarray(x.reshape(-1, self.n).T)
-            count = xt.shape[1]
-            s = np.empty(count)
-            r = np.empty(count)
-            y = np.empty((count, self.n)) if projection else None
-
-            def run(start: int, stop: int) -> None:
-                with np.errstate(**NUMPY_ERRSTATE):  # per thread: errstate is thread-local
-                    s_c, r_c, y_c = _block_kernel(
-                        list(xt[:, start:stop]), self._layout, lo, hi, NUMPY, projection
-                    )
-                s[start:stop] = s_c
-                r[start:stop] = r_c
-                if projection:
-                    y[start:stop] = np.stack(y_c, axis=-1)
-
-            _run_chunked(run, count)
-            y = y.reshape(shape) if projection else None
-            return s.reshape(shape[:-1]), r.reshape(shape[:-1]), y
-        s, y = self._general_log_norm_and_projection(x)
-        with np.errstate(over="ignore"):
-            r = np.exp(s)
-        return s, r, (y if projection else None)
-
-    def _solve_compiled(self, x: np.ndarray, projection: bool):
-        block_of, g, P, sl = self.numba_tables
-        if x.ndim == 1:
-            y = np.empty(self.n)
-            s, r = _kernels.norm_solve(np.ascontiguousarray(x, dtype=np.float64), block_of, g, P, sl[0], sl[1], y)
-            return s, r, (y if projection else None)
-        X = np.ascontiguousarray(x.reshape(-1, self.n), dtype=np.float64)
+        The one solver behind every public method (compiled for diagonal generators)."""
+        x = np.asarray(x, dtype=np.float64)
+        if self.tables is None:
+            s, y = self._general_solve(x)
+            with np.errstate(over="ignore"):
+                return s, np.exp(s), (y if projection else None)
+        X = np.ascontiguousarray(x.reshape(-1, self.n))
         S = np.empty(len(X))
         Rn = np.empty(len(X))
         Y = np.empty_like(X)
-        _kernels.norm_solve_batch(X, block_of, g, P, sl[0], sl[1], S, Rn, Y)
+        size = norm_work_size(self.tables)
+
+        def run(a, b):
+            _solve_rows(self.tables, X[a:b], S[a:b], Rn[a:b], Y[a:b], np.empty(size))
+
+        run_chunked(run, len(X), _CHUNK)
         shape = x.shape[:-1]
         return S.reshape(shape), Rn.reshape(shape), (Y.reshape(x.shape) if projection else None)
 
-    def solve_numpy(self, x: np.ndarray, projection: bool = True):
-        """:meth:`solve` forced onto the NumPy path (reference for the compiled kernels)."""
-        saved = _kernels.AVAILABLE
-        try:
-            _kernels.AVAILABLE = False
-            return self.solve(x, projection)
-        finally:
-            _kernels.AVAILABLE = saved
-
-    def _general_log_norm_and_projection(self, x: np.ndarray):
+    def _general_solve(self, x: np.ndarray):
+        """Non-diagonal generator: safeguarded Newton on ``s`` with ``scipy.linalg.expm``."""
         shape = x.shape
         X = x.reshape(-1, self.n)
         m = np.abs(X).max(axis=-1)
@@ -439,11 +436,12 @@ class HomogeneousNorm:
         logm = np.log(np.where(zero, 1.0, m))
         G = self.generator
         M = self.P @ G + G.T @ self.P
+        lo_slope, hi_slope = self.slope_bounds
 
         def evaluate(s):
             Y = np.einsum("kij,kj->ki", scipy.linalg.expm(-s[:, None, None] * G), Xs)
             my = np.abs(Y).max(axis=-1)
-            if not np.all(np.isfinite(my)) or np.any(my == 0.0):
+            if not np.isfinite(my).all() or (my == 0.0).any():
                 raise ValueError(
                     "d(-s) x is not representable for this non-diagonal generator "
                     "(|s| * max Re eig(G) beyond ~700); use a diagonal generator"
@@ -455,11 +453,28 @@ class HomogeneousNorm:
             slope = dq / q
             return 2.0 * logm + 2.0 * np.log(my) + np.log(q), slope, d2q / q - slope * slope
 
-        lo, hi = self.slope_bounds
-        with np.errstate(**NUMPY_ERRSTATE):
-            s = _safeguarded_newton(evaluate, np.zeros(len(X)), lo, hi, NUMPY)
-        Y = np.einsum("kij,kj->ki", scipy.linalg.expm(-s[:, None, None] * G), Xs)
-        Y = Y * np.exp(logm)[:, None]
+        s = np.zeros(len(X))
+        h, dh, d2h = evaluate(s)
+        lo = s + np.minimum(h / (hi_slope * (1 + 1e-9)), h / (lo_slope * (1 - 1e-9)))
+        hi = s + np.maximum(h / (hi_slope * (1 + 1e-9)), h / (lo_slope * (1 - 1e-9)))
+        step_old = np.full(len(X), np.inf)
+        done = h == 0.0
+        for _ in range(MAX_ITER):
+            step = -h / dh
+            trial = s + step
+            bisect = (trial < lo) | (trial > hi) | (np.abs(step) > 0.5 * np.abs(step_old))
+            trial = np.where(done, s, np.where(bisect, 0.5 * (lo + hi), trial))
+            step = trial - s
+            done |= np.abs(step) <= TOLERANCE * (1.0 + np.abs(trial))
+            s = trial
+            if done.all():
+                break
+            h, dh, d2h = evaluate(s)
+            done |= h == 0.0
+            lo = np.where(h > 0.0, s, lo)
+            hi = np.where(h > 0.0, hi, s)
+            step_old = step
+        Y = np.einsum("kij,kj->ki", scipy.linalg.expm(-s[:, None, None] * G), Xs) * np.exp(logm)[:, None]
         s = np.where(zero, -np.inf, s)
         Y[zero] = 0.0
         return s.reshape(shape[:-1]), Y.reshape(shape)
@@ -470,17 +485,14 @@ class HomogeneousNorm:
         return self.solve(self._check(x), projection=False)[0]
 
     def __call__(self, x):
-        """Canonical homogeneous norm ``||x||_d`` (Definition 1); exactly 0 at ``x = 0`` only.
-
-        Relative error <= 1e-13 for ``|x|`` from 1e-200 to 1e200 (``inf`` only where the norm
-        itself exceeds float64, e.g. a tiny weight g; :meth:`log_norm` is then still finite)."""
+        """Canonical homogeneous norm ``||x||_d`` (Definition 1); exactly 0 at ``x = 0`` only."""
         return self.solve(self._check(x), projection=False)[1]
 
     def project(self, x) -> np.ndarray:
         """Homogeneous projector ``pi_d(x) = d(-ln||x||_d) x`` onto the unit sphere ``||y||_P = 1``."""
         x = self._check(x)
         s, _, y = self.solve(x)
-        if np.any(np.isneginf(s)):
+        if np.isneginf(s).any():
             raise ValueError("pi_d(x) is undefined at x = 0")
         return y
 
@@ -489,7 +501,7 @@ class HomogeneousNorm:
         ``y = pi_d(x)``, ``s = ln||x||_d``.  Undefined (``ValueError``) at ``x = 0``."""
         x = self._check(x)
         s, r, y = self.solve(x)
-        if np.any(np.isneginf(s)):
+        if np.isneginf(s).any():
             raise ValueError("the homogeneous norm is not differentiable at x = 0")
         Py = y @ self.P
         denom = np.einsum("...i,...i->...", Py, y @ self.generator.T)
@@ -503,4 +515,48 @@ class HomogeneousNorm:
 
     def dilate(self, s, x) -> np.ndarray:
         """``d(s) x``; ``||d(s) x||_d = e^s ||x||_d`` (homogeneity of the canonical norm)."""
+        s = as_float_array(s, "s")
+        if not np.isfinite(s).all():
+            raise ValueError("s contains NaN or inf")
         return self.dilation.apply(s, self._check(x))
+
+
+class SwitchedNorm:
+    """Lyapunov function of Corollary 2: ``||xi||_{d1}`` where ``xi^T P xi >= 1``, ``||xi||_{d2}``
+    inside.  Both equal 1 on ``xi^T P xi = 1``, so it is continuous; it is what u_fxt decreases."""
+
+    def __init__(self, inner: HomogeneousNorm, outer: HomogeneousNorm):
+        if not np.array_equal(inner.P, outer.P):
+            raise ValueError("the two norms of Corollary 2 share P")
+        if inner.tables is None or outer.tables is None:
+            raise ValueError("the switched norm needs diagonal generators")
+        self.inner, self.outer, self.P = inner, outer, inner.P
+        self.n = inner.n
+
+    def lyapunov_record(self) -> LyapunovRecord:
+        return LyapunovRecord(self.inner.tables, self.outer.tables, True)
+
+    def solve(self, x, projection: bool = False):
+        x = np.asarray(x, dtype=np.float64)
+        outside = np.einsum("...i,ij,...j->...", x, self.P, x) >= 1.0
+        s_i, r_i, y_i = self.inner.solve(x, projection)
+        s_o, r_o, y_o = self.outer.solve(x, projection)
+        y = np.where(outside[..., None], y_o, y_i) if projection else None
+        return np.where(outside, s_o, s_i), np.where(outside, r_o, r_i), y
+
+    def __call__(self, x):
+        return self.solve(self.inner._check(x))[1]
+
+
+def lyapunov_values(record: LyapunovRecord, X: np.ndarray) -> np.ndarray:
+    """``V`` of a Lyapunov record on rows ``X (..., n)`` (compiled; for results and hosts)."""
+    X = np.asarray(X, dtype=np.float64)
+    flat = np.ascontiguousarray(X.reshape(-1, X.shape[-1]))
+    V = np.empty(len(flat))
+    size = norm_work_size(record.inner)
+
+    def run(a, b):
+        _lyapunov_rows(record, flat[a:b], V[a:b], np.empty(flat.shape[1]), np.empty(size))
+
+    run_chunked(run, len(flat), _CHUNK)
+    return V.reshape(X.shape[:-1])

@@ -173,13 +173,19 @@ class SimulationResult:
 
 @dataclass
 class BatchSummary:
-    """Per-trajectory summaries of a batch run (``store="summary"``), arrays of shape ``(N,)``:
+    """Per-trajectory summaries of a batch run, arrays of shape ``(N,)`` (or ``(N, k)``):
 
     ``converged_time`` (first time ``|xi| < stop_tolerance``, inf if not reached),
     ``final_xi (N, 6)``, ``final_time``, ``max_norm_increase`` (largest step-to-step increase of
-    the homogeneous norm relative to its previous value, jumps included), ``jump_count``,
-    ``max_jump_ratio`` (largest ``norm_after / norm_before`` over jumps; 0 if none),
-    ``initial_norm`` (homogeneous norm of xi(0)), ``energy_sq`` (at ``final_time``).
+    the monitored Lyapunov function relative to its previous value, jumps included; NaN
+    comparisons count as none), ``jump_count``, ``max_jump_ratio`` (largest ``V_after/V_before``
+    over jumps; 0 if none), ``initial_norm`` (V of xi(0)), ``energy_sq`` (integral of ``|M|^2``
+    up to ``final_time``), ``max_abs_torque (N, 3)`` (largest ``|M_i|`` of the controller's
+    torque), ``status`` (0 ok, 1 non-finite state, 2 more than ``max_step_angle`` rad per step)
+    and ``status_time``; over the statistics window (``t >= window_start``): ``window_count``
+    samples, ``window_mean (N, 3)`` and ``window_max (N, 3)`` of ``|xi|, |theta_e|, |omega_e|``,
+    ``window_variation`` (sum of ``|M_k - M_{k-1}|``), ``window_energy``, and ``histogram
+    (N, 3, B)`` of ``log10`` of the three norms (``histogram_edges``) when requested.
     """
 
     converged_time: np.ndarray
@@ -190,12 +196,41 @@ class BatchSummary:
     max_jump_ratio: np.ndarray
     initial_norm: np.ndarray
     energy_sq: np.ndarray
+    max_abs_torque: np.ndarray = None
+    status: np.ndarray = None
+    status_time: np.ndarray = None
+    window_count: np.ndarray = None
+    window_mean: np.ndarray = None
+    window_max: np.ndarray = None
+    window_variation: np.ndarray = None
+    window_energy: np.ndarray = None
+    histogram: np.ndarray = None
+    histogram_edges: np.ndarray = None
+
+    def window_quantile(self, q: float, which: int = 0) -> np.ndarray:
+        """Quantile ``q`` of ``|xi|`` (which = 0), ``|theta_e|`` (1) or ``|omega_e|`` (2) over the
+        window, from the histogram (log-linear within a bin); needs ``histogram``."""
+        if self.histogram is None or self.histogram.shape[-1] == 0:
+            raise ValueError("this run kept no histogram (SaveAt(histogram=True))")
+        if not 0.0 <= q <= 1.0:
+            raise ValueError(f"q must lie in [0, 1], got {q}")
+        counts = self.histogram[:, which, :].astype(np.float64)
+        cum = np.cumsum(counts, axis=1)
+        total = cum[:, -1:]
+        target = q * total
+        b = np.argmax(cum >= target, axis=1)
+        before = np.where(b > 0, np.take_along_axis(cum, np.maximum(b - 1, 0)[:, None], 1)[:, 0], 0.0)
+        inside = np.take_along_axis(counts, b[:, None], 1)[:, 0]
+        frac = np.where(inside > 0, (target[:, 0] - before) / np.where(inside > 0, inside, 1.0), 0.0)
+        e = self.histogram_edges
+        value = 10.0 ** (e[b] + frac * (e[b + 1] - e[b]))
+        return np.where(total[:, 0] > 0, value, np.nan)
 
 
 @dataclass
 class BatchResult:
-    """N trajectories: ``trajectories`` (list of :class:`SimulationResult`, empty in summary
-    mode) and ``summary`` (:class:`BatchSummary`)."""
+    """N trajectories: ``trajectories`` (list of :class:`SimulationResult`, empty when nothing
+    was recorded) and ``summary`` (:class:`BatchSummary`)."""
 
     summary: BatchSummary
     trajectories: list = field(default_factory=list)

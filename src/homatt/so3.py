@@ -1,4 +1,4 @@
-"""SO(3) and so(3): hat, vee, Exp, Log, right Jacobian and its inverse.
+"""SO(3) and so(3): hat, vee, Exp, Log, the right Jacobian and its inverse, quaternions.
 
 Conventions (used throughout homatt)
 ------------------------------------
@@ -10,28 +10,43 @@ Conventions (used throughout homatt)
 * ``right_jacobian(x)`` is ``J_r`` of the Appendix, eq. (J_r): ``d/dt Exp(x) = Exp(x)
   hat(J_r(x) dx/dt)``.  The paper's appendix calls it the "left" Jacobian; its formula and the
   kinematics ``d theta_e/dt = J_r^{-1}(theta_e) omega_e`` are those of the right Jacobian
-  (SPEC-NOTES, Conventions).
+  (``docs/interpretation.md``, "Conventions").
+* Quaternions are ``(x, y, z, w)`` (scipy's order) unless ``scalar_first`` (MuJoCo's
+  ``(w, x, y, z)``).
 
-Every function is batched over leading dimensions: vectors are ``(..., 3)``, matrices
-``(..., 3, 3)``; all arithmetic is float64.
+Every public function is batched over leading dimensions (vectors ``(..., 3)``, matrices
+``(..., 3, 3)``), float64, and a thin wrapper over one compiled kernel per formula (the
+``*_into`` functions below, which the simulator and the tracker call directly).
 
 Numerical branches
 ------------------
 Each coefficient that is 0/0 at angle 0 or at angle pi is written in a form that is exact there,
-with its Taylor series below a threshold chosen so that the truncation error is below 1e-16
-relative (series of ``x cot x``: Abramowitz & Stegun 4.3.70).
+with its Taylor series below a threshold where the truncation error is below 1e-16 relative:
+
+* ``sin t / t``: ``1 - t^2/6 + t^4/120 - t^6/5040`` below ``SMALL_ANGLE = 1e-2`` (next term
+  ``t^8/362880 < 3e-22``);
+* ``(1 - cos t)/t^2 = sinc(t/2)^2 / 2``: no cancellation anywhere;
+* ``(t - sin t)/t^3 = sum_k (-1)^k t^(2k)/(2k+3)!``: 6 terms below ``CANCELLATION_ANGLE = 0.2``
+  (the closed form loses ``~6 eps/t^2`` there);
+* ``1/t^2 - (1 + cos t)/(2 t sin t)`` of ``J_r^{-1}``: printed as 0/0 at ``t = pi``; since
+  ``(1 + cos t)/sin t = cot(t/2)`` it equals ``(1 - (t/2) cot(t/2))/t^2``, finite on ``[0, pi]``
+  (``1/pi^2`` at pi); below 0.2 the series of ``x cot x`` (Abramowitz & Stegun 4.3.70):
+  ``1/12 + t^2/720 + t^4/30240 + t^6/1209600 + t^8/47900160 + 691 t^10/1307674368000``.
+* Log never forms ``acos`` or ``1 - cos``: largest-pivot quaternion (Shepperd 1978), then
+  ``|theta| = 2 atan2(|v|, w)``, accurate to 1e-16 up to and at pi and for angles down to 1e-300.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from . import _kernels
+from ._jit import jit, run_chunked
 
 __all__ = [
     "hat",
     "vee",
-    "cross",
     "exp",
     "log",
     "right_jacobian",
@@ -47,23 +62,330 @@ __all__ = [
 ]
 
 #: Largest accepted orthogonality defect ``max|R^T R - I|`` and determinant error ``|det R - 1|``
-#: of an input rotation matrix.  Smaller defects are re-orthonormalised (polar projection).
+#: of an input rotation matrix.  Defects between 1e-12 and this are re-orthonormalised.
 ROTATION_TOLERANCE = 1e-6
+#: Below this defect a matrix is used as given.
+EXACT_ROTATION_DEFECT = 1e-12
+SMALL_ANGLE = 1e-2
+CANCELLATION_ANGLE = 0.2
+# Above this angle the squares of the components of x would overflow: Exp uses the unit axis.
+_HUGE_ANGLE = 1e100
+# Batches above this many items go to the thread pool in chunks of this size.
+_CHUNK = 1 << 15
 
-# Below this angle the Taylor series of sinc are used (truncation error < 1e-17 relative).
-_SMALL_ANGLE = 1e-2
-# Coefficients whose closed form cancels (t - sin t, 1 - (t/2) cot(t/2)) switch to their series
-# below this angle, where the closed form's relative error would exceed ~1e-13.
-_CANCELLATION_ANGLE = 0.2
+
+# ============================================================================ scalar kernels
+@jit
+def angle3(x0, x1, x2):
+    """Euclidean norm of a 3-vector, without overflow or underflow of the squares."""
+    s = x0 * x0 + x1 * x1 + x2 * x2
+    if 1e-290 < s < 1e290:
+        return math.sqrt(s)
+    return math.hypot(math.hypot(x0, x1), x2)
 
 
-# --------------------------------------------------------------------------------------------
-# validation helpers (public boundary)
-# --------------------------------------------------------------------------------------------
+@jit
+def sinc(t):
+    """``sin(t)/t`` (Taylor series below SMALL_ANGLE)."""
+    if t < SMALL_ANGLE:
+        t2 = t * t
+        return 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0))
+    return math.sin(t) / t
+
+
+@jit
+def one_minus_cos_over_t2(t):
+    """``(1 - cos t)/t^2 = sinc(t/2)^2/2``."""
+    s = sinc(0.5 * t)
+    return 0.5 * s * s
+
+
+@jit
+def t_minus_sin_over_t3(t):
+    """``(t - sin t)/t^3`` (series below CANCELLATION_ANGLE, truncation < 1e-20 at 0.2)."""
+    if t < CANCELLATION_ANGLE:
+        t2 = t * t
+        return (1.0 / 6.0) * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0 * (
+            1.0 - t2 / 110.0 * (1.0 - t2 / 156.0)))))
+    return (t - math.sin(t)) / (t * t * t)
+
+
+@jit
+def jr_inv_coefficient(t):
+    """Coefficient of ``hat(x)^2`` in ``J_r^{-1}``: ``(1 - (t/2) cot(t/2))/t^2`` (see module doc)."""
+    if t < CANCELLATION_ANGLE:
+        t2 = t * t
+        return 1.0 / 12.0 + t2 * (1.0 / 720.0 + t2 * (1.0 / 30240.0 + t2 * (
+            1.0 / 1209600.0 + t2 * (1.0 / 47900160.0 + t2 * (691.0 / 1307674368000.0)))))
+    h = 0.5 * t
+    return (1.0 - h * math.cos(h) / math.sin(h)) / (t * t)
+
+
+# ========================================================================= vector kernels
+@jit
+def exp_into(x, out):
+    """``out (3, 3) <- Exp(x)``: ``I + sinc|x| hat(x) + (1 - cos|x|)/|x|^2 hat(x)^2``."""
+    x0, x1, x2 = x[0], x[1], x[2]
+    t = angle3(x0, x1, x2)
+    if t > _HUGE_ANGLE:  # squares overflow: the same formula on the unit axis
+        a = math.sin(t)
+        b = 1.0 - math.cos(t)
+        x0, x1, x2 = x0 / t, x1 / t, x2 / t
+        t2 = 1.0
+    else:
+        a = sinc(t)
+        b = one_minus_cos_over_t2(t)
+        t2 = t * t
+    # hat(x)^2 = x x^T - |x|^2 I
+    out[0, 0] = 1.0 + b * (x0 * x0 - t2)
+    out[1, 1] = 1.0 + b * (x1 * x1 - t2)
+    out[2, 2] = 1.0 + b * (x2 * x2 - t2)
+    out[0, 1] = -a * x2 + b * x0 * x1
+    out[1, 0] = a * x2 + b * x0 * x1
+    out[0, 2] = a * x1 + b * x0 * x2
+    out[2, 0] = -a * x1 + b * x0 * x2
+    out[1, 2] = -a * x0 + b * x1 * x2
+    out[2, 1] = a * x0 + b * x1 * x2
+
+
+@jit
+def quaternion_of(R):
+    """Unit quaternion ``(x, y, z, w)`` of a rotation matrix, ``w >= 0``.
+
+    Largest-pivot extraction (Shepperd 1978): the pivot, the largest of ``trace R`` and the
+    ``R_ii``, keeps the divisor at least 1/2, so every component is accurate to a few ulp at
+    all angles, pi included.  At ``w == 0`` (exactly pi) the pivot component is positive.
+    """
+    r00, r11, r22 = R[0, 0], R[1, 1], R[2, 2]
+    tr = r00 + r11 + r22
+    f0 = 1.0 + tr
+    f1 = 1.0 + 2.0 * r00 - tr
+    f2 = 1.0 + 2.0 * r11 - tr
+    f3 = 1.0 + 2.0 * r22 - tr
+    k = 0
+    best = f0
+    if f1 > best:
+        k, best = 1, f1
+    if f2 > best:
+        k, best = 2, f2
+    if f3 > best:
+        k, best = 3, f3
+    p4 = 2.0 * math.sqrt(max(best, 0.0))  # 4 |pivot component|
+    p2 = 0.25 * p4 * p4
+    d21 = R[2, 1] - R[1, 2]
+    d02 = R[0, 2] - R[2, 0]
+    d10 = R[1, 0] - R[0, 1]
+    if k == 0:
+        qx, qy, qz, qw = d21, d02, d10, p2
+    elif k == 1:
+        qx, qy, qz, qw = p2, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0], d21
+    elif k == 2:
+        qx, qy, qz, qw = R[0, 1] + R[1, 0], p2, R[1, 2] + R[2, 1], d02
+    else:
+        qx, qy, qz, qw = R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], p2, d10
+    qx /= p4
+    qy /= p4
+    qz /= p4
+    qw /= p4
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    qx /= n
+    qy /= n
+    qz /= n
+    qw /= n
+    if qw < 0.0:
+        return -qx, -qy, -qz, -qw
+    return qx, qy, qz, qw
+
+
+@jit
+def log_into(R, out):
+    """``out (3,) <- Log(R)``, ``|theta| <= pi`` (quaternion route, see module doc).
+
+    Sign rule at ``|theta| = pi`` (theta and -theta are the same rotation): theta follows the
+    quaternion with ``w >= 0``; at ``w == 0`` exactly, its largest-magnitude component is positive.
+    """
+    qx, qy, qz, qw = quaternion_of(R)
+    nv = angle3(qx, qy, qz)
+    if nv < 1e-8:  # 2 atan2(|v|, w)/|v| = (2/w)(1 - |v|^2/(3 w^2)); w > 0.99 here
+        factor = 2.0 / qw * (1.0 - (nv / qw) ** 2 / 3.0)
+    else:
+        factor = 2.0 * math.atan2(nv, qw) / nv
+    out[0] = qx * factor
+    out[1] = qy * factor
+    out[2] = qz * factor
+
+
+@jit
+def jr_inv_times(s0, s1, s2, w0, w1, w2):
+    """``J_r^{-1}(s) w = w + s x w / 2 + c(|s|) s x (s x w)`` on scalars (eq. (J_r))."""
+    c = jr_inv_coefficient(angle3(s0, s1, s2))
+    a0 = s1 * w2 - s2 * w1
+    a1 = s2 * w0 - s0 * w2
+    a2 = s0 * w1 - s1 * w0
+    return (w0 + 0.5 * a0 + c * (s1 * a2 - s2 * a1),
+            w1 + 0.5 * a1 + c * (s2 * a0 - s0 * a2),
+            w2 + 0.5 * a2 + c * (s0 * a1 - s1 * a0))
+
+
+@jit
+def jacobian_into(x, out, inverse):
+    """``out (3, 3) <- J_r(x)``, or ``J_r^{-1}(x)`` if ``inverse`` (eq. (J_r))."""
+    t = angle3(x[0], x[1], x[2])
+    if inverse:
+        a = 0.5
+        b = jr_inv_coefficient(t)
+    else:
+        a = -one_minus_cos_over_t2(t)
+        b = t_minus_sin_over_t3(t)
+    x0, x1, x2 = x[0], x[1], x[2]
+    t2 = t * t
+    out[0, 0] = 1.0 + b * (x0 * x0 - t2)
+    out[1, 1] = 1.0 + b * (x1 * x1 - t2)
+    out[2, 2] = 1.0 + b * (x2 * x2 - t2)
+    out[0, 1] = -a * x2 + b * x0 * x1
+    out[1, 0] = a * x2 + b * x0 * x1
+    out[0, 2] = a * x1 + b * x0 * x2
+    out[2, 0] = -a * x1 + b * x0 * x2
+    out[1, 2] = -a * x0 + b * x1 * x2
+    out[2, 1] = a * x0 + b * x1 * x2
+
+
+@jit
+def matrix_of_quaternion(w, x, y, z, out):
+    """``out (3, 3) <-`` the rotation of the quaternion ``(w, x, y, z)`` (normalised here)."""
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[0, 1] = 2.0 * (x * y - z * w)
+    out[0, 2] = 2.0 * (x * z + y * w)
+    out[1, 0] = 2.0 * (x * y + z * w)
+    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[1, 2] = 2.0 * (y * z - x * w)
+    out[2, 0] = 2.0 * (x * z - y * w)
+    out[2, 1] = 2.0 * (y * z + x * w)
+    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@jit
+def rotation_defect(R):
+    """``(max |R^T R - I|, det R)`` of one 3x3 matrix; the defect is inf if an entry is NaN/inf."""
+    worst = 0.0
+    for a in range(3):
+        for b in range(3):
+            v = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b] - (1.0 if a == b else 0.0)
+            if not math.isfinite(v):
+                return math.inf, math.nan
+            if abs(v) > worst:
+                worst = abs(v)
+    det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+           - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+           + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+    return worst, det
+
+
+@jit
+def nearest_rotation_into(R, out):
+    """``out <-`` the rotation nearest to ``R`` (its orthogonal polar factor), for ``det R > 0``.
+
+    Newton's iteration for the polar decomposition, ``X <- (X + X^{-T})/2`` (Higham 1986,
+    "Computing the polar decomposition"), converges quadratically: a defect of 1e-6 reaches
+    rounding in three steps.
+    """
+    for a in range(3):
+        for b in range(3):
+            out[a, b] = R[a, b]
+    for _ in range(30):
+        c00 = out[1, 1] * out[2, 2] - out[1, 2] * out[2, 1]
+        c01 = out[1, 2] * out[2, 0] - out[1, 0] * out[2, 2]
+        c02 = out[1, 0] * out[2, 1] - out[1, 1] * out[2, 0]
+        c10 = out[0, 2] * out[2, 1] - out[0, 1] * out[2, 2]
+        c11 = out[0, 0] * out[2, 2] - out[0, 2] * out[2, 0]
+        c12 = out[0, 1] * out[2, 0] - out[0, 0] * out[2, 1]
+        c20 = out[0, 1] * out[1, 2] - out[0, 2] * out[1, 1]
+        c21 = out[0, 2] * out[1, 0] - out[0, 0] * out[1, 2]
+        c22 = out[0, 0] * out[1, 1] - out[0, 1] * out[1, 0]
+        det = out[0, 0] * c00 + out[0, 1] * c01 + out[0, 2] * c02
+        # X^{-T} = cofactor(X) / det X
+        change = 0.0
+        for a, row in enumerate(((c00, c01, c02), (c10, c11, c12), (c20, c21, c22))):
+            for b in range(3):
+                new = 0.5 * (out[a, b] + row[b] / det)
+                change = max(change, abs(new - out[a, b]))
+                out[a, b] = new
+        if change <= 1e-16:
+            break
+
+
+# ========================================================================== batch kernels
+@jit
+def _exp_rows(X, out):
+    for k in range(X.shape[0]):
+        exp_into(X[k], out[k])
+
+
+@jit
+def _log_rows(R, out):
+    for k in range(R.shape[0]):
+        log_into(R[k], out[k])
+
+
+@jit
+def _jacobian_rows(X, out, inverse):
+    for k in range(X.shape[0]):
+        jacobian_into(X[k], out[k], inverse)
+
+
+@jit
+def _quaternion_rows(R, out, scalar_first):
+    for k in range(R.shape[0]):
+        qx, qy, qz, qw = quaternion_of(R[k])
+        if scalar_first:
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3] = qw, qx, qy, qz
+        else:
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3] = qx, qy, qz, qw
+
+
+@jit
+def _matrix_rows(Q, out, scalar_first):
+    for k in range(Q.shape[0]):
+        if scalar_first:
+            matrix_of_quaternion(Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3], out[k])
+        else:
+            matrix_of_quaternion(Q[k, 3], Q[k, 0], Q[k, 1], Q[k, 2], out[k])
+
+
+@jit
+def _defect_rows(R, ortho, det):
+    for k in range(R.shape[0]):
+        ortho[k], det[k] = rotation_defect(R[k])
+
+
+@jit
+def _nearest_rows(R, fix, out):
+    for k in range(R.shape[0]):
+        if fix[k]:
+            nearest_rotation_into(R[k], out[k])
+
+
+def _rows(kernel, inputs, out_shape, *extra):
+    """Run a row kernel over a flattened batch (chunked on the thread pool when large)."""
+    out = np.empty(out_shape)
+    n = inputs.shape[0]
+
+    def run(a, b):
+        kernel(inputs[a:b], out[a:b], *extra)
+
+    run_chunked(run, n, _CHUNK)
+    return out
+
+
+# ============================================================================ validation
 def as_float_array(x, name: str, copy: bool = False) -> np.ndarray:
     """``x`` as a float64 array, or ``TypeError`` naming ``name`` (strings, objects, complex...)."""
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name} must be an array of numbers, got {type(x).__name__}")
+    if np.iscomplexobj(x):
+        raise TypeError(f"{name} must be real, got a complex array")
     try:
         return np.array(x, dtype=np.float64) if copy else np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -75,7 +397,7 @@ def validate_vectors(x, name: str = "x", size: int = 3) -> np.ndarray:
     arr = as_float_array(x, name)
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise ValueError(f"{name} must have shape (..., {size}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} contains NaN or inf")
     return arr
 
@@ -86,70 +408,51 @@ def validate_rotation(R, name: str = "R", tol: float = ROTATION_TOLERANCE) -> np
     Raises ``ValueError`` if the shape is wrong, an entry is NaN/inf, or the orthogonality defect
     ``max|R^T R - I|`` or ``|det R - 1|`` exceeds ``tol`` (default :data:`ROTATION_TOLERANCE`).
     Matrices whose defect is between 1e-12 and ``tol`` are replaced by their nearest rotation
-    (polar factor, via SVD), so that later products do not accumulate the defect.
+    (polar factor), so that later products do not accumulate the defect.
     """
     arr = as_float_array(R, name)
     if arr.ndim < 2 or arr.shape[-2:] != (3, 3):
         raise ValueError(f"{name} must have shape (..., 3, 3), got {arr.shape}")
-    if arr.ndim == 2 and _kernels.AVAILABLE:  # one matrix: a compiled check (real-time path)
-        ortho, det = _kernels.rotation_defect(arr)
-        if ortho <= 1e-12 and abs(det - 1.0) <= tol:
-            return arr
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or inf")
-    gram = np.swapaxes(arr, -1, -2) @ arr
-    ortho = np.abs(gram - np.eye(3)).max(axis=(-1, -2))
-    det = np.linalg.det(arr)
-    bad = (ortho > tol) | (np.abs(det - 1.0) > tol)
-    if np.any(bad):
-        idx = np.argwhere(np.atleast_1d(bad))[0]
-        o = np.atleast_1d(ortho)[tuple(idx)]
-        d = np.atleast_1d(det)[tuple(idx)]
+    flat = np.ascontiguousarray(arr.reshape(-1, 3, 3))
+    ortho = np.empty(len(flat))
+    det = np.empty(len(flat))
+    _defect_rows(flat, ortho, det)
+    bad = (ortho > tol) | ~(np.abs(det - 1.0) <= tol)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        where = np.unravel_index(k, arr.shape[:-2]) if arr.ndim > 2 else ()
+        if not np.isfinite(flat[k]).all():
+            raise ValueError(f"{name} contains NaN or inf" + (f" (entry {where})" if where else ""))
         raise ValueError(
-            f"{name} is not a rotation matrix (entry {tuple(int(i) for i in idx)}: "
-            f"max|R^T R - I| = {o:.3g}, det = {d:.6g}; allowed defect {tol:g}); "
+            f"{name} is not a rotation matrix" + (f" (entry {tuple(int(i) for i in where)})" if where else "")
+            + f": max|R^T R - I| = {ortho[k]:.3g}, det = {det[k]:.6g} (allowed defect {tol:g}); "
             "a rotation satisfies R^T R = I and det R = +1"
         )
-    fix = ortho > 1e-12
-    if np.any(fix):
-        arr = arr.copy()
-        u, _, vt = np.linalg.svd(arr[fix])
-        arr[fix] = u @ vt
+    fix = ortho > EXACT_ROTATION_DEFECT
+    if fix.any():
+        fixed = flat.copy()
+        _nearest_rows(flat, fix, fixed)
+        return fixed.reshape(arr.shape)
     return arr
 
 
-# --------------------------------------------------------------------------------------------
-# hat / vee
-# --------------------------------------------------------------------------------------------
+# =============================================================================== public
 def hat(x) -> np.ndarray:
     """Skew-symmetric matrix of ``x`` (shape ``(..., 3)`` -> ``(..., 3, 3)``), ``hat(x) y = x x y``."""
-    x = np.asarray(x, dtype=np.float64)
-    if x.ndim == 0 or x.shape[-1] != 3:
-        raise ValueError(f"hat expects shape (..., 3), got {x.shape}")
+    x = validate_vectors(x, "x")
     out = np.zeros(x.shape + (3,))
-    x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2]
-    out[..., 0, 1] = -x3
-    out[..., 0, 2] = x2
-    out[..., 1, 0] = x3
-    out[..., 1, 2] = -x1
-    out[..., 2, 0] = -x2
-    out[..., 2, 1] = x1
+    out[..., 0, 1] = -x[..., 2]
+    out[..., 0, 2] = x[..., 1]
+    out[..., 1, 0] = x[..., 2]
+    out[..., 1, 2] = -x[..., 0]
+    out[..., 2, 0] = -x[..., 1]
+    out[..., 2, 1] = x[..., 0]
     return out
 
 
-def cross(a, b) -> np.ndarray:
-    """``a x b`` over the last axis (broadcasting), without ``np.cross``'s per-call overhead."""
-    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
-    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
-
-
 def vee(X) -> np.ndarray:
-    """Inverse of :func:`hat`: ``(..., 3, 3) -> (..., 3)``.
-
-    Uses the skew part ``(X - X^T)/2``, so a matrix that is skew up to rounding maps consistently.
-    """
-    X = np.asarray(X, dtype=np.float64)
+    """Inverse of :func:`hat`: ``(..., 3, 3) -> (..., 3)``, from the skew part ``(X - X^T)/2``."""
+    X = as_float_array(X, "X")
     if X.ndim < 2 or X.shape[-2:] != (3, 3):
         raise ValueError(f"vee expects shape (..., 3, 3), got {X.shape}")
     return 0.5 * np.stack(
@@ -158,228 +461,84 @@ def vee(X) -> np.ndarray:
     )
 
 
-# --------------------------------------------------------------------------------------------
-# scalar coefficient functions of the angle, each exact at 0 (and at pi where relevant)
-# --------------------------------------------------------------------------------------------
-def _sinc(t: np.ndarray) -> np.ndarray:
-    """sin(t)/t; Taylor 1 - t^2/6 + t^4/120 - t^6/5040 below _SMALL_ANGLE."""
-    small = t < _SMALL_ANGLE
-    ts = np.where(small, 1.0, t)
-    t2 = t * t
-    series = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0))
-    return np.where(small, series, np.sin(ts) / ts)
-
-
-def _one_minus_cos_over_t2(t: np.ndarray) -> np.ndarray:
-    """(1 - cos t)/t^2 = sinc(t/2)^2 / 2: no cancellation at any angle."""
-    s = _sinc(0.5 * t)
-    return 0.5 * s * s
-
-
-def _t_minus_sin_over_t3(t: np.ndarray) -> np.ndarray:
-    """(t - sin t)/t^3 = sum_k (-1)^k t^(2k)/(2k+3)!.
-
-    The direct form loses ~6 eps/t^2 relative to cancellation, so the series (6 terms,
-    truncation < 1e-20 at t = 0.2) is used below _CANCELLATION_ANGLE = 0.2.
-    """
-    small = t < _CANCELLATION_ANGLE
-    ts = np.where(small, 1.0, t)
-    t2 = t * t
-    series = (1.0 / 6.0) * (
-        1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0 * (1.0 - t2 / 110.0 * (1.0 - t2 / 156.0))))
-    )
-    return np.where(small, series, (ts - np.sin(ts)) / (ts * ts * ts))
-
-
-def _jr_inv_coefficient(t: np.ndarray) -> np.ndarray:
-    """Coefficient of hat(x)^2 in J_r^{-1}: 1/t^2 - (1 + cos t)/(2 t sin t).
-
-    The printed form is 0/0 at t = pi.  Since (1 + cos t)/sin t = cot(t/2), it equals
-    (1 - (t/2) cot(t/2))/t^2, which is finite on [0, pi] (1/pi^2 at pi, because cot(pi/2) = 0).
-    The closed form loses ~12 eps/t^2 relative to cancellation, so below
-    _CANCELLATION_ANGLE = 0.2 the series -sum_{n>=1} (-1)^n B_2n t^(2n-2)/(2n)! is used
-    (x cot x, A&S 4.3.70): 1/12 + t^2/720 + t^4/30240 + t^6/1209600 + t^8/47900160
-    + 691 t^10/1307674368000; truncation < 1e-19 relative at t = 0.2.
-    """
-    small = t < _CANCELLATION_ANGLE
-    ts = np.where(small, 1.0, t)
-    half = 0.5 * ts
-    t2 = t * t
-    series = 1.0 / 12.0 + t2 * (
-        1.0 / 720.0
-        + t2 * (1.0 / 30240.0 + t2 * (1.0 / 1209600.0 + t2 * (1.0 / 47900160.0 + t2 * (691.0 / 1307674368000.0))))
-    )
-    exact = (1.0 - half * np.cos(half) / np.sin(half)) / (ts * ts)
-    return np.where(small, series, exact)
-
-
 def rotation_angle(x) -> np.ndarray:
     """Euclidean norm of rotation vectors (``(..., 3) -> (...)``), overflow-safe (np.hypot)."""
     x = np.asarray(x, dtype=np.float64)
     return np.hypot(np.hypot(x[..., 0], x[..., 1]), x[..., 2])
 
 
-# --------------------------------------------------------------------------------------------
-# Exp / Log
-# --------------------------------------------------------------------------------------------
+def _flat_vectors(x, name):
+    x = validate_vectors(x, name)
+    return x, np.ascontiguousarray(x.reshape(-1, 3))
+
+
 def exp(x) -> np.ndarray:
     """Exp: rotation vector ``(..., 3)`` -> rotation matrix ``(..., 3, 3)`` (Rodrigues, eq. exp_log).
 
-    ``Exp(x) = I + sinc|x| hat(x) + (1 - cos|x|)/|x|^2 hat(x)^2``; both coefficients are evaluated
-    without cancellation, so tiny angles (down to 1e-300) keep full relative accuracy.
+    Both coefficients are evaluated without cancellation, so tiny angles (down to 1e-300) keep
+    full relative accuracy; angles above 1e100 use the unit axis (no overflow of the squares).
     """
-    x = np.asarray(x, dtype=np.float64)
-    if _kernels.AVAILABLE and x.ndim >= 1 and x.shape[-1] == 3:
-        flat = np.ascontiguousarray(x.reshape(-1, 3))
-        out = np.empty((flat.shape[0], 3, 3))
-        _kernels.exp_batch(flat, out)
-        return out.reshape(x.shape + (3,))
-    return _exp_numpy(x)
-
-
-def _exp_numpy(x: np.ndarray) -> np.ndarray:
-    """NumPy path of :func:`exp` (also the reference the compiled kernel is tested against)."""
-    t = rotation_angle(x)
-    a = _sinc(t)[..., None, None]
-    b = _one_minus_cos_over_t2(t)[..., None, None]
-    X = hat(x)
-    return np.eye(3) + a * X + b * (X @ X)
-
-
-def matrix_to_quaternion(R, *, scalar_first: bool = False, canonical: bool = True) -> np.ndarray:
-    """Unit quaternion of a rotation matrix by largest-pivot extraction (Shepperd 1978).
-
-    The pivot (the largest of ``trace R, R_11, R_22, R_33``) keeps the divisor at least 1/2, so
-    every component is accurate to a few ulp at all angles, pi included.  ``canonical`` makes the
-    scalar part ``w >= 0`` (the quaternion of the rotation vector with ``|theta| <= pi``).
-    Output order ``(x, y, z, w)`` (scipy's) or ``(w, x, y, z)`` if ``scalar_first``.
-    No validation: call :func:`validate_rotation` first at a public boundary.
-    """
-    R = np.asarray(R, dtype=np.float64)
-    r00, r11, r22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
-    tr = r00 + r11 + r22
-    d21 = R[..., 2, 1] - R[..., 1, 2]
-    d02 = R[..., 0, 2] - R[..., 2, 0]
-    d10 = R[..., 1, 0] - R[..., 0, 1]
-    s01 = R[..., 0, 1] + R[..., 1, 0]
-    s02 = R[..., 0, 2] + R[..., 2, 0]
-    s12 = R[..., 1, 2] + R[..., 2, 1]
-    # 4 p^2 for the pivot component p in (w, x, y, z): 1 + tr, 1 + 2 R_ii - tr
-    four_sq = np.stack([1.0 + tr, 1.0 + 2.0 * r00 - tr, 1.0 + 2.0 * r11 - tr, 1.0 + 2.0 * r22 - tr], axis=-1)
-    k = np.argmax(four_sq, axis=-1)[..., None]
-    p4 = 2.0 * np.sqrt(np.maximum(np.take_along_axis(four_sq, k, axis=-1)[..., 0], 0.0))  # = 4 p
-    k = k[..., 0]
-    # the four candidate quaternions (x, y, z, w) times 4p, each exact for its own pivot
-    num = np.empty(R.shape[:-2] + (4,))
-    p2 = 0.25 * p4 * p4  # = 4 p^2
-    num[..., 0] = np.choose(k, [d21, p2, s01, s02])
-    num[..., 1] = np.choose(k, [d02, s01, p2, s12])
-    num[..., 2] = np.choose(k, [d10, s02, s12, p2])
-    num[..., 3] = np.choose(k, [p2, d21, d02, d10])
-    q = num / p4[..., None]
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    if canonical:
-        q = np.where(q[..., 3:4] < 0.0, -q, q)
-    if scalar_first:
-        q = np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
-    return q
+    x, flat = _flat_vectors(x, "x")
+    return _rows(_exp_rows, flat, (len(flat), 3, 3)).reshape(x.shape + (3,))
 
 
 def log(R) -> np.ndarray:
     """Log: rotation matrix ``(..., 3, 3)`` -> rotation vector ``theta`` with ``|theta| <= pi``.
 
-    Route: largest-pivot quaternion ``q = (v, w)`` with ``w >= 0``, then
-    ``|theta| = 2 atan2(|v|, w)`` and ``theta = |theta| v/|v|``.  Absolute error ~1e-16 on (0, pi]
-    (the acos/sin formula of eq. (exp_log) loses ~1e-8..1e-4 near pi); relative error ~1e-16 for
-    angles down to 1e-300, since ``theta = v * 2 atan2(|v|, w)/|v|`` never forms ``1 - cos``.
-
-    Sign rule at |theta| = pi (where theta and -theta give the same rotation): theta follows the
-    sign of the quaternion with ``w >= 0``; if ``w`` is exactly 0 the returned theta has its
-    largest-magnitude component positive (the pivot component, extracted as a positive root).
-
+    Absolute error ~1e-16 on (0, pi] (the acos/sin formula of eq. (exp_log) loses 1e-8..1e-4 near
+    pi), relative error ~1e-16 for angles down to 1e-300.  Sign rule at pi: see :func:`log_into`.
     Input is validated (shape, NaN/inf, rotation defect; see :func:`validate_rotation`).
     """
     R = validate_rotation(R)
-    return _log_unchecked(R)
+    flat = np.ascontiguousarray(R.reshape(-1, 3, 3))
+    return _rows(_log_rows, flat, (len(flat), 3)).reshape(R.shape[:-2] + (3,))
 
 
-def _log_unchecked(R: np.ndarray) -> np.ndarray:
-    """:func:`log` without input validation (for hot loops whose inputs are rotations by construction)."""
-    if _kernels.AVAILABLE:
-        flat = np.ascontiguousarray(np.asarray(R, dtype=np.float64).reshape(-1, 3, 3))
-        out = np.empty((flat.shape[0], 3))
-        _kernels.log_batch(flat, out)
-        return out.reshape(np.shape(R)[:-2] + (3,))
-    return _log_numpy(R)
+def _jacobian(x, inverse: bool) -> np.ndarray:
+    x, flat = _flat_vectors(x, "x")
+    if inverse:
+        t = rotation_angle(flat)
+        if (t >= 2.0 * np.pi * (1.0 - 1e-12)).any():
+            raise ValueError(
+                "right_jacobian_inv is singular at |x| = 2 pi and defined here for |x| < 2 pi "
+                f"(got |x| = {t.max():.6g}); homatt uses it on the ball |theta| <= pi"
+            )
+    return _rows(_jacobian_rows, flat, (len(flat), 3, 3), inverse).reshape(x.shape + (3,))
 
 
-def _log_numpy(R: np.ndarray) -> np.ndarray:
-    q = matrix_to_quaternion(R, canonical=True)
-    v = q[..., :3]
-    w = q[..., 3]
-    nv = rotation_angle(v)
-    angle = 2.0 * np.arctan2(nv, w)
-    # factor = angle/|v| = 2 atan2(|v|, w)/|v|: at |v| -> 0 it is 2/w (w -> 1), Taylor below.
-    small = nv < 1e-8  # then w > 0.99, so 1/w is safe
-    nvs = np.where(small, 1.0, nv)
-    ws = np.where(small, w, 1.0)
-    factor = np.where(small, 2.0 / ws * (1.0 - (nv / ws) ** 2 / 3.0), angle / nvs)
-    return v * factor[..., None]
-
-
-# --------------------------------------------------------------------------------------------
-# Jacobians
-# --------------------------------------------------------------------------------------------
 def right_jacobian(x) -> np.ndarray:
     """Right Jacobian ``J_r(x) = I - (1-cos t)/t^2 hat(x) + (t - sin t)/t^3 hat(x)^2``, eq. (J_r)."""
-    x = np.asarray(x, dtype=np.float64)
-    t = rotation_angle(x)
-    X = hat(x)
-    a = _one_minus_cos_over_t2(t)[..., None, None]
-    b = _t_minus_sin_over_t3(t)[..., None, None]
-    return np.eye(3) - a * X + b * (X @ X)
+    return _jacobian(x, False)
 
 
 def right_jacobian_inv(x) -> np.ndarray:
     """Inverse right Jacobian ``J_r^{-1}(x) = I + hat(x)/2 + c(t) hat(x)^2``, eq. (J_r).
 
     ``c(t) = 1/t^2 - (1 + cos t)/(2 t sin t)`` is evaluated as ``(1 - (t/2)cot(t/2))/t^2``, finite
-    and accurate on all of [0, pi] (``c(pi) = 1/pi^2``); Taylor series near 0.  It is singular
-    only at t = 2 pi, outside the ball ``|theta| <= pi`` where homatt uses it.
+    and accurate on ``[0, pi]`` (``c(pi) = 1/pi^2``) and on to ``2 pi``, where ``J_r`` is singular:
+    ``|x| >= 2 pi`` raises ``ValueError``.
     """
-    x = np.asarray(x, dtype=np.float64)
-    t = rotation_angle(x)
-    X = hat(x)
-    c = _jr_inv_coefficient(t)[..., None, None]
-    return np.eye(3) + 0.5 * X + c * (X @ X)
+    return _jacobian(x, True)
 
 
-# --------------------------------------------------------------------------------------------
-# conversions
-# --------------------------------------------------------------------------------------------
+def matrix_to_quaternion(R, *, scalar_first: bool = False) -> np.ndarray:
+    """Unit quaternion ``(..., 4)`` of rotation matrices (validated), with ``w >= 0``.
+
+    Order ``(x, y, z, w)`` (scipy's) or ``(w, x, y, z)`` if ``scalar_first`` (MuJoCo's).
+    """
+    R = validate_rotation(R)
+    flat = np.ascontiguousarray(R.reshape(-1, 3, 3))
+    return _rows(_quaternion_rows, flat, (len(flat), 4), scalar_first).reshape(R.shape[:-2] + (4,))
+
+
 def quaternion_to_matrix(q, *, scalar_first: bool = False) -> np.ndarray:
-    """Rotation matrix of a quaternion ``(..., 4)`` (normalised here; order as in scipy unless
-    ``scalar_first``, e.g. MuJoCo's ``(w, x, y, z)``)."""
+    """Rotation matrices of quaternions ``(..., 4)`` (normalised here; order as in scipy unless
+    ``scalar_first``)."""
     q = validate_vectors(q, "q", size=4)
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(n == 0.0):
+    flat = np.ascontiguousarray(q.reshape(-1, 4))
+    if (np.abs(flat).max(axis=-1, initial=0.0) == 0.0).any():
         raise ValueError("q contains a zero quaternion, which is no rotation")
-    q = q / n
-    if scalar_first:
-        w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    else:
-        x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - z * w)
-    R[..., 0, 2] = 2 * (x * z + y * w)
-    R[..., 1, 0] = 2 * (x * y + z * w)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - x * w)
-    R[..., 2, 0] = 2 * (x * z - y * w)
-    R[..., 2, 1] = 2 * (y * z + x * w)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
+    return _rows(_matrix_rows, flat, (len(flat), 3, 3), scalar_first).reshape(q.shape[:-1] + (3, 3))
 
 
 def from_scipy(rotation) -> np.ndarray:

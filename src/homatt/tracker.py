@@ -1,36 +1,145 @@
 """The torque law (paper eq. (att_control)) and the real-time :class:`AttitudeTracker`.
 
 One control period: measured (R, omega) and the reference at t -> xi (error map) -> u(xi)
-(controller) -> torque ``M = J [R_d^T u - hat(omega_d) omega + domega_d] + omega x J omega``.
-With this M, ``d omega_e/dt = u`` exactly for the rigid body (dyn) (proof of Theorem 3).
-The simulator calls the same :meth:`AttitudeTracker.torque_unchecked` as a flight loop does.
+(controller) -> torque ``M = J [R_d^T u - hat(omega_d) omega + domega_d] + omega x J omega``,
+then per-axis saturation.  With this M, ``d omega_e/dt = u`` exactly for the rigid body (dyn)
+(proof of Theorem 3).  :func:`tracker_step` is that period, compiled; the simulator calls it at
+every control instant and :class:`AttitudeTracker` once per call, so a flight loop and a
+simulation run the same code.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels
-from .controllers import Controller
+from ._jit import jit
+from .controllers.base import MEMORY, Controller, control_law
 from .plant import validate_inertia
-from .so3 import cross, validate_rotation, validate_vectors
-from .tracking_error import tracking_error_unchecked
+from .so3 import EXACT_ROTATION_DEFECT, ROTATION_TOLERANCE, rotation_defect, validate_rotation, validate_vectors
+from .tracking_error import tracking_error_into
+from .trajectories import Reference, reference_at
 
-__all__ = ["torque_law", "AttitudeTracker", "TrackerOutput"]
+__all__ = ["torque_law", "torque_law_into", "tracker_step", "AttitudeTracker", "TrackerOutput",
+           "validate_torque_limit"]
 
 
-def torque_law(u, R_d, omega, omega_d, domega_d, inertia) -> np.ndarray:
+@jit
+def torque_law_into(u, Rd, w, wd, dwd, J, limit, M):
+    """Eq. (att_control), then ``|M_i| <= limit_i`` (``limit`` inf: no saturation)."""
+    a0 = Rd[0, 0] * u[0] + Rd[1, 0] * u[1] + Rd[2, 0] * u[2] - (wd[1] * w[2] - wd[2] * w[1]) + dwd[0]
+    a1 = Rd[0, 1] * u[0] + Rd[1, 1] * u[1] + Rd[2, 1] * u[2] - (wd[2] * w[0] - wd[0] * w[2]) + dwd[1]
+    a2 = Rd[0, 2] * u[0] + Rd[1, 2] * u[1] + Rd[2, 2] * u[2] - (wd[0] * w[1] - wd[1] * w[0]) + dwd[2]
+    Jw0 = J[0, 0] * w[0] + J[0, 1] * w[1] + J[0, 2] * w[2]
+    Jw1 = J[1, 0] * w[0] + J[1, 1] * w[1] + J[1, 2] * w[2]
+    Jw2 = J[2, 0] * w[0] + J[2, 1] * w[1] + J[2, 2] * w[2]
+    M[0] = J[0, 0] * a0 + J[0, 1] * a1 + J[0, 2] * a2 + (w[1] * Jw2 - w[2] * Jw1)
+    M[1] = J[1, 0] * a0 + J[1, 1] * a1 + J[1, 2] * a2 + (w[2] * Jw0 - w[0] * Jw2)
+    M[2] = J[2, 0] * a0 + J[2, 1] * a1 + J[2, 2] * a2 + (w[0] * Jw1 - w[1] * Jw0)
+    for a in range(3):
+        if M[a] > limit[a]:
+            M[a] = limit[a]
+        elif M[a] < -limit[a]:
+            M[a] = -limit[a]
+
+
+@jit
+def tracker_step(controller, memory, J, limit, R, w, Rd, wd, dwd, M, xi, u, Re):
+    """One control period: ``xi`` (error map), ``u`` (law), ``M`` (torque law + saturation).
+
+    Returns the law's Lyapunov value at xi (NaN if none).  ``Re``: 3x3 scratch."""
+    tracking_error_into(R, w, Rd, wd, xi, Re)
+    V = control_law(controller, xi, u, memory)
+    torque_law_into(u, Rd, w, wd, dwd, J, limit, M)
+    return V
+
+
+# status codes of the single-call kernel (raised as ValueError by AttitudeTracker)
+_OK, _NOT_ROTATION, _NEEDS_FIX, _BAD_RATE, _BAD_TIME, _BAD_OUTPUT = 0, 1, 2, 3, 4, 5
+
+
+@jit
+def _check_state(R, w):
+    ortho, det = rotation_defect(R)
+    if not (ortho <= ROTATION_TOLERANCE and abs(det - 1.0) <= ROTATION_TOLERANCE):
+        return _NOT_ROTATION
+    if ortho > EXACT_ROTATION_DEFECT:
+        return _NEEDS_FIX
+    if not (math.isfinite(w[0]) and math.isfinite(w[1]) and math.isfinite(w[2])):
+        return _BAD_RATE
+    return _OK
+
+
+@jit
+def _checked_step(controller, memory, J, limit, R, w, Rd, wd, dwd, M, xi, u, Re):
+    tracker_step(controller, memory, J, limit, R, w, Rd, wd, dwd, M, xi, u, Re)
+    if not (math.isfinite(M[0]) and math.isfinite(M[1]) and math.isfinite(M[2])):
+        return _BAD_OUTPUT
+    return _OK
+
+
+@jit
+def _track_once(controller, reference, memory, J, limit, t, R, w, M, xi, u, Rd, wd, dwd, Re):
+    """The tracker's single call: checks, reference at t (compiled), control period."""
+    status = _check_state(R, w)
+    if status != _OK:
+        return status
+    if not math.isfinite(t) or not reference_at(reference, t, Rd, wd, dwd):
+        return _BAD_TIME
+    return _checked_step(controller, memory, J, limit, R, w, Rd, wd, dwd, M, xi, u, Re)
+
+
+@jit
+def _track_given(controller, memory, J, limit, R, w, Rd, wd, dwd, M, xi, u, Re):
+    """The single call for a reference sample given by the host."""
+    status = _check_state(R, w)
+    if status != _OK:
+        return status
+    return _checked_step(controller, memory, J, limit, R, w, Rd, wd, dwd, M, xi, u, Re)
+
+
+@jit
+def _track_rows(controller, J, limit, R, w, Rd, wd, dwd, M, xi, u, V, memory, Re):
+    for k in range(R.shape[0]):
+        for j in range(MEMORY):
+            memory[j] = math.nan
+        V[k] = tracker_step(controller, memory, J, limit, R[k], w[k], Rd[k], wd[k], dwd[k], M[k], xi[k], u[k], Re)
+
+
+def torque_law(u, R_d, omega, omega_d, domega_d, inertia, torque_limit=None) -> np.ndarray:
     """Eq. (att_control): ``M = J [R_d^T u - omega_d x omega + domega_d] + omega x J omega``.
 
-    All arguments batched: u, omega, omega_d, domega_d ``(..., 3)``, R_d ``(..., 3, 3)``,
-    inertia ``(3, 3)`` or ``(..., 3, 3)``.  ``omega`` is the (measured) body rate.
-    """
-    a = np.einsum("...ji,...j->...i", R_d, u) - cross(omega_d, omega) + domega_d
-    Ja = np.einsum("...ij,...j->...i", inertia, a)
-    Jw = np.einsum("...ij,...j->...i", inertia, omega)
-    return Ja + cross(omega, Jw)
+    Batched (broadcast): u, omega, omega_d, domega_d ``(..., 3)``, R_d ``(..., 3, 3)``; inertia
+    ``(3, 3)``.  ``omega`` is the (measured) body rate."""
+    J = validate_inertia(inertia)
+    if J.shape != (3, 3):
+        raise ValueError("torque_law takes one 3x3 inertia")
+    limit = validate_torque_limit(torque_limit)
+    arrays = [np.asarray(a, dtype=np.float64) for a in (u, R_d, omega, omega_d, domega_d)]
+    shape = np.broadcast_shapes(arrays[0].shape[:-1], arrays[1].shape[:-2], *(a.shape[:-1] for a in arrays[2:]))
+    u, Rd, w, wd, dwd = (np.ascontiguousarray(np.broadcast_to(a, shape + a.shape[-(2 if i == 1 else 1):]).reshape(
+        (-1,) + a.shape[-(2 if i == 1 else 1):])) for i, a in enumerate(arrays))
+    M = np.empty((len(u), 3))
+    _torque_rows(u, Rd, w, wd, dwd, J, limit, M)
+    return M.reshape(shape + (3,))
+
+
+@jit
+def _torque_rows(u, Rd, w, wd, dwd, J, limit, M):
+    for k in range(u.shape[0]):
+        torque_law_into(u[k], Rd[k], w[k], wd[k], dwd[k], J, limit, M[k])
+
+
+def validate_torque_limit(limit) -> np.ndarray:
+    """Per-axis saturation as a (3,) array (inf: none); a positive number or 3 positive numbers."""
+    if limit is None:
+        return np.full(3, np.inf)
+    arr = np.asarray(limit, dtype=np.float64) if not isinstance(limit, str) else None
+    if arr is None or arr.shape not in ((), (3,)) or not (arr > 0).all() or np.isnan(arr).any():
+        raise ValueError(f"torque_limit must be a positive number or 3 positive numbers (N m), got {limit!r}")
+    return np.ascontiguousarray(np.broadcast_to(arr, (3,)), dtype=np.float64).copy()
 
 
 @dataclass(frozen=True)
@@ -51,12 +160,15 @@ class AttitudeTracker:
         ``u(xi)``, e.g. ``HomogeneousController(design_attitude(-1/3, 12, 6))``.
     inertia : (3, 3) array
         Inertia matrix J used by the torque law (kg m^2), symmetric positive definite.
-    reference : object with ``evaluate(t) -> (R_d, omega_d, domega_d)``
-        See :mod:`homatt.trajectories`.
+    reference : :class:`~homatt.trajectories.Reference`
+        ``evaluate(t) -> (R_d, omega_d, domega_d)``.
     torque_limit : float or (3,) array, optional
         Per-axis saturation ``|M_i| <= limit_i`` applied to the returned torque.
 
-    ``R`` maps body to inertial frame (validated as a rotation), ``omega`` is the body rate.
+    ``R`` maps body to inertial frame (validated as a rotation), ``omega`` is the body rate.  A
+    call with one state and a compiled reference (constant attitude, polynomial-rate integrated
+    reference) is one compiled kernel; the tracker keeps the controller's warm start between
+    calls, so one tracker instance serves one loop (it is not meant to be shared by threads).
     """
 
     def __init__(self, controller: Controller, inertia, reference, torque_limit=None):
@@ -66,54 +178,85 @@ class AttitudeTracker:
             raise TypeError("reference must have evaluate(t) -> (R_d, omega_d, domega_d)")
         self.controller = controller
         self.inertia = validate_inertia(inertia)
+        if self.inertia.shape != (3, 3):
+            raise ValueError(f"inertia must be one 3x3 matrix, got shape {self.inertia.shape}")
         self.reference = reference
-        self.torque_limit = _validate_limit(torque_limit)
-        self._compiled = controller.numba_params() if _kernels.AVAILABLE and self.inertia.shape == (3, 3) else None
-        self._limit = np.full(3, np.inf) if self.torque_limit is None else self.torque_limit
+        self.torque_limit = None if torque_limit is None else validate_torque_limit(torque_limit)
+        self._limit = validate_torque_limit(torque_limit)
+        self._record = controller.record()
+        self._reference_record = reference.record() if isinstance(reference, Reference) else None
+        self._memory = np.full(MEMORY, np.nan)
+        self._buffers = tuple(np.empty(n) for n in (3, 6, 3, 3, 3)) + (np.empty((3, 3)), np.empty((3, 3)))
 
-    def torque_unchecked(self, R, omega, R_d, omega_d, domega_d, inertia=None) -> TrackerOutput:
-        """The control period without input checks (the simulator's hot path).
+    def reset(self) -> None:
+        """Forget the controller's warm start (e.g. after a jump in time)."""
+        self._memory[:] = np.nan
 
-        ``inertia`` overrides the tracker's J for this call (the simulator passes the rows of a
-        per-trajectory inertia).  A single state (R of shape (3, 3)) runs one compiled kernel
-        when numba is available."""
-        J = self.inertia if inertia is None else inertia
-        if self._compiled is not None and inertia is None and np.ndim(R) == 2 and np.ndim(R_d) == 2:
-            M, xi, u = np.empty(3), np.empty(6), np.empty(3)
-            _kernels.tracker_torque(
-                np.ascontiguousarray(R, dtype=np.float64), np.ascontiguousarray(omega, dtype=np.float64),
-                np.ascontiguousarray(R_d), np.ascontiguousarray(omega_d), np.ascontiguousarray(domega_d),
-                self.inertia, self._limit, *self._compiled, M, xi, u,
-            )
-            return TrackerOutput(M, xi, u)
-        xi = tracking_error_unchecked(R, omega, R_d, omega_d)
-        u = self.controller.evaluate(xi)
-        M = torque_law(u, R_d, omega, omega_d, domega_d, J)
-        if self.torque_limit is not None:
-            M = np.clip(M, -self.torque_limit, self.torque_limit)
-        return TrackerOutput(M, xi, u)
+    def _single(self, t: float, R, omega) -> TrackerOutput:
+        M, xi, u, wd, dwd, Rd, Re = self._buffers
+        status = _track_once(self._record, self._reference_record, self._memory, self.inertia, self._limit,
+                             t, R, omega, M, xi, u, Rd, wd, dwd, Re)
+        if status == _NEEDS_FIX:
+            return self._single(t, validate_rotation(R, "R"), omega)
+        return self._output(status, t, R, xi)
+
+    def step_with_reference(self, R, omega, R_d, omega_d, domega_d) -> TrackerOutput:
+        """One control period for a reference sample the host already has (e.g. tabulated);
+        one compiled call, with the same checks as :meth:`step`."""
+        R = np.ascontiguousarray(R, dtype=np.float64)
+        omega = np.ascontiguousarray(omega, dtype=np.float64)
+        if R.shape != (3, 3) or omega.shape != (3,):
+            raise ValueError(f"step_with_reference takes one state: R (3, 3), omega (3,); got {R.shape}, {omega.shape}")
+        M, xi, u, _, _, _, Re = self._buffers
+        args = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (R_d, omega_d, domega_d))
+        status = _track_given(self._record, self._memory, self.inertia, self._limit, R, omega, *args, M, xi, u, Re)
+        if status == _NEEDS_FIX:
+            return self.step_with_reference(validate_rotation(R, "R"), omega, R_d, omega_d, domega_d)
+        return self._output(status, math.nan, R, xi)
+
+    def _output(self, status: int, t: float, R, xi) -> TrackerOutput:
+        M, xi, u = self._buffers[:3]
+        if status == _OK:
+            return TrackerOutput(M.copy(), xi.copy(), u.copy())
+        if status == _NOT_ROTATION:
+            validate_rotation(R, "R")  # raises with the details
+        if status == _BAD_RATE:
+            raise ValueError("omega contains NaN or inf")
+        if status == _BAD_TIME:
+            self.reference.evaluate(np.asarray(t))  # raises with the reference's own message
+            raise ValueError(f"t = {t!r} is not a valid time for this reference")
+        raise ValueError(f"the controller returned a non-finite torque at t = {t:g} (xi = {xi.tolist()})")
 
     def step(self, t, R, omega) -> TrackerOutput:
-        """Validated evaluation at time ``t`` (scalar or batch matching R's leading shape)."""
+        """Validated evaluation at time ``t`` (scalar, or a batch matching R's leading shape)."""
+        if (self._reference_record is not None and isinstance(R, np.ndarray) and R.shape == (3, 3)
+                and R.dtype == np.float64 and isinstance(omega, np.ndarray) and omega.shape == (3,)
+                and omega.dtype == np.float64 and isinstance(t, (float, int)) and not isinstance(t, bool)):
+            return self._single(float(t), np.ascontiguousarray(R), np.ascontiguousarray(omega))
         R = validate_rotation(R, "R")
         omega = validate_vectors(omega, "omega")
         if R.shape[:-2] != omega.shape[:-1]:
             raise ValueError(f"R {R.shape} and omega {omega.shape} have different batch shapes")
         t = np.asarray(t, dtype=np.float64)
-        if not np.all(np.isfinite(t)):
+        if not np.isfinite(t).all():
             raise ValueError("t must be finite")
-        R_d, omega_d, domega_d = self.reference.evaluate(float(t) if t.ndim == 0 else t)
-        return self.torque_unchecked(R, omega, R_d, omega_d, domega_d)
+        if t.shape not in ((), R.shape[:-2]):
+            raise ValueError(f"t has shape {t.shape}, expected () or {R.shape[:-2]}")
+        R_d, omega_d, domega_d = self.reference.evaluate(t)
+        shape = R.shape[:-2]
+        flat = [np.ascontiguousarray(np.broadcast_to(a, shape + a.shape[a.ndim - k:]).reshape((-1,) + a.shape[a.ndim - k:]))
+                for a, k in ((R, 2), (omega, 1), (R_d, 2), (omega_d, 1), (domega_d, 1))]
+        n = len(flat[0])
+        M, xi, u, V = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 3)), np.empty(n)
+        if not shape:  # one state: keep the warm start of this tracker
+            tracker_step(self._record, self._memory, self.inertia, self._limit, flat[0][0], flat[1][0],
+                         flat[2][0], flat[3][0], flat[4][0], M[0], xi[0], u[0], self._buffers[-1])
+        else:
+            _track_rows(self._record, self.inertia, self._limit, *flat, M, xi, u, V, np.empty(MEMORY), np.empty((3, 3)))
+        if not np.isfinite(M).all():
+            raise ValueError("the controller returned a non-finite torque")
+        return TrackerOutput(M.reshape(shape + (3,)), xi.reshape(shape + (6,)), u.reshape(shape + (3,)))
 
     def __call__(self, t, R, omega) -> np.ndarray:
         """Torque ``M`` (body frame) for measured ``(R, omega)`` at time ``t``."""
         return self.step(t, R, omega).torque
-
-
-def _validate_limit(limit):
-    if limit is None:
-        return None
-    arr = np.asarray(limit, dtype=np.float64)
-    if arr.shape not in ((), (3,)) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError("torque_limit must be a positive number or 3 positive numbers")
-    return np.broadcast_to(arr, (3,)).copy()

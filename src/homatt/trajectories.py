@@ -1,53 +1,118 @@
 """Desired attitude trajectories: R_d(t), omega_d(t) and d omega_d/dt (t).
 
-A reference is any object with ``evaluate(t) -> (R_d, omega_d, domega_d)``, batched over ``t``
-(shapes ``t.shape + (3, 3)``, ``t.shape + (3,)``, ``t.shape + (3,)``), where ``omega_d`` is the
-desired *body* angular velocity, ``dR_d/dt = R_d hat(omega_d)``.
+A reference is a :class:`Reference`: ``evaluate(t) -> (R_d, omega_d, domega_d)``, batched over
+``t`` (shapes ``t.shape + (3, 3)``, ``t.shape + (3,)``, ``t.shape + (3,)``), where ``omega_d`` is
+the desired *body* angular velocity, ``dR_d/dt = R_d hat(omega_d)``.  What a user's callables
+return is checked (shape, NaN/inf, rotation) on every evaluation.
 
 * :class:`ConstantAttitude` -- fixed R_d, omega_d = 0;
-* :class:`IntegratedReference` -- R_d from accurate integration of ``dR_d/dt = R_d hat(omega_d)``
-  for user-given ``omega_d(t)``, ``domega_d(t)``;
+* :class:`IntegratedReference` -- R_d from accurate integration of ``dR_d/dt = R_d hat(omega_d)``;
+* :class:`PolynomialRate` -- ``omega_d(t)`` as a polynomial in t (exact derivative);
 * :func:`paper_reference` -- Section 5's trajectory;
 * :class:`FunctionReference` -- all three given by user callables.
+
+A simulation tabulates its reference once, on the integrator's grid, before the loop
+(:meth:`Reference.tabulate`).  References whose evaluation is compiled (:meth:`Reference.record`:
+constant attitude, integrated reference with a polynomial rate) let the real-time tracker
+evaluate them inside its one compiled call.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable, Protocol
+from typing import Callable, NamedTuple
 
 import numpy as np
 import scipy.integrate
 
-from .so3 import exp, quaternion_to_matrix, matrix_to_quaternion, validate_rotation, validate_vectors
+from ._jit import LawRegistry, jit, run_chunked
+from .so3 import as_float_array, matrix_of_quaternion, matrix_to_quaternion, validate_rotation
 
 __all__ = [
     "Reference",
     "ConstantAttitude",
     "IntegratedReference",
+    "PolynomialRate",
     "FunctionReference",
     "paper_reference",
+    "REFERENCE_LAWS",
+    "reference_at",
 ]
 
+REFERENCE_LAWS = LawRegistry("reference", ("p", "t", "Rd", "wd", "dwd"))
 
-class Reference(Protocol):
-    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+def reference_at(p, t, Rd, wd, dwd):
+    """``(Rd, wd, dwd) <- reference at t`` for a compiled reference record; False if ``t`` is
+    outside its domain."""
+    return REFERENCE_LAWS[type(p)](p, t, Rd, wd, dwd)
+
+
+REFERENCE_LAWS.overload(reference_at)
 
 
 def _times(t) -> np.ndarray:
-    t = np.asarray(t, dtype=np.float64)
-    if not np.all(np.isfinite(t)):
+    t = as_float_array(t, "t")
+    if not np.isfinite(t).all():
         raise ValueError("t contains NaN or inf")
     return t
 
 
-class ConstantAttitude:
+def _checked(value, shape, name: str) -> np.ndarray:
+    """A user callable's output as float64 of ``shape`` (reshaped if the size matches)."""
+    arr = as_float_array(value, name)
+    if arr.shape != shape:
+        if arr.size != math.prod(shape):
+            raise ValueError(f"{name} returned shape {arr.shape}, expected {shape}")
+        arr = arr.reshape(shape)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} returned NaN or inf")
+    return arr
+
+
+class Reference:
+    """Base class of references (see module doc)."""
+
+    def evaluate(self, t):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def tabulate(self, times: np.ndarray):
+        """``(R_d, omega_d, domega_d)`` on a time grid, as C-contiguous float64 arrays."""
+        Rd, wd, dwd = self.evaluate(np.asarray(times, dtype=np.float64))
+        return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (Rd, wd, dwd))
+
+    def record(self):
+        """A compiled-evaluation record (see :func:`reference_at`), or None."""
+        return None
+
+
+# ------------------------------------------------------------------------- constant attitude
+class ConstantRecord(NamedTuple):
+    R: np.ndarray
+
+
+@REFERENCE_LAWS.register(ConstantRecord)
+@jit
+def _constant_at(p, t, Rd, wd, dwd):
+    for a in range(3):
+        wd[a] = 0.0
+        dwd[a] = 0.0
+        for b in range(3):
+            Rd[a, b] = p.R[a, b]
+    return True
+
+
+class ConstantAttitude(Reference):
     """Constant desired attitude (regulation): ``R_d(t) = R_d``, ``omega_d = 0``."""
 
     def __init__(self, R_d=None):
         self.R_d = np.eye(3) if R_d is None else validate_rotation(R_d, "R_d")
         if self.R_d.shape != (3, 3):
             raise ValueError("ConstantAttitude takes one rotation matrix (3, 3)")
+        self._record = ConstantRecord(np.array(self.R_d))
+
+    def __repr__(self) -> str:
+        return f"ConstantAttitude(R_d={self.R_d.tolist()})"
 
     def evaluate(self, t):
         t = _times(t)
@@ -55,116 +120,114 @@ class ConstantAttitude:
         z = np.zeros(t.shape + (3,))
         return R, z, z.copy()
 
-
-class FunctionReference:
-    """A reference given by three callables ``R_d(t)``, ``omega_d(t)``, ``domega_d(t)``
-    (vectorised over ``t``; the caller is responsible for their consistency)."""
-
-    def __init__(self, R_d: Callable, omega_d: Callable, domega_d: Callable):
-        for f, name in ((R_d, "R_d"), (omega_d, "omega_d"), (domega_d, "domega_d")):
-            if not callable(f):
-                raise TypeError(f"{name} must be callable")
-        self._R, self._w, self._dw = R_d, omega_d, domega_d
-
-    def evaluate(self, t):
-        t = _times(t)
-        R = validate_rotation(np.asarray(self._R(t), dtype=np.float64).reshape(t.shape + (3, 3)), "R_d(t)")
-        w = validate_vectors(np.asarray(self._w(t), dtype=np.float64).reshape(t.shape + (3,)), "omega_d(t)")
-        dw = validate_vectors(np.asarray(self._dw(t), dtype=np.float64).reshape(t.shape + (3,)), "domega_d(t)")
-        return R, w, dw
+    def record(self) -> ConstantRecord:
+        return self._record
 
 
-class IntegratedReference:
-    """``R_d(t)`` from ``dR_d/dt = R_d hat(omega_d(t))``, ``R_d(0) = R_d0``, on ``[0, horizon]``.
+# ------------------------------------------------------------------------ polynomial rate
+@jit
+def _polynomial(c, t, out, derivative):
+    """``out <- sum_k c_k t^k`` (or its derivative) by Horner's rule, ``c (d + 1, 3)``."""
+    d = c.shape[0] - 1
+    for a in range(3):
+        if derivative:
+            acc = d * c[d, a] if d > 0 else 0.0
+            for k in range(d - 1, 0, -1):
+                acc = acc * t + k * c[k, a]
+        else:
+            acc = c[d, a]
+            for k in range(d - 1, -1, -1):
+                acc = acc * t + c[k, a]
+        out[a] = acc
 
-    Integrated once, at construction, as the unit-quaternion ODE ``dq/dt = q * (0, omega_d)/2``
-    with DOP853 (``rtol = atol = 1e-13``), tabulated every ``table_step`` (default 0.25 ms) with
-    the exact derivative ``q * (0, omega_d)/2``.  ``evaluate`` interpolates the table by cubic
-    Hermite polynomials (error <= h^4 max|d^4 q/dt^4|/384, ~1e-14 for the paper's trajectory) and
-    renormalises, so ``R_d`` is a rotation to rounding and within 1e-10 of the exact solution
-    (tested against an independent integration of the 9-entry matrix ODE).  A table lookup keeps
-    one evaluation at a few microseconds, for the real-time tracker.  ``omega_d`` and
-    ``domega_d`` are the user's callables, vectorised over ``t``.
+
+@jit
+def _polynomial_rows(c, t, out, derivative):
+    for k in range(t.shape[0]):
+        _polynomial(c, t[k], out[k], derivative)
+
+
+class PolynomialRate:
+    """``omega_d(t) = sum_k c_k t^k`` (body frame), ``coefficients`` of shape ``(degree + 1, 3)``.
+
+    Callable (vectorised over ``t``); :meth:`derivative` is the exact ``d omega_d/dt``.
     """
 
-    def __init__(self, omega_d: Callable, domega_d: Callable, R_d0=None, horizon: float = 30.0,
-                 table_step: float = 2.5e-4):
-        if not callable(omega_d) or not callable(domega_d):
-            raise TypeError("omega_d and domega_d must be callables of t")
-        horizon = float(horizon)
-        if not np.isfinite(horizon) or horizon <= 0:
-            raise ValueError(f"horizon must be > 0, got {horizon}")
-        R0 = np.eye(3) if R_d0 is None else validate_rotation(R_d0, "R_d0")
-        self._w, self._dw = omega_d, domega_d
-        self.horizon = horizon
-        q0 = matrix_to_quaternion(R0, scalar_first=True)
+    def __init__(self, coefficients):
+        c = as_float_array(coefficients, "coefficients", copy=True)
+        if c.ndim == 1 and c.shape == (3,):
+            c = c[None]
+        if c.ndim != 2 or c.shape[1] != 3 or c.shape[0] < 1:
+            raise ValueError(f"coefficients must have shape (degree + 1, 3), got {c.shape}")
+        if not np.isfinite(c).all():
+            raise ValueError("coefficients contain NaN or inf")
+        self.coefficients = np.ascontiguousarray(c)
 
-        def rhs(t, q):
-            w = np.asarray(omega_d(np.asarray(t)), dtype=np.float64).reshape(1, 3)
-            return _quat_rate(q.reshape(1, 4), w)[0]
+    def __repr__(self) -> str:
+        return f"PolynomialRate({self.coefficients.tolist()})"
 
-        sol = scipy.integrate.solve_ivp(
-            rhs, (0.0, horizon), q0, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True
-        )
-        if not sol.success:  # pragma: no cover - DOP853 on a smooth bounded ODE
-            raise RuntimeError(f"reference integration failed: {sol.message}")
-        n = int(np.ceil(horizon / table_step)) + 1
-        self._h = horizon / (n - 1)
-        grid = np.arange(n) * self._h
-        q = sol.sol(grid).T
-        q /= np.linalg.norm(q, axis=1, keepdims=True)
-        w = np.asarray(omega_d(grid), dtype=np.float64).reshape(n, 3)
-        self._q = q
-        self._dq = _quat_rate(q, w)
-        self._q_list = q.tolist()  # Python floats for the single-time fast path
-        self._dq_list = self._dq.tolist()
-
-    def _quaternion_at(self, t: float):
-        """Cubic Hermite interpolation of the table at one time, on Python floats (fast path)."""
-        u = min(max(t, 0.0), self.horizon) / self._h
-        k = min(int(u), len(self._q) - 2)
-        s = u - k
-        s2 = s * s
-        s3 = s2 * s
-        h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * self._h, -2 * s3 + 3 * s2, (s3 - s2) * self._h
-        qa, qb, da, db = self._q_list[k], self._q_list[k + 1], self._dq_list[k], self._dq_list[k + 1]
-        q = [h00 * qa[i] + h10 * da[i] + h01 * qb[i] + h11 * db[i] for i in range(4)]
-        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
-        return np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ])
-
-    def evaluate(self, t):
-        if isinstance(t, (float, int)) and not isinstance(t, bool) and math.isfinite(t):
-            if t < -1e-12 or t > self.horizon * (1 + 1e-12):
-                raise ValueError(
-                    f"t must lie in [0, horizon = {self.horizon:g}] s for this reference "
-                    "(build it with a larger horizon)"
-                )
-            ta = np.asarray(float(t))
-            R = self._quaternion_at(float(t))
-            w = np.asarray(self._w(ta), dtype=np.float64).reshape(3)
-            dw = np.asarray(self._dw(ta), dtype=np.float64).reshape(3)
-            return R, w, dw
+    def _eval(self, t, derivative: bool) -> np.ndarray:
         t = _times(t)
-        if np.any(t < -1e-12) or np.any(t > self.horizon * (1 + 1e-12)):
-            raise ValueError(
-                f"t must lie in [0, horizon = {self.horizon:g}] s for this reference "
-                "(build it with a larger horizon)"
-            )
-        u = np.clip(t, 0.0, self.horizon).ravel() / self._h
-        k = np.minimum(np.floor(u).astype(np.int64), len(self._q) - 2)
-        s = (u - k)[:, None]
-        s2, s3 = s * s, s * s * s
-        h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
-        q = h00 * self._q[k] + h10 * self._h * self._dq[k] + h01 * self._q[k + 1] + h11 * self._h * self._dq[k + 1]
-        R = quaternion_to_matrix(q, scalar_first=True).reshape(t.shape + (3, 3))
-        w = np.asarray(self._w(t), dtype=np.float64).reshape(t.shape + (3,))
-        dw = np.asarray(self._dw(t), dtype=np.float64).reshape(t.shape + (3,))
-        return R, w, dw
+        flat = np.ascontiguousarray(t.reshape(-1))
+        out = np.empty((len(flat), 3))
+        _polynomial_rows(self.coefficients, flat, out, derivative)
+        return out.reshape(t.shape + (3,))
+
+    def __call__(self, t) -> np.ndarray:
+        return self._eval(t, False)
+
+    def derivative(self, t) -> np.ndarray:
+        return self._eval(t, True)
+
+
+# ---------------------------------------------------------------------- integrated reference
+class HermiteRecord(NamedTuple):
+    q: np.ndarray  # (n, 4) unit quaternions (w, x, y, z) on the table grid
+    dq: np.ndarray  # (n, 4) their exact derivatives q * (0, omega_d)/2
+    step: float
+    horizon: float
+    rate: np.ndarray  # (d + 1, 3) polynomial omega_d
+
+
+@jit
+def hermite_attitude(q, dq, step, horizon, t, out):
+    """``out <-`` R_d(t) by cubic Hermite interpolation of the quaternion table (renormalised);
+    False if t is outside ``[0, horizon]``."""
+    if not (t >= -1e-12 and t <= horizon * (1.0 + 1e-12)):
+        return False
+    u = min(max(t, 0.0), horizon) / step
+    k = min(int(u), q.shape[0] - 2)
+    s = u - k
+    s2 = s * s
+    s3 = s2 * s
+    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+    h10 = (s3 - 2.0 * s2 + s) * step
+    h01 = -2.0 * s3 + 3.0 * s2
+    h11 = (s3 - s2) * step
+    qw = h00 * q[k, 0] + h10 * dq[k, 0] + h01 * q[k + 1, 0] + h11 * dq[k + 1, 0]
+    qx = h00 * q[k, 1] + h10 * dq[k, 1] + h01 * q[k + 1, 1] + h11 * dq[k + 1, 1]
+    qy = h00 * q[k, 2] + h10 * dq[k, 2] + h01 * q[k + 1, 2] + h11 * dq[k + 1, 2]
+    qz = h00 * q[k, 3] + h10 * dq[k, 3] + h01 * q[k + 1, 3] + h11 * dq[k + 1, 3]
+    matrix_of_quaternion(qw, qx, qy, qz, out)
+    return True
+
+
+@REFERENCE_LAWS.register(HermiteRecord)
+@jit
+def _hermite_at(p, t, Rd, wd, dwd):
+    if not hermite_attitude(p.q, p.dq, p.step, p.horizon, t, Rd):
+        return False
+    _polynomial(p.rate, t, wd, False)
+    _polynomial(p.rate, t, dwd, True)
+    return True
+
+
+@jit
+def _hermite_rows(q, dq, step, horizon, t, out):
+    ok = True
+    for k in range(t.shape[0]):
+        ok = hermite_attitude(q, dq, step, horizon, t[k], out[k]) and ok
+    return ok
 
 
 def _quat_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -178,8 +241,128 @@ def _quat_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     ], axis=1)
 
 
+class IntegratedReference(Reference):
+    """``R_d(t)`` from ``dR_d/dt = R_d hat(omega_d(t))``, ``R_d(0) = R_d0``, on ``[0, horizon]``.
+
+    Integrated once, at construction, as the unit-quaternion ODE ``dq/dt = q * (0, omega_d)/2``
+    with DOP853 (``rtol = atol = 1e-13``), tabulated every ``table_step`` (default 0.25 ms) with
+    the exact derivative.  ``evaluate`` interpolates the table by cubic Hermite polynomials (error
+    <= h^4 max|d^4 q/dt^4|/384, ~1e-14 for the paper's trajectory) and renormalises, so ``R_d`` is
+    a rotation to rounding and within 1e-10 of the exact solution (tested against an independent
+    integration of the 9-entry matrix ODE).
+
+    ``omega_d`` is a :class:`PolynomialRate` (then ``domega_d`` may be omitted and the whole
+    evaluation is compiled, for the real-time tracker) or a callable of ``t`` vectorised over
+    ``t``, with ``domega_d`` its derivative.
+    """
+
+    def __init__(self, omega_d: Callable, domega_d: Callable | None = None, R_d0=None,
+                 horizon: float = 30.0, table_step: float = 2.5e-4):
+        if not callable(omega_d):
+            raise TypeError("omega_d must be a PolynomialRate or a callable of t")
+        if domega_d is None:
+            if not isinstance(omega_d, PolynomialRate):
+                raise TypeError("domega_d is needed unless omega_d is a PolynomialRate")
+            domega_d = omega_d.derivative
+        if not callable(domega_d):
+            raise TypeError("domega_d must be a callable of t")
+        horizon = _positive_finite(horizon, "horizon")
+        table_step = _positive_finite(table_step, "table_step")
+        R0 = np.eye(3) if R_d0 is None else validate_rotation(R_d0, "R_d0")
+        if R0.shape != (3, 3):
+            raise ValueError("R_d0 must be one rotation matrix (3, 3)")
+        self._w, self._dw = omega_d, domega_d
+        self.horizon = horizon
+        q0 = matrix_to_quaternion(R0, scalar_first=True)
+
+        def rhs(t, q):
+            w = _checked(omega_d(np.asarray(t)), (3,), "omega_d(t)").reshape(1, 3)
+            return _quat_rate(q.reshape(1, 4), w)[0]
+
+        sol = scipy.integrate.solve_ivp(
+            rhs, (0.0, horizon), q0, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True
+        )
+        if not sol.success:  # pragma: no cover - DOP853 on a smooth bounded ODE
+            raise RuntimeError(f"reference integration failed: {sol.message}")
+        n = int(np.ceil(horizon / table_step)) + 1
+        self._step = horizon / (n - 1)
+        grid = np.arange(n) * self._step
+        q = sol.sol(grid).T
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        w = _checked(omega_d(grid), (n, 3), "omega_d(t)")
+        self._q = np.ascontiguousarray(q)
+        self._dq = np.ascontiguousarray(_quat_rate(q, w))
+        self._record = None
+        if isinstance(omega_d, PolynomialRate) and domega_d == omega_d.derivative:
+            self._record = HermiteRecord(self._q, self._dq, float(self._step), float(horizon),
+                                         omega_d.coefficients)
+
+    def record(self):
+        return self._record
+
+    def _check_range(self, t: np.ndarray) -> None:
+        if (t < -1e-12).any() or (t > self.horizon * (1 + 1e-12)).any():
+            raise ValueError(
+                f"t must lie in [0, horizon = {self.horizon:g}] s for this reference "
+                "(build it with a larger horizon)"
+            )
+
+    def attitude(self, t) -> np.ndarray:
+        """``R_d(t)`` alone (the table interpolation), batched."""
+        t = _times(t)
+        self._check_range(t)
+        flat = np.ascontiguousarray(t.reshape(-1))
+        out = np.empty((len(flat), 3, 3))
+
+        def run(a, b):
+            _hermite_rows(self._q, self._dq, self._step, self.horizon, flat[a:b], out[a:b])
+
+        run_chunked(run, len(flat), 1 << 15)
+        return out.reshape(t.shape + (3, 3))
+
+    def evaluate(self, t):
+        t = _times(t)
+        R = self.attitude(t)
+        w = _checked(self._w(t), t.shape + (3,), "omega_d(t)")
+        dw = _checked(self._dw(t), t.shape + (3,), "domega_d(t)")
+        return R, w, dw
+
+
+class FunctionReference(Reference):
+    """A reference given by three callables ``R_d(t)``, ``omega_d(t)``, ``domega_d(t)``
+    (vectorised over ``t``; the caller is responsible for their consistency).  Their outputs
+    are checked on every evaluation: shapes, NaN/inf, and that ``R_d(t)`` are rotations."""
+
+    def __init__(self, R_d: Callable, omega_d: Callable, domega_d: Callable):
+        for f, name in ((R_d, "R_d"), (omega_d, "omega_d"), (domega_d, "domega_d")):
+            if not callable(f):
+                raise TypeError(f"{name} must be callable")
+        self._R, self._w, self._dw = R_d, omega_d, domega_d
+
+    def evaluate(self, t):
+        t = _times(t)
+        R = validate_rotation(_checked(self._R(t), t.shape + (3, 3), "R_d(t)"), "R_d(t)")
+        w = _checked(self._w(t), t.shape + (3,), "omega_d(t)")
+        dw = _checked(self._dw(t), t.shape + (3,), "domega_d(t)")
+        return R, w, dw
+
+
+def _positive_finite(value, name: str) -> float:
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a number, not a bool")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return v
+
+
 def paper_reference(horizon: float = 30.0) -> IntegratedReference:
     """Section 5: ``omega_d = [-0.2 t, -0.2 t + 3, t]``, ``R_d(0) = Exp([-0.1 pi, 0.95 pi, 0])``."""
     from .experiments import constants
+    from .so3 import exp
 
-    return IntegratedReference(constants.omega_d, constants.domega_d, exp(constants.THETA_D0), horizon)
+    return IntegratedReference(constants.omega_d, None, exp(constants.THETA_D0), horizon)
+

@@ -115,13 +115,10 @@ def _initial_states(xi0: np.ndarray, reference):
 
 def verify_chunk(settings: dict, chunk: int) -> dict:
     """Run one chunk; returns its columns (also what a worker writes to Parquet)."""
-    try:  # one thread per worker process: the cluster provides the parallelism
-        import numba
-
-        numba.set_num_threads(1)
-    except Exception:  # pragma: no cover - numba absent or threading layer fixed
-        pass
+    from ._jit import set_num_threads
     from .simulate import simulate_batch
+
+    set_num_threads(1)  # one thread per worker process: the cluster provides the parallelism
 
     controller, norm, bound_of, C = _setup(settings["controller"])
     start, xi0, shell = _chunk_samples(settings, chunk)

@@ -1,8 +1,10 @@
-"""Parameters of the paper's Section 5, in one place (SPEC-NOTES: "Paper values to reproduce")."""
+"""Parameters of the paper's Section 5, in one place (``docs/interpretation.md``, "Paper values")."""
 
 from __future__ import annotations
 
 import numpy as np
+
+from ..trajectories import PolynomialRate
 
 #: QDrone inertia, kg m^2.
 INERTIA = 1e-2 * np.diag([1.0, 0.82, 1.48])
@@ -24,16 +26,10 @@ PRINTED_ENERGY = {
 }
 
 
-def omega_d(t):
-    """Desired body rate ``[-0.2 t, -0.2 t + 3, t]`` (Section 5), batched over ``t``."""
-    t = np.asarray(t, dtype=np.float64)
-    return np.stack([-0.2 * t, -0.2 * t + 3.0, t], axis=-1)
-
-
-def domega_d(t):
-    """Its derivative ``[-0.2, -0.2, 1]``."""
-    t = np.asarray(t, dtype=np.float64)
-    return np.broadcast_to(np.array([-0.2, -0.2, 1.0]), t.shape + (3,)).copy()
+#: Desired body rate ``[-0.2 t, -0.2 t + 3, t]`` (Section 5), a polynomial in t.
+omega_d = PolynomialRate([[0.0, 3.0, 0.0], [-0.2, -0.2, 1.0]])
+#: Its derivative ``[-0.2, -0.2, 1]``.
+domega_d = omega_d.derivative
 
 
 def initial_error() -> np.ndarray:

@@ -13,12 +13,16 @@ Needs ``pip install homatt[mujoco]``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ..engine import STATUS, check_state, hold_energy
+from ..homogeneous import lyapunov_values
 from ..plant import validate_inertia
 from ..results import SimulationResult, jumps_from_samples
+from ..simulate import SimulationDivergedError
 from ..so3 import matrix_to_quaternion, quaternion_to_matrix, validate_rotation, validate_vectors
-from ..tracking_error import tracking_error_unchecked
 
 __all__ = ["MujocoRigidBody", "rigid_body_mjcf"]
 
@@ -84,9 +88,12 @@ class MujocoRigidBody:
         """``(R, omega)``: attitude from the free-joint quaternion (w, x, y, z), body rate qvel[3:6]."""
         return quaternion_to_matrix(self.data.qpos[3:7].copy(), scalar_first=True), self.data.qvel[3:6].copy()
 
-    def run(self, tracker, R0, omega0, t_final: float, control_period: float = 1e-3, norm=None) -> SimulationResult:
+    def run(self, tracker, R0, omega0, t_final: float, control_period: float = 1e-3, norm="controller",
+            max_step_angle: float = math.pi) -> SimulationResult:
         """Closed loop in MuJoCo: every control period read (R, omega), set ``ctrl`` to the tracker's
-        torque, then take ``control_period / timestep`` MuJoCo steps."""
+        torque (:meth:`AttitudeTracker.step_with_reference`, one compiled call), then take
+        ``control_period / timestep`` MuJoCo steps.  Divergence is tested as in homatt's engine
+        (:func:`homatt.engine.check_state`) on every state read."""
         mj = self._mj
         per = int(round(control_period / self.timestep))
         if per < 1 or abs(per * self.timestep - control_period) > 1e-9 * control_period:
@@ -96,26 +103,32 @@ class MujocoRigidBody:
             raise ValueError("t_final must be at least one control period")
         self.set_state(R0, omega0)
         times = np.arange(n + 1) * control_period
-        R_d, w_d, dw_d = tracker.reference.evaluate(times)
+        R_d, w_d, dw_d = tracker.reference.tabulate(times)
         Rs = np.empty((n + 1, 3, 3))
         ws = np.empty((n + 1, 3))
         Ms = np.empty((n + 1, 3))
+        xi = np.empty((n + 1, 6))
+        energy = np.zeros(n + 1)
+        tracker.reset()
         for k in range(n + 1):
             R, w = self.state()
+            code = check_state(R, w, self.timestep, max_step_angle)
+            if code:
+                raise SimulationDivergedError(
+                    f"the closed loop diverged in MuJoCo: {STATUS[code]} at t = {times[k]:.6g} s "
+                    f"(|omega| = {np.linalg.norm(w):.3g} rad/s, timestep {self.timestep:g} s)")
             Rs[k], ws[k] = R, w
-            M = tracker.torque_unchecked(R, w, R_d[k], w_d[k], dw_d[k]).torque
-            Ms[k] = M
+            out = tracker.step_with_reference(R, w, R_d[k], w_d[k], dw_d[k])
+            Ms[k], xi[k] = out.torque, out.xi
             if k == n:
                 break
-            self.data.ctrl[:] = M
+            energy[k + 1] = energy[k] + hold_energy(Ms[k], control_period)
+            self.data.ctrl[:] = Ms[k]
             for _ in range(per):
                 mj.mj_step(self.model, self.data)
-            if not np.all(np.isfinite(self.data.qvel)):
-                raise ValueError(f"MuJoCo state became non-finite at t = {(k + 1) * control_period:.6g} s")
-        xi = tracking_error_unchecked(Rs, ws, R_d, w_d)
-        norm = tracker.controller.norm if norm is None else norm
-        V = norm.solve(xi, projection=False)[1] if norm is not None else np.full(n + 1, np.nan)
-        energy = np.concatenate([[0.0], np.cumsum(np.sum(Ms[:-1] ** 2, axis=1) * control_period)])
+        if norm == "controller":
+            norm = tracker.controller.norm
+        V = lyapunov_values(norm.lyapunov_record(), xi) if norm is not None else np.full(n + 1, np.nan)
         return SimulationResult(
             time=times, R=Rs, omega=ws, R_d=R_d, omega_d=w_d, theta_e=xi[:, :3], omega_e=xi[:, 3:], torque=Ms,
             homogeneous_norm=V, energy_sq=energy, jumps=jumps_from_samples(times, xi, V),

@@ -1,0 +1,65 @@
+"""u_hom of Theorem 3, eq. (hom_con_Q): ``u = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi``."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import jit
+from ..design import AttitudeDesign
+from ..homogeneous import NormTables, norm_solve, norm_work_size
+from .base import CONTROL_LAWS, MEMORY, Controller
+
+__all__ = ["HomogeneousController", "HomogeneousRecord", "homogeneous_control"]
+
+
+class HomogeneousRecord(NamedTuple):
+    K: np.ndarray  # (3, 6): [-K1, -k2 I]
+    mu: float
+    norm: NormTables
+
+
+@jit
+def homogeneous_control(K, mu, norm, xi, u, memory):
+    """``u <- ||xi||_d^{1+mu} K pi_d(xi)``; returns ``||xi||_d`` (0 and u = 0 at xi = 0).
+
+    ``d(-ln||xi||_d) xi = pi_d(xi)`` lies on ``||y||_P = 1``, so the evaluation stays bounded for
+    every size of xi.  ``memory[0]`` carries the previous ``ln||xi||_d`` as the solver's warm start;
+    ``memory[MEMORY - 6:]`` holds the projection."""
+    y = memory[MEMORY - 6:MEMORY]
+    _, r = norm_solve(norm, xi, y, memory)
+    scale = r ** (1.0 + mu)
+    for a in range(3):
+        acc = 0.0
+        for j in range(6):
+            acc += K[a, j] * y[j]
+        u[a] = scale * acc
+    return r
+
+
+@CONTROL_LAWS.register(HomogeneousRecord)
+@jit
+def _law(p, xi, u, memory):
+    return homogeneous_control(p.K, p.mu, p.norm, xi, u, memory)
+
+
+class HomogeneousController(Controller):
+    """``u_hom = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi`` (Theorem 3, eq. (hom_con_Q)).
+
+    With ``mu = 0`` and the paper's ``P`` it equals the linear PD ``K xi`` exactly.  The
+    controller's Lyapunov function (:attr:`norm`) is the design's canonical homogeneous norm.
+    """
+
+    name = "u_hom"
+
+    def __init__(self, design: AttitudeDesign):
+        if not isinstance(design, AttitudeDesign):
+            raise TypeError("HomogeneousController needs an AttitudeDesign (see design_attitude)")
+        self.design = design
+        self.norm = design.norm
+        assert norm_work_size(design.norm.tables) <= MEMORY - 6
+        self._record = HomogeneousRecord(np.array(design.K), float(design.mu), design.norm.tables)
+
+    def record(self) -> HomogeneousRecord:
+        return self._record

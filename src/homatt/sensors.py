@@ -1,0 +1,161 @@
+"""The sensor: measurement noise on the attitude and the body rate (paper Section 4.5, Case 2).
+
+:class:`MeasurementNoise` is the model of ``docs/interpretation.md`` (Case 2 noise): the
+measured attitude is ``R~ = Exp(n_R) R`` and the measured rate ``omega~ = omega + n_w``, with
+every component of ``n_R`` uniform on ``[-attitude, attitude]`` and of ``n_w`` on ``[-rate,
+rate]``, drawn anew at every control instant and held until the next one.
+
+Random numbers
+--------------
+Each trajectory has its own stream: NumPy's ``PCG64`` seeded with the trajectory's seed, exactly
+as ``numpy.random.default_rng(seed).uniform(-1, 1, size=(count, 6))`` would draw it, row ``j``
+at control instant ``j``.  The stream is advanced inside the compiled engine (:func:`pcg64_next`
+re-implements PCG64's 128-bit LCG step and XSL-RR output), so a noisy batch needs no noise
+tables, and the same seed gives the same noise bit for bit in a single run, in a batch, on any
+number of threads and in any chunk.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import jit
+from .so3 import exp_into
+
+__all__ = ["MeasurementNoise", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
+           "measure"]
+
+_M32 = np.uint64(0xFFFFFFFF)
+_MULT_HI = np.uint64(0x2360ED051FC65DA4)  # PCG_DEFAULT_MULTIPLIER_128
+_MULT_LO = np.uint64(0x4385DF649FCCF645)
+_S32 = np.uint64(32)
+_S58 = np.uint64(58)
+_S11 = np.uint64(11)
+_S63 = np.uint64(63)
+_ONE = np.uint64(1)
+
+
+def _amplitude(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"noise amplitude {name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v) or v < 0.0:
+        raise ValueError(f"noise amplitude {name} must be a finite number >= 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class MeasurementNoise:
+    """Uniform measurement noise: attitude (rad, per component of n_R) and rate (rad/s)."""
+
+    attitude: float = 0.05
+    rate: float = 0.05
+
+    def __post_init__(self):
+        object.__setattr__(self, "attitude", _amplitude(self.attitude, "attitude"))
+        object.__setattr__(self, "rate", _amplitude(self.rate, "rate"))
+
+    def draw(self, seed, count: int) -> np.ndarray:
+        """The first ``count`` draws ``[n_R, n_w]`` ``(count, 6)`` of the stream of ``seed``
+        (what the engine uses at control instants ``0 .. count-1``)."""
+        state = pcg64_state(seed)
+        out = np.empty((count, 6))
+        _draw_rows(state, np.array([self.attitude, self.rate]), out)
+        return out
+
+
+def pcg64_state(seed, stream: int = 0) -> np.ndarray:
+    """``[state_hi, state_lo, inc_hi, inc_lo]`` (uint64) of ``numpy.random.PCG64(seed)``.
+
+    ``stream > 0`` gives an independent stream of the same seed (``SeedSequence([seed, stream])``),
+    for randomness other than the measurement noise."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0):
+        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+    if stream and seed is not None:
+        seed = np.random.SeedSequence([int(seed), int(stream)])
+    st = np.random.PCG64(seed).state["state"]
+    mask = (1 << 64) - 1
+    s, inc = int(st["state"]), int(st["inc"])
+    return np.array([s >> 64, s & mask, inc >> 64, inc & mask], dtype=np.uint64)
+
+
+@jit
+def _mul_64x64(a, b):
+    """Full 128-bit product of two uint64: ``(hi, lo)``."""
+    a_lo = a & _M32
+    a_hi = a >> _S32
+    b_lo = b & _M32
+    b_hi = b >> _S32
+    ll = a_lo * b_lo
+    lh = a_lo * b_hi
+    hl = a_hi * b_lo
+    hh = a_hi * b_hi
+    mid = (ll >> _S32) + (lh & _M32) + (hl & _M32)
+    lo = (ll & _M32) | (mid << _S32)
+    hi = hh + (lh >> _S32) + (hl >> _S32) + (mid >> _S32)
+    return hi, lo
+
+
+@jit
+def pcg64_next(state):
+    """Advance ``state`` ``[s_hi, s_lo, inc_hi, inc_lo]`` one step and return the next uint64.
+
+    PCG64 (O'Neill 2014) as in NumPy: ``s <- s * M + inc (mod 2^128)``, output
+    ``rotr64(s_hi ^ s_lo, s_hi >> 58)`` of the new state."""
+    hi, lo = state[0], state[1]
+    p_hi, p_lo = _mul_64x64(lo, _MULT_LO)
+    p_hi = p_hi + lo * _MULT_HI + hi * _MULT_LO
+    new_lo = p_lo + state[3]
+    carry = _ONE if new_lo < p_lo else np.uint64(0)
+    new_hi = p_hi + state[2] + carry
+    state[0] = new_hi
+    state[1] = new_lo
+    x = new_hi ^ new_lo
+    r = new_hi >> _S58
+    return (x >> r) | (x << ((_S63 + _ONE - r) & _S63))
+
+
+@jit
+def next_uniform(state):
+    """Next double in ``[0, 1)``: NumPy's ``(next_uint64 >> 11) * 2^-53``."""
+    return float(pcg64_next(state) >> _S11) * (1.0 / 9007199254740992.0)
+
+
+@jit
+def draw_noise(state, attitude, rate, out):
+    """``out (6,) <- [n_R, n_w]``: six draws of ``uniform(-1, 1)`` scaled by the amplitudes."""
+    for a in range(6):
+        v = -1.0 + 2.0 * next_uniform(state)
+        out[a] = v * (attitude if a < 3 else rate)
+
+
+@jit
+def draw_direction(state, amplitude, out):
+    """``out (3,) <-`` a vector of norm ``amplitude``, direction uniform on the sphere
+    (Archimedes: ``z`` uniform on [-1, 1], azimuth uniform)."""
+    z = -1.0 + 2.0 * next_uniform(state)
+    phi = 2.0 * math.pi * next_uniform(state)
+    rho = math.sqrt(max(0.0, 1.0 - z * z))
+    out[0] = amplitude * rho * math.cos(phi)
+    out[1] = amplitude * rho * math.sin(phi)
+    out[2] = amplitude * z
+
+
+@jit
+def measure(noise, R, w, Rm, wm, E):
+    """``Rm <- Exp(n_R) R``, ``wm <- w + n_w`` for the held draw ``noise (6,)`` (E: 3x3 scratch)."""
+    exp_into(noise[0:3], E)
+    for a in range(3):
+        wm[a] = w[a] + noise[3 + a]
+        for b in range(3):
+            Rm[a, b] = E[a, 0] * R[0, b] + E[a, 1] * R[1, b] + E[a, 2] * R[2, b]
+
+
+@jit
+def _draw_rows(state, amplitude, out):
+    for j in range(out.shape[0]):
+        draw_noise(state, amplitude[0], amplitude[1], out[j])
