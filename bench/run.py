@@ -1,22 +1,28 @@
-"""All performance figures of homatt, each measured in one run next to its baseline.
+"""Every performance figure of homatt, each measured in one run next to its baseline.
 
-    python bench/run.py [--json] [--quick]
+    python bench/run.py [--quick] [--skip-verify] [--skip-cold] [--json]
 
-Figures (2-core machine targets from the issues in brackets):
-  norm      single call from Python (NumPy path, compiled path), per call inside compiled code
-            [<= 1 us], batch norms/s on both cores [>= 5e6], HCS-style expm bisection baseline
-  tracker   AttitudeTracker call from Python [<= 20 us] (constant and the paper's reference)
-  simulate  simulate_batch trajectory-steps/s (1 ms ZOH, RKMK4, u_hom) [>= 2e6], and a
-            plain-Python loop of the same model (one trajectory at a time, one step at a time,
-            NumPy per call) [ratio >= 150x]
-  verify    homatt verify wall time per 10^4 samples with 1 and 2 Dask workers
+Figures (the targets of the issues in brackets):
+  norm        single call from Python; one call inside compiled code; batch on both cores;
+              HCS-Toolbox-style expm bisection as the baseline
+  tracker     AttitudeTracker call from Python, constant and paper reference [<= 10 us]
+  single run  simulate() of the paper's 10 s Case 1 (u_hom, full record) [<= 30 ms]; with the
+              Case 2 noise and perturbation [<= 40 ms]; a plain-Python loop of the same model
+              [ratio >= 100x]; MuJoCo stepping the same 10 s with the tracker [slower than homatt];
+              the same single run while a CPU-bound neighbour process runs [<= 2x unloaded]
+  batch       simulate_batch summaries, noise-free and noisy [>= 2.5e6 trajectory-steps/s]
+  reproduce   `homatt reproduce` warm [<= 6 s] and with an empty kernel cache [<= 60 s]
+  verify      `homatt verify` per 10^4 samples on 2 workers, extrapolated to 10^6 [<= 8 min]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
+import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -25,11 +31,20 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import best_time, hcs_hnorm, machine, median_call_time, paper_design  # noqa: E402
+from _common import (PlainPythonLoop, best_time, hcs_hnorm, machine, median_call_time,  # noqa: E402
+                     paper_design, reference_norm)
+
+
+def _busy():  # a CPU-bound neighbour
+    x = 0
+    while True:
+        x += 1
 
 
 def bench_norm(quick: bool) -> dict:
-    from homatt import _kernels
+    from numba import njit
+
+    from homatt.homogeneous import norm_solve, norm_work_size
 
     d = paper_design()
     norm = d.norm
@@ -37,22 +52,29 @@ def bench_norm(quick: bool) -> dict:
     n = 200_000 if quick else 1_000_000
     X = rng.normal(size=(n, 6))
     x1 = X[0].copy()
-    res = {}
-    saved = _kernels.AVAILABLE
-    try:
-        _kernels.AVAILABLE = False
-        res["numpy_single_call_us"] = median_call_time(lambda: norm(x1)) * 1e6
-        res["numpy_batch_norms_per_s"] = n / best_time(lambda: norm(X), 3)
-    finally:
-        _kernels.AVAILABLE = saved
-    if _kernels.AVAILABLE:
-        norm(x1)
-        norm(X[:10])
-        res["compiled_single_call_us"] = median_call_time(lambda: norm(x1)) * 1e6
-        # the compiled kernel itself (solve() hands batches above 2^15 vectors to the NumPy kernel)
-        res["compiled_batch_norms_per_s"] = n / best_time(lambda: norm._solve_compiled(X, False), 3)
-        res["default_batch_norms_per_s"] = n / best_time(lambda: norm(X), 3)
-        res["compiled_inside_kernel_ns"] = _inside_kernel_ns(norm)
+    norm(x1)
+    res = {"single_call_us": median_call_time(lambda: norm(x1)) * 1e6}
+    norm(X[:10])
+    res["batch_norms_per_s"] = n / best_time(lambda: norm(X), 3)
+
+    @njit(cache=False)
+    def loop(T, X, work, y, warm):
+        acc = 0.0
+        for k in range(X.shape[0]):
+            if not warm:
+                work[0] = np.nan
+                work[1] = np.nan
+            acc += norm_solve(T, X[k], y, work)[1]
+        return acc
+
+    work = np.full(norm_work_size(norm.tables), np.nan)
+    y = np.empty(6)
+    Xk = X[:200_000]
+    t = np.linspace(0.0, 2.0, 200_000)[:, None]
+    smooth = np.hstack([np.cos(3 * t + np.arange(3)), np.sin(2 * t + np.arange(3))]) * np.exp(-t)
+    loop(norm.tables, Xk[:10], work, y, False)
+    res["inside_compiled_cold_ns"] = best_time(lambda: loop(norm.tables, Xk, work, y, False), 3) / len(Xk) * 1e9
+    res["inside_compiled_warm_ns"] = best_time(lambda: loop(norm.tables, smooth, work, y, True), 3) / len(Xk) * 1e9
     G, P = d.G_d, d.P
     res["hcs_single_call_us"] = median_call_time(lambda: hcs_hnorm(x1, G, P), calls=300, warmup=5) * 1e6
     m = 500 if quick else 2000
@@ -60,40 +82,16 @@ def bench_norm(quick: bool) -> dict:
     for x in X[:m]:
         hcs_hnorm(x, G, P)
     res["hcs_batch_norms_per_s"] = m / (time.perf_counter() - t0)
-    best = res.get("default_batch_norms_per_s", res["numpy_batch_norms_per_s"])
-    res["batch_ratio_vs_hcs"] = best / res["hcs_batch_norms_per_s"]
-    res["single_ratio_vs_hcs"] = res["hcs_single_call_us"] / res.get("compiled_single_call_us", res["numpy_single_call_us"])
+    sample = X[:200]
+    ref = np.array([reference_norm(x, G, P) for x in sample])
+    res["max_relative_error"] = float(np.max(np.abs(norm(sample) - ref) / ref))
+    res["hcs_max_relative_error"] = float(np.max(np.abs(np.array([hcs_hnorm(x, G, P) for x in sample]) - ref) / ref))
     return res
 
 
-def _inside_kernel_ns(norm) -> float:
-    """Time of one norm evaluation inside compiled code (a jitted loop over distinct vectors)."""
-    from numba import njit
-
-    from homatt import _kernels
-
-    @njit(cache=False)
-    def loop(X, block_of, g, P, lo, hi):
-        y = np.empty(6)
-        work = np.empty(64)
-        acc = 0.0
-        for k in range(X.shape[0]):
-            acc += _kernels.norm_solve_work(X[k], block_of, g, P, lo, hi, y, work, work[0:0])[1]
-        return acc
-
-    block_of, g, P, sl = norm.numba_tables
-    X = np.random.default_rng(1).normal(size=(200_000, 6))
-    loop(X[:10], block_of, g, P, sl[0], sl[1])
-    t = best_time(lambda: loop(X, block_of, g, P, sl[0], sl[1]), 3)
-    return t / len(X) * 1e9
-
-
 def bench_tracker() -> dict:
-    from homatt import _kernels, so3
-    from homatt.controllers import HomogeneousController
+    from homatt import AttitudeTracker, ConstantAttitude, HomogeneousController, paper_reference, so3
     from homatt.experiments import constants as C
-    from homatt.tracker import AttitudeTracker
-    from homatt.trajectories import ConstantAttitude, paper_reference
 
     d = paper_design()
     R = so3.exp(np.array([0.3, -0.2, 0.1]))
@@ -103,78 +101,97 @@ def bench_tracker() -> dict:
         tr = AttitudeTracker(HomogeneousController(d), C.INERTIA, ref)
         tr(1.0, R, w)
         res[f"{name}_us"] = median_call_time(lambda: tr(1.0, R, w)) * 1e6
-    saved = _kernels.AVAILABLE
-    try:
-        _kernels.AVAILABLE = False
-        tr = AttitudeTracker(HomogeneousController(d), C.INERTIA, ConstantAttitude())
-        res["numpy_constant_reference_us"] = median_call_time(lambda: tr(1.0, R, w)) * 1e6
-    finally:
-        _kernels.AVAILABLE = saved
-    res["compiled"] = bool(_kernels.AVAILABLE)
     return res
 
 
-def _plain_python_loop(design, ref_arrays, R0, w0, steps):
-    """Baseline: one trajectory at a time, one step at a time, NumPy per call (homatt's NumPy
-    functions on single states: error map, u_hom, torque law, RKMK4 step)."""
-    from homatt import _kernels
-    from homatt.controllers import HomogeneousController
+def _single(noisy: bool, reference):
+    from homatt import HomogeneousController, MeasurementNoise, RatePerturbation, simulate
     from homatt.experiments import constants as C
-    from homatt.plant import RigidBody, rkmk4_step
-    from homatt.tracker import torque_law
-    from homatt.tracking_error import tracking_error_unchecked
 
-    saved = _kernels.AVAILABLE
-    _kernels.AVAILABLE = False
+    kw = {"noise": MeasurementNoise(), "perturbation": RatePerturbation(mode="torque"), "seed": 1} if noisy else {}
+    ctrl = HomogeneousController(paper_design())
+    return lambda: simulate(ctrl, C.INERTIA, reference, C.R0, C.OMEGA0, 10.0, **kw)
+
+
+def bench_single(quick: bool) -> dict:
+    from homatt import paper_reference
+    from homatt.experiments import constants as C
+
+    reference = paper_reference(horizon=11.0)
+    run, run_noisy = _single(False, reference), _single(True, reference)
+    run(), run_noisy()
+    res = {"single_run_ms": best_time(run, 5) * 1e3, "single_run_noisy_ms": best_time(run_noisy, 5) * 1e3}
+    # the plain-Python loop of the same model, timed on 0.3 s and scaled to 10 s
+    steps = 300
+    arrays = reference.tabulate(np.arange(2 * steps + 1) * 0.5e-3)
+    loop = PlainPythonLoop(paper_design(), C.INERTIA, arrays)
+    t = best_time(lambda: loop.run(C.R0, C.OMEGA0, steps), 1)
+    res["plain_python_10s_s"] = t * 10_000 / steps
+    res["ratio_vs_plain_python"] = res["plain_python_10s_s"] / (res["single_run_ms"] * 1e-3)
     try:
-        u = HomogeneousController(design)
-        body = RigidBody(C.INERTIA)
-        R_d, w_d, dw_d = ref_arrays
-        for i in range(len(R0)):
-            R, w = R0[i], w0[i]
-            for k in range(steps):
-                xi = tracking_error_unchecked(R, w, R_d[2 * k], w_d[2 * k])
-                M = torque_law(u.evaluate(xi), R_d[2 * k], w, w_d[2 * k], dw_d[2 * k], C.INERTIA)
-                R, w, _ = rkmk4_step(R, w, k * 1e-3, 1e-3,
-                                     lambda t, Rs, ws, st, M=M: (body.angular_acceleration(ws, M), None), False)
+        from homatt import AttitudeTracker, HomogeneousController
+        from homatt.integrations.mujoco import MujocoRigidBody
+
+        body = MujocoRigidBody(C.INERTIA)
+        tracker = AttitudeTracker(HomogeneousController(paper_design()), C.INERTIA, reference)
+        res["mujoco_10s_s"] = best_time(lambda: body.run(tracker, C.R0, C.OMEGA0, 10.0), 2)
+        res["ratio_vs_mujoco"] = res["mujoco_10s_s"] / (res["single_run_ms"] * 1e-3)
+    except ImportError as exc:
+        res["mujoco"] = f"skipped: {exc}"
+    # the same single run with a CPU-bound neighbour process
+    neighbour = multiprocessing.get_context("spawn").Process(target=_busy, daemon=True)
+    neighbour.start()
+    try:
+        time.sleep(0.5)
+        res["single_run_busy_ms"] = best_time(run, 5) * 1e3
+        res["single_run_noisy_busy_ms"] = best_time(run_noisy, 5) * 1e3
     finally:
-        _kernels.AVAILABLE = saved
+        neighbour.terminate()
+        neighbour.join()
+    res["busy_over_quiet"] = res["single_run_busy_ms"] / res["single_run_ms"]
+    return res
 
 
-def bench_simulate(quick: bool) -> dict:
-    from homatt import _kernels, so3
-    from homatt.controllers import HomogeneousController
+def bench_batch(quick: bool) -> dict:
+    from homatt import HomogeneousController, MeasurementNoise, paper_reference, simulate_batch, so3
     from homatt.experiments import constants as C
-    from homatt.simulate import simulate_batch
-    from homatt.trajectories import paper_reference
 
-    d = paper_design()
     rng = np.random.default_rng(0)
-    N = 2000 if quick else 8000
+    N = 1000 if quick else 4000
     T = 1.0 if quick else 2.0
     R0 = so3.exp(rng.normal(size=(N, 3)))
     w0 = rng.normal(size=(N, 3))
-    ref = paper_reference(horizon=T + 0.1)
-    ctrl = HomogeneousController(d)
-    simulate_batch(ctrl, C.INERTIA, ref, R0[:4], w0[:4], 0.01, store="summary")  # compile / warm up
-    t = best_time(lambda: simulate_batch(ctrl, C.INERTIA, ref, R0, w0, T, store="summary"), 1 if not quick else 1)
-    steps = int(round(T / 1e-3))
-    res = {"batch_engine": "numba" if _kernels.AVAILABLE else "numpy", "batch_N": N,
-           "batch_traj_steps_per_s": N * steps / t}
-    saved = _kernels.AVAILABLE
-    try:
-        _kernels.AVAILABLE = False
-        Nn = 500
-        tn = best_time(lambda: simulate_batch(ctrl, C.INERTIA, ref, R0[:Nn], w0[:Nn], 0.5, store="summary"), 1)
-        res["numpy_batch_traj_steps_per_s"] = Nn * 500 / tn
-    finally:
-        _kernels.AVAILABLE = saved
-    ref_arrays = ref.evaluate(np.arange(2 * 400 + 1) * 0.5e-3)
-    m, k = 3, 400
+    reference = paper_reference(horizon=T + 0.1)
+    ctrl = HomogeneousController(paper_design())
+    res = {"N": N, "t_final": T}
+    for label, kw in (("noise_free", {}), ("noisy", {"noise": MeasurementNoise()})):
+        simulate_batch(ctrl, C.INERTIA, reference, R0[:8], w0[:8], 0.01, store="summary", **kw)
+        t = best_time(lambda: simulate_batch(ctrl, C.INERTIA, reference, R0, w0, T, store="summary", **kw), 2)
+        res[f"{label}_traj_steps_per_s"] = N * round(T / 1e-3) / t
+    return res
+
+
+def _timed(cmd, env=None) -> float:
     t0 = time.perf_counter()
-    _plain_python_loop(d, ref_arrays, R0[:m], w0[:m], k)
-    res["plain_python_traj_steps_per_s"] = m * k / (time.perf_counter() - t0)
-    res["ratio_vs_plain_python"] = res["batch_traj_steps_per_s"] / res["plain_python_traj_steps_per_s"]
+    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def bench_reproduce(cold: bool) -> dict:
+    out = Path(tempfile.mkdtemp(prefix="homatt-bench-repro-"))
+    cmd = [sys.executable, "-m", "homatt.cli", "reproduce", "--out", str(out), "--quiet"]
+    res = {}
+    try:
+        _timed(cmd)
+        res["warm_s"] = min(_timed(cmd) for _ in range(2))
+        if cold:
+            cache = Path(tempfile.mkdtemp(prefix="homatt-bench-cache-"))
+            try:
+                res["cold_s"] = _timed(cmd, dict(os.environ, NUMBA_CACHE_DIR=str(cache)))
+            finally:
+                shutil.rmtree(cache, ignore_errors=True)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
     return res
 
 
@@ -182,27 +199,25 @@ def bench_verify(quick: bool) -> dict:
     from homatt.verify import run_verification
 
     n = 2000 if quick else 10000
-    res = {"samples": n}
-    for workers in (1, 2):
-        out = Path(tempfile.mkdtemp(prefix="homatt-bench-verify-"))
-        try:
-            s = run_verification(samples=n, out=out, workers=workers, chunk_size=500, progress=False)
-            res[f"wall_s_{workers}_workers"] = s["wall_time_s"]
-            res[f"per_1e4_samples_s_{workers}_workers"] = s["wall_time_s"] * 1e4 / n
-        finally:
-            shutil.rmtree(out, ignore_errors=True)
-    res["scaling_2_over_1"] = res["wall_s_1_workers"] / res["wall_s_2_workers"]
-    return res
+    out = Path(tempfile.mkdtemp(prefix="homatt-bench-verify-"))
+    try:
+        s = run_verification(samples=n, out=out, workers=2, chunk_size=1000, progress=False)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    return {"samples": n, "wall_s": s["wall_time_s"], "per_1e4_samples_s": s["wall_time_s"] * 1e4 / n,
+            "extrapolated_1e6_min": s["wall_time_s"] * 1e6 / n / 60}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--quick", action="store_true", help="smaller sizes (for a smoke run)")
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
     ap.add_argument("--skip-verify", action="store_true")
+    ap.add_argument("--skip-cold", action="store_true", help="skip the empty-cache reproduce (compiles everything)")
     args = ap.parse_args()
     res = {"machine": machine(), "norm": bench_norm(args.quick), "tracker": bench_tracker(),
-           "simulate": bench_simulate(args.quick)}
+           "single": bench_single(args.quick), "batch": bench_batch(args.quick),
+           "reproduce": bench_reproduce(not args.skip_cold)}
     if not args.skip_verify:
         try:
             res["verify"] = bench_verify(args.quick)
@@ -211,41 +226,46 @@ def main() -> None:
     if args.json:
         print(json.dumps(res, indent=2))
         return
-    n, t, s = res["norm"], res["tracker"], res["simulate"]
+    n, t, s, b, r = res["norm"], res["tracker"], res["single"], res["batch"], res["reproduce"]
     print(f"homatt benchmarks  ({res['machine']})\n")
-    print(f"{'figure':46s}{'homatt':>14s}{'baseline':>14s}{'ratio':>9s}")
+    print(f"{'figure':58s}{'homatt':>12s}{'baseline':>12s}{'ratio':>9s}")
 
-    def row(name, value, base=None, ratio=None, fmt="{:14.3g}"):
-        b = "" if base is None else fmt.format(base)
-        r = "" if ratio is None else (f"{ratio:8.0f}x" if ratio >= 10 else f"{ratio:8.2f}x")
-        print(f"{name:46s}{fmt.format(value)}{b:>14s}{r:>9s}")
+    def row(name, value, base=None, ratio=None, fmt="{:12.3g}"):
+        b_ = "" if base is None else fmt.format(base)
+        r_ = "" if ratio is None else (f"{ratio:8.0f}x" if ratio >= 10 else f"{ratio:8.2f}x")
+        print(f"{name:58s}{fmt.format(value)}{b_:>12s}{r_:>9s}")
 
-    row("norm: single call, NumPy path [us]", n["numpy_single_call_us"], n["hcs_single_call_us"],
-        n["hcs_single_call_us"] / n["numpy_single_call_us"])
-    if "compiled_single_call_us" in n:
-        row("norm: single call, compiled path [us]", n["compiled_single_call_us"], n["hcs_single_call_us"],
-            n["single_ratio_vs_hcs"])
-        row("norm: one call inside compiled code [ns]", n["compiled_inside_kernel_ns"])
-        row("norm: batch, compiled kernel, 2 cores [norms/s]", n["compiled_batch_norms_per_s"],
-            n["hcs_batch_norms_per_s"], n["compiled_batch_norms_per_s"] / n["hcs_batch_norms_per_s"])
-        row("norm: batch, default dispatch [norms/s]", n["default_batch_norms_per_s"], n["hcs_batch_norms_per_s"],
-            n["batch_ratio_vs_hcs"])
-    row("norm: batch, NumPy path, 2 threads [norms/s]", n["numpy_batch_norms_per_s"], n["hcs_batch_norms_per_s"],
-        n["numpy_batch_norms_per_s"] / n["hcs_batch_norms_per_s"])
-    row("tracker call, constant reference [us]", t["constant_reference_us"], t["numpy_constant_reference_us"])
-    row("tracker call, paper reference [us]", t["paper_reference_us"])
-    row(f"simulate_batch ({s['batch_engine']}) [traj-steps/s]", s["batch_traj_steps_per_s"],
-        s["plain_python_traj_steps_per_s"], s["ratio_vs_plain_python"])
-    row("simulate_batch (NumPy path) [traj-steps/s]", s["numpy_batch_traj_steps_per_s"],
-        s["plain_python_traj_steps_per_s"], s["numpy_batch_traj_steps_per_s"] / s["plain_python_traj_steps_per_s"])
+    row("norm: single call from Python [us]", n["single_call_us"], n["hcs_single_call_us"],
+        n["hcs_single_call_us"] / n["single_call_us"])
+    row("norm: one call inside compiled code, cold [ns]", n["inside_compiled_cold_ns"])
+    row("norm: one call inside compiled code, warm start [ns]", n["inside_compiled_warm_ns"])
+    row("norm: batch of 1e6, 2 threads [norms/s]", n["batch_norms_per_s"], n["hcs_batch_norms_per_s"],
+        n["batch_norms_per_s"] / n["hcs_batch_norms_per_s"])
+    row("norm: max relative error vs 120-step expm bisection", n["max_relative_error"], n["hcs_max_relative_error"])
+    row("tracker call, constant reference [us]", t["constant_reference_us"])
+    row("tracker call, the paper's reference [us]", t["paper_reference_us"])
+    row("simulate(), paper 10 s, u_hom, full record [ms]", s["single_run_ms"], s["plain_python_10s_s"] * 1e3,
+        s["ratio_vs_plain_python"])
+    if "mujoco_10s_s" in s:
+        row("  the same 10 s stepped by MuJoCo with the tracker [ms]", s["mujoco_10s_s"] * 1e3,
+            ratio=s["ratio_vs_mujoco"])
+    row("simulate(), with Case 2 noise and perturbation [ms]", s["single_run_noisy_ms"])
+    row("simulate(), with a CPU-bound neighbour [ms]", s["single_run_busy_ms"], s["single_run_ms"],
+        s["busy_over_quiet"])
+    row("simulate(), noisy, with a CPU-bound neighbour [ms]", s["single_run_noisy_busy_ms"], s["single_run_noisy_ms"])
+    row(f"simulate_batch summaries, noise-free, N={b['N']} [traj-steps/s]", b["noise_free_traj_steps_per_s"])
+    row(f"simulate_batch summaries, noisy, N={b['N']} [traj-steps/s]", b["noisy_traj_steps_per_s"])
+    row("homatt reproduce, warm [s]", r["warm_s"])
+    if "cold_s" in r:
+        row("homatt reproduce, empty kernel cache (compiles) [s]", r["cold_s"])
     v = res.get("verify", {})
-    if "wall_s_1_workers" in v:
-        row("verify: s per 1e4 samples, 1 worker", v["per_1e4_samples_s_1_workers"])
-        row("verify: s per 1e4 samples, 2 workers", v["per_1e4_samples_s_2_workers"], ratio=v["scaling_2_over_1"],
-            fmt="{:14.3g}")
+    if "wall_s" in v:
+        row("homatt verify, s per 1e4 samples, 2 workers", v["per_1e4_samples_s"])
+        row("homatt verify, 1e6 samples extrapolated [min]", v["extrapolated_1e6_min"])
     print("\nbaselines: norm = HCS-Toolbox-style bisection with scipy.linalg.expm (tol 1e-6, <= 20 it.);"
-          "\n           tracker = the NumPy path; simulation = plain-Python loop (one trajectory and one step"
-          "\n           at a time, NumPy per call); verify ratio = speed-up of 2 workers over 1.")
+          "\n           single run = plain-Python loop of the same model (NumPy/SciPy per call, one step"
+          "\n           at a time), and MuJoCo's own RK4 stepping with homatt's tracker; the neighbour row"
+          "\n           divides by the quiet run.")
     print("\nJSON:")
     print(json.dumps(res))
 

@@ -69,7 +69,7 @@ def test_shi_controller_components_and_jacobian_option():
     xi = np.array([0.3, -0.2, 0.5, 0.1, -0.4, 0.0])
     u = ShiFiniteTime(12, 6, 0.5)
     th, w = xi[:3], xi[3:]
-    sig = np.sign(th) * np.abs(th) ** 0.5  # SPEC-NOTES item 1: componentwise
+    sig = np.sign(th) * np.abs(th) ** 0.5  # interpretation item 1: componentwise
     expected = -so3.right_jacobian_inv(th).T @ (12 * sig) - 6 * np.sign(w) * np.abs(w) ** (2 / 3)
     np.testing.assert_allclose(u(xi), expected, rtol=1e-14)
     u_inv = ShiFiniteTime(12, 6, 0.5, jacobian="inv")

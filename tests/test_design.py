@@ -18,7 +18,7 @@ def d():
 def test_paper_matrices(d):
     I3 = np.eye(3)
     np.testing.assert_allclose(d.G_d, np.block([[4 / 3 * I3, 0 * I3], [0 * I3, I3]]))
-    # SPEC-NOTES item 3: lower-right block is K1^{-1} = I/12, not the printed 0.083 I
+    # interpretation item 3: lower-right block is K1^{-1} = I/12, not the printed 0.083 I
     np.testing.assert_allclose(d.P, np.block([[I3, 0.05 * I3], [0.05 * I3, I3 / 12]]), atol=1e-16)
     np.testing.assert_allclose(d.K, np.hstack([-12 * I3, -6 * I3]))
 
@@ -48,7 +48,7 @@ def test_rho_from_first_principles(d):
 
 
 def test_paper_printed_rho_and_settling_time_differ_and_why(d):
-    """SPEC-NOTES item 5: the paper prints rho = 0.3865 and T = 10.99 s.
+    """interpretation item 5: the paper prints rho = 0.3865 and T = 10.99 s.
 
     homatt computes rho = 0.42157 from eq. (tilde_rho) with the stated parameters.  No
     admissible reading reproduces 0.3865: using the printed 0.083 for K1^{-1} changes rho only in

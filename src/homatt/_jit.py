@@ -72,14 +72,31 @@ CACHE = not JIT_DISABLED and os.environ.get("HOMATT_NO_CACHE", "") in ("", "0")
 JIT_OPTIONS = {"cache": CACHE, "nogil": True, "error_model": "numpy", "fastmath": False, "_nrt": False}
 
 
-def jit(function=None, *, python_objects: bool = False, internal: bool = False, **options):
+#: parameter names of the functions compiled once per controller type (see :func:`jit`, ``hot``)
+SPECIALISED_PARAMETERS = ("ctrl", "controller")
+
+
+def _inline_unless_specialised(expr, caller_ir, callee_ir) -> bool:
+    """numba inlining cost model of ``hot`` kernels: inline into every caller except those
+    compiled once per controller type (a parameter named ``ctrl``/``controller``), where the
+    copy would be compiled again for every controller."""
+    return not any(name in SPECIALISED_PARAMETERS for name in caller_ir.arg_names)
+
+
+def jit(function=None, *, python_objects: bool = False, internal: bool = False, hot: bool = False,
+        **options):
     """``numba.njit`` with homatt's options (:data:`JIT_OPTIONS`), usable bare or with options.
 
     ``python_objects=True`` keeps numba's reference counting, for the few kernels that call back
     into Python (object mode) or allocate.  ``internal=True`` marks a function only compiled code
     calls: numba then builds no CPython wrapper for it, which for functions taking the engine's
-    large records is most of their compile time."""
+    large records is most of their compile time.  ``hot=True`` marks a small kernel of the inner
+    loop: numba inlines it at the call site (LLVM rarely does across numba functions, and a
+    numba call passes every array as 7-11 separate words, which costs more than the work of a
+    small kernel), except into functions compiled per controller type."""
     opts = dict(JIT_OPTIONS, **options)
+    if hot and not JIT_DISABLED:
+        opts["inline"] = _inline_unless_specialised
     if python_objects:
         opts["_nrt"] = True
     if internal and not JIT_DISABLED:

@@ -47,7 +47,7 @@ from .integrators import Tableau, finish_step, rotate_into, stage_state
 from .plant import euler_acceleration
 from .sensors import draw_direction, draw_noise, measure
 from .so3 import exp_into
-from .tracker import tracker_step
+from .tracker import control_torque, tracker_step
 from .tracking_error import is_jump, tracking_error_into
 
 __all__ = ["Problem", "State", "advance", "scratch", "STATUS", "check_state", "hold_energy",
@@ -63,27 +63,26 @@ P_RANDOM = 5  # norm of the held random-direction torque
 P_CONSTANT = 6  # 3: constant body torque
 P_COLUMNS = 9
 # State.f columns
-F_R = 0  # 9: attitude
-F_W = 9  # 3: body rate
-F_XI = 12  # 6: true error
-F_M = 18  # 3: controller torque held over the period
-F_M_PREV = 21  # 3: torque of the previous step (total variation)
-F_NOISE = 24  # 6: held noise draw
-F_RANDOM = 30  # 3: held random torque
-F_V = 33  # monitored Lyapunov value
-F_ENERGY = 34  # integral of |M|^2
-F_CONVERGED = 35
-F_FINAL_TIME = 36
-F_MAX_INCREASE = 37
-F_MAX_JUMP_RATIO = 38
-F_INITIAL_V = 39
-F_STATUS_TIME = 40
-F_MAX_ABS_M = 41  # 3
-F_WIN_SUM = 44  # 3: sums of |xi|, |theta_e|, |omega_e| over the window
-F_WIN_MAX = 47  # 3
-F_WIN_VARIATION = 50
-F_WIN_ENERGY = 51
-F_COLUMNS = 52
+F_W = 0  # 3: body rate
+F_XI = 3  # 6: true error
+F_M = 9  # 3: controller torque held over the period
+F_M_PREV = 12  # 3: torque of the previous step (total variation)
+F_NOISE = 15  # 6: held noise draw
+F_RANDOM = 21  # 3: held random torque
+F_V = 24  # monitored Lyapunov value
+F_ENERGY = 25  # integral of |M|^2
+F_CONVERGED = 26
+F_FINAL_TIME = 27
+F_MAX_INCREASE = 28
+F_MAX_JUMP_RATIO = 29
+F_INITIAL_V = 30
+F_STATUS_TIME = 31
+F_MAX_ABS_M = 32  # 3
+F_WIN_SUM = 35  # 3: sums of |xi|, |theta_e|, |omega_e| over the window
+F_WIN_MAX = 38  # 3
+F_WIN_VARIATION = 41
+F_WIN_ENERGY = 42
+F_COLUMNS = 43
 # State.counters columns
 C_K = 0  # steps done
 C_PHASE = 1  # 0 new, 1 running, 2 ended, 3 finished
@@ -128,7 +127,8 @@ class Problem(NamedTuple):
 class State(NamedTuple):
     """Everything a trajectory carries from one step to the next, and what it leaves behind."""
 
-    f: np.ndarray  # (N, F_COLUMNS) float state and summary
+    R: np.ndarray  # (N, 3, 3) attitude
+    f: np.ndarray  # (N, F_COLUMNS) the rest of the float state, and the summary
     counters: np.ndarray  # (N, C_COLUMNS) int64
     rng: np.ndarray  # (N, 8) uint64: PCG64 streams of the noise and of the random torque
     memory: np.ndarray  # (N, MEMORY) the control law's
@@ -139,9 +139,9 @@ class State(NamedTuple):
 
 
 class _Scratch(NamedTuple):
-    Kv: np.ndarray
-    ka: np.ndarray
-    vectors: np.ndarray  # (8, 3): sig, ws, wm, w_new, Ms, applied, u, spare
+    Kv: np.ndarray  # (stages, 3) so(3) velocities of the stages
+    ka: np.ndarray  # (stages, 3) accelerations of the stages
+    vectors: np.ndarray  # (8, 3): sig, ws, wm, w_new, Ms, applied, u, theta before the step
     matrices: np.ndarray  # (6, 3, 3): Rs, Rm, E, R_new, Re, spare
     xi_c: np.ndarray
     y: np.ndarray
@@ -153,13 +153,13 @@ def scratch(stages: int) -> _Scratch:
                     np.empty(6), np.empty(6))
 
 
-@jit
+@jit(hot=True)
 def hold_energy(M, h):
     """``h |M|^2``: the control energy of a torque held for ``h`` (exact for a zero-order hold)."""
     return h * (M[0] * M[0] + M[1] * M[1] + M[2] * M[2])
 
 
-@jit
+@jit(hot=True)
 def check_state(R, w, dt, max_step_angle):
     """Divergence test shared by every host: 0 ok, 1 non-finite, 2 ``|w| dt > max_step_angle``."""
     s = 0.0
@@ -175,6 +175,54 @@ def check_state(R, w, dt, max_step_angle):
     return 0
 
 
+@jit(hot=True)
+def _noisy(p):
+    return p[P_NOISE] > 0.0 or p[P_NOISE + 1] > 0.0
+
+
+@jit(hot=True)
+def _xi_norms(xi):
+    t = math.sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2])
+    o = math.sqrt(xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5])
+    return math.sqrt(t * t + o * o), t, o
+
+
+@jit
+def _record(rec, R, f, M):
+    """One record row: R (9), omega (3), xi (6), torque (3), V, energy."""
+    for a in range(3):
+        for b in range(3):
+            rec[3 * a + b] = R[a, b]
+        rec[9 + a] = f[F_W + a]
+        rec[12 + a] = f[F_XI + a]
+        rec[15 + a] = f[F_XI + 3 + a]
+        rec[18 + a] = M[a]
+    rec[21] = f[F_V]
+    rec[22] = f[F_ENERGY]
+
+
+@jit
+def _window(f, counts, histogram, M, de, hist_lo, hist_per_decade):
+    """Statistics of one sample over the window: norms, histogram, torque variation, energy."""
+    nx, nt, no = _xi_norms(f[F_XI:F_XI + 6])
+    counts[C_WIN_COUNT] += 1
+    B = histogram.shape[1]
+    for q, v in enumerate((nx, nt, no)):
+        f[F_WIN_SUM + q] += v
+        if v > f[F_WIN_MAX + q]:
+            f[F_WIN_MAX + q] = v
+        if B > 0:
+            b = 0
+            if v > 0.0:
+                b = min(max(int(math.floor((math.log10(v) - hist_lo) * hist_per_decade)), 0), B - 1)
+            histogram[q, b] += 1
+    d0 = M[0] - f[F_M_PREV]
+    d1 = M[1] - f[F_M_PREV + 1]
+    d2 = M[2] - f[F_M_PREV + 2]
+    f[F_WIN_VARIATION] += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    f[F_WIN_ENERGY] += de
+
+
 @jit(internal=True)
 def _control_instant(ctrl, P, S, i, k, X, fresh):
     """The tracker at sample ``k`` -> the held torque ``S.f[i, F_M:]``.
@@ -184,7 +232,7 @@ def _control_instant(ctrl, P, S, i, k, X, fresh):
     evaluated there (noise-free), else NaN."""
     p = P.params[i]
     f = S.f[i]
-    noisy = p[P_NOISE] > 0.0 or p[P_NOISE + 1] > 0.0
+    noisy = _noisy(p)
     if fresh:
         if noisy:
             draw_noise(S.rng[i, 0:4], p[P_NOISE], p[P_NOISE + 1], f[F_NOISE:F_NOISE + 6])
@@ -192,68 +240,18 @@ def _control_instant(ctrl, P, S, i, k, X, fresh):
             draw_direction(S.rng[i, 4:8], p[P_RANDOM], f[F_RANDOM:F_RANDOM + 3])
         if P.stage_sampling:
             return math.nan
-    R = f[F_R:F_R + 9].reshape((3, 3))
+    ref = P.reference[P.tableau.subdivisions * k]
     w = f[F_W:F_W + 3]
     if noisy:
-        measure(f[F_NOISE:F_NOISE + 6], R, w, X.matrices[1], X.vectors[2], X.matrices[2])
         R = X.matrices[1]
-        w = X.vectors[2]
-    ref = P.reference[P.tableau.subdivisions * k]
-    V = tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w, ref[0:3], ref[3], ref[4],
+        w_m = X.vectors[2]
+        measure(f[F_NOISE:F_NOISE + 6], S.R[i], w, R, w_m, X.matrices[2])
+        tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w_m, ref[0:3], ref[3], ref[4],
                      f[F_M:F_M + 3], X.xi_c, X.vectors[6], X.matrices[4])
-    return math.nan if noisy else V
-
-
-@jit(internal=True)
-def _monitor(P, S, i, V_ctrl, X):
-    if not P.monitored:
         return math.nan
-    if P.shared_monitor and V_ctrl == V_ctrl:
-        return V_ctrl
-    return lyapunov_value(P.monitor, S.f[i, F_XI:F_XI + 6], X.y, S.monitor_work[i])
-
-
-@jit
-def _xi_norms(xi):
-    t = math.sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2])
-    o = math.sqrt(xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5])
-    return math.sqrt(t * t + o * o), t, o
-
-
-@jit(internal=True)
-def _window(P, S, i, M, de):
-    """Statistics of sample ``k`` over the window: norms, histogram, torque variation, energy."""
-    f = S.f[i]
-    nx, nt, no = _xi_norms(f[F_XI:F_XI + 6])
-    S.counters[i, C_WIN_COUNT] += 1
-    B = S.histogram.shape[2]
-    for q, v in enumerate((nx, nt, no)):
-        f[F_WIN_SUM + q] += v
-        if v > f[F_WIN_MAX + q]:
-            f[F_WIN_MAX + q] = v
-        if B > 0:
-            b = 0
-            if v > 0.0:
-                b = min(max(int(math.floor((math.log10(v) - P.hist_lo) * P.hist_per_decade)), 0), B - 1)
-            S.histogram[i, q, b] += 1
-    d0 = M[0] - f[F_M_PREV]
-    d1 = M[1] - f[F_M_PREV + 1]
-    d2 = M[2] - f[F_M_PREV + 2]
-    f[F_WIN_VARIATION] += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    f[F_WIN_ENERGY] += de
-
-
-@jit(internal=True)
-def _record(S, i, M, slot):
-    """Write the current sample of trajectory i into record slot ``slot``."""
-    f = S.f[i]
-    r = S.records[i, slot]
-    for a in range(F_XI + 6):  # R, omega, xi are the first 18 columns of both
-        r[a] = f[a]
-    for a in range(3):
-        r[18 + a] = M[a]
-    r[21] = f[F_V]
-    r[22] = f[F_ENERGY]
+    # noise-free: the controller sees the true state, whose xi the engine holds already
+    return control_torque(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], f[F_XI:F_XI + 6], w,
+                          ref[0:3], ref[3], ref[4], f[F_M:F_M + 3], X.vectors[6])
 
 
 @jit(internal=True)
@@ -269,15 +267,15 @@ def _begin(P, S, i, X):
     c[C_REC_NEXT] = 0
     for j in range(S.memory.shape[1]):
         S.memory[i, j] = math.nan
-    S.monitor_work[i, 0] = math.nan
+    for j in range(S.monitor_work.shape[1]):
+        S.monitor_work[i, j] = math.nan
     for j in range(F_M, F_COLUMNS):
         f[j] = 0.0
     f[F_CONVERGED] = math.inf
     f[F_STATUS_TIME] = math.nan
-    R = f[F_R:F_R + 9].reshape((3, 3))
     ref = P.reference[0]
-    tracking_error_into(R, f[F_W:F_W + 3], ref[0:3], ref[3], f[F_XI:F_XI + 6], X.matrices[4])
-    code = check_state(R, f[F_W:F_W + 3], P.dt, P.max_step_angle)
+    tracking_error_into(S.R[i], f[F_W:F_W + 3], ref[0:3], ref[3], f[F_XI:F_XI + 6], X.matrices[4])
+    code = check_state(S.R[i], f[F_W:F_W + 3], P.dt, P.max_step_angle)
     if code != 0:
         c[C_STATUS] = code
         f[F_STATUS_TIME] = 0.0
@@ -286,6 +284,15 @@ def _begin(P, S, i, X):
         c[C_PHASE] = 2
         return False
     return True
+
+
+@jit(internal=True)
+def _monitor(P, S, i, V_ctrl, X):
+    if not P.monitored:
+        return math.nan
+    if P.shared_monitor and V_ctrl == V_ctrl:
+        return V_ctrl
+    return lyapunov_value(P.monitor, S.f[i, F_XI:F_XI + 6], X.y, S.monitor_work[i])
 
 
 @jit(internal=True)
@@ -301,9 +308,26 @@ def _begin_monitor(P, S, i, X, V_ctrl):
         S.counters[i, C_PHASE] = 2
 
 
-@jit(internal=True)
-def _stage_acceleration(hook, P, S, i, s, t, g, X):
-    """The acceleration of stage ``s`` from its state in ``X`` and its torque ``X.vectors[4]``."""
+@jit(internal=True, hot=True)
+def _stage_prepare(P, S, i, s, X):
+    """Stage ``s`` of step k: its so(3) velocity ``X.Kv[s]``, state ``X.vectors[1]`` and (if needed)
+    attitude ``X.matrices[0]``.  Returns its index on the reference grid."""
+    tab = P.tableau
+    sig = X.vectors[0]
+    X.Kv[s, 0], X.Kv[s, 1], X.Kv[s, 2] = stage_state(tab, s, P.dt, S.f[i, F_W:F_W + 3], X.Kv, X.ka, sig,
+                                                     X.vectors[1])
+    if P.need_attitude:
+        exp_into(sig, X.matrices[2])
+        rotate_into(S.R[i], X.matrices[2], X.matrices[0])
+    return tab.subdivisions * S.counters[i, C_K] + tab.c_index[s]
+
+
+@jit(internal=True, hot=True)
+def _stage_accelerate(hook, P, S, i, s, g, X):
+    """The acceleration ``X.ka[s]`` of stage ``s`` from its state and its controller torque
+    ``X.vectors[4]``: perturbations added, then Euler's equation."""
+    tab = P.tableau
+    p = P.params[i]
     f = S.f[i]
     ws = X.vectors[1]
     Ms = X.vectors[4]
@@ -319,8 +343,9 @@ def _stage_acceleration(hook, P, S, i, s, t, g, X):
             applied[a] += G[a, 0] * ws0 + G[a, 1] * ws1 + G[a, 2] * ws2
     if P.any_extra_torque:
         for a in range(3):
-            applied[a] += P.params[i, P_CONSTANT + a] + f[F_RANDOM + a]
-    disturbance_torque(hook, t, X.matrices[0], ws, applied)
+            applied[a] += p[P_CONSTANT + a] + f[F_RANDOM + a]
+    disturbance_torque(hook, (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt, X.matrices[0], ws,
+                       applied)
     J = P.inertia[i]
     a0, a1, a2 = euler_acceleration(J[0], J[1], ws0, ws1, ws2, applied[0], applied[1], applied[2])
     if P.any_acceleration:
@@ -337,59 +362,37 @@ def _stage_acceleration(hook, P, S, i, s, t, g, X):
 
 
 @jit(internal=True)
-def _stage(P, S, i, s, X):
-    """Stage ``s`` of step k: its so(3) velocity, its state and (if needed) its attitude.
-    Returns its grid index."""
-    tab = P.tableau
-    f = S.f[i]
-    k = S.counters[i, C_K]
-    sig = X.vectors[0]
-    X.Kv[s, 0], X.Kv[s, 1], X.Kv[s, 2] = stage_state(tab, s, P.dt, f[F_W:F_W + 3], X.Kv, X.ka, sig, X.vectors[1])
-    if P.need_attitude:
-        exp_into(sig, X.matrices[2])
-        rotate_into(f[F_R:F_R + 9].reshape((3, 3)), X.matrices[2], X.matrices[0])
-    return tab.subdivisions * k + tab.c_index[s]
-
-
-@jit(internal=True)
-def _stage_time(P, S, i, s):
-    tab = P.tableau
-    return (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt
-
-
-@jit(internal=True)
 def _integrate_held(hook, P, S, i, X):
-    """The integrator step with the held torque (zero-order hold); returns the energy increment."""
+    """The stages of step k with the controller's torque held (zero-order hold); returns the
+    energy increment ``dt |M|^2``."""
     M = S.f[i, F_M:F_M + 3]
     Ms = X.vectors[4]
     for s in range(P.tableau.b_num.shape[0]):
-        g = _stage(P, S, i, s, X)
+        g = _stage_prepare(P, S, i, s, X)
         for a in range(3):
             Ms[a] = M[a]
-        _stage_acceleration(hook, P, S, i, s, _stage_time(P, S, i, s), g, X)
+        _stage_accelerate(hook, P, S, i, s, g, X)
     return hold_energy(M, P.dt)
 
 
 @jit(internal=True)
 def _integrate_sampled(ctrl, hook, P, S, i, X):
-    """The integrator step with the tracker at every stage (on the stage state measured with the
-    held noise); returns the energy increment (the stage weights on |M|^2) and leaves the torque
-    at the sample in ``S.f[i, F_M:]``."""
+    """The stages of step k with the tracker evaluated at every stage, on the stage state
+    measured with the held noise.  Returns the energy increment (the stage weights on |M_s|^2)
+    and leaves the torque at the sample in ``S.f[i, F_M:]``."""
     tab = P.tableau
     p = P.params[i]
     f = S.f[i]
     M = f[F_M:F_M + 3]
     Ms = X.vectors[4]
-    noisy = p[P_NOISE] > 0.0 or p[P_NOISE + 1] > 0.0
+    noisy = _noisy(p)
     e_stage = 0.0
     for s in range(tab.b_num.shape[0]):
-        g = _stage(P, S, i, s, X)
-        R = X.matrices[0]
-        w = X.vectors[1]
+        g = _stage_prepare(P, S, i, s, X)
+        R, w = X.matrices[0], X.vectors[1]
         if noisy:
             measure(f[F_NOISE:F_NOISE + 6], R, w, X.matrices[1], X.vectors[2], X.matrices[2])
-            R = X.matrices[1]
-            w = X.vectors[2]
+            R, w = X.matrices[1], X.vectors[2]
         ref = P.reference[g]
         tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w, ref[0:3], ref[3], ref[4],
                      Ms, X.xi_c, X.vectors[6], X.matrices[4])
@@ -397,7 +400,7 @@ def _integrate_sampled(ctrl, hook, P, S, i, X):
         if s == 0:
             for a in range(3):
                 M[a] = Ms[a]
-        _stage_acceleration(hook, P, S, i, s, _stage_time(P, S, i, s), g, X)
+        _stage_accelerate(hook, P, S, i, s, g, X)
     return (P.dt / tab.b_den) * e_stage
 
 
@@ -410,17 +413,17 @@ def _commit(P, S, i, X, de):
     c = S.counters[i]
     k = c[C_K]
     h = P.dt
-    R = f[F_R:F_R + 9].reshape((3, 3))
+    R = S.R[i]
     w = f[F_W:F_W + 3]
     M = f[F_M:F_M + 3]
     R_new = X.matrices[3]
     w_new = X.vectors[3]
     finish_step(tab, h, R, w, X.Kv, X.ka, R_new, w_new, X.vectors[0], X.matrices[2])
     if P.every > 0 and k % P.every == 0:
-        _record(S, i, M, c[C_REC_NEXT])
+        _record(S.records[i, c[C_REC_NEXT]], R, f, M)
         c[C_REC_NEXT] += 1
     if k * h >= P.window_start:
-        _window(P, S, i, M, de)
+        _window(f, c, S.histogram[i], M, de, P.hist_lo, P.hist_per_decade)
     for a in range(3):
         f[F_M_PREV + a] = M[a]
     f[F_ENERGY] += de
@@ -454,16 +457,19 @@ def _conclude(P, S, i, X, V_ctrl):
     f = S.f[i]
     c = S.counters[i]
     k1 = c[C_K]
-    h = P.dt
     xi = f[F_XI:F_XI + 6]
     before = X.vectors[7]
     V_prev = f[F_V]
-    V_new = _monitor(P, S, i, V_ctrl, X)
+    V_new = V_ctrl
+    if not P.monitored:
+        V_new = math.nan
+    elif not (P.shared_monitor and V_ctrl == V_ctrl):
+        V_new = lyapunov_value(P.monitor, xi, X.y, S.monitor_work[i])
     if is_jump(before[0], before[1], before[2], xi[0], xi[1], xi[2]):
         j = c[C_JUMPS]
         if j < S.jumps.shape[1]:
             log = S.jumps[i, j]
-            log[0] = k1 * h
+            log[0] = k1 * P.dt
             for a in range(6):
                 log[7 + a] = xi[a]
             log[13] = V_prev
@@ -477,27 +483,22 @@ def _conclude(P, S, i, X, V_ctrl):
             f[F_MAX_INCREASE] = inc
     f[F_V] = V_new
     if P.stop_tolerance > 0.0 and _xi_norms(xi)[0] < P.stop_tolerance:
-        f[F_CONVERGED] = k1 * h
+        f[F_CONVERGED] = k1 * P.dt
         c[C_PHASE] = 2
     elif k1 >= P.n_steps:
         c[C_PHASE] = 2
 
 
 @jit(internal=True)
-def _finish_slots(P, S, i):
-    """Final time; True if record slots are left to fill with the final state."""
+def _finish(S, i, dt):
+    """Final time; every record slot left gets the final state (with the torque in F_M)."""
     c = S.counters[i]
-    S.f[i, F_FINAL_TIME] = c[C_K] * P.dt
+    f = S.f[i]
+    f[F_FINAL_TIME] = c[C_K] * dt
     c[C_PHASE] = 3
-    return P.every > 0 and c[C_REC_NEXT] < S.records.shape[1]
-
-
-@jit(internal=True)
-def _fill_slots(S, i, M):
-    T = S.records.shape[1]
-    for slot in range(S.counters[i, C_REC_NEXT], T):
-        _record(S, i, M, slot)
-    S.counters[i, C_REC_NEXT] = T
+    for slot in range(c[C_REC_NEXT], S.records.shape[1]):
+        _record(S.records[i, slot], S.R[i], f, f[F_M:F_M + 3])
+    c[C_REC_NEXT] = S.records.shape[1]
 
 
 @jit
@@ -518,8 +519,9 @@ def advance(ctrl, hook, P, S, rows, k_end, X):
                 if c[C_K] % P.per_control == 0:
                     V_ctrl = _control_instant(ctrl, P, S, i, c[C_K], X, c[C_PHASE] == 1)
                 _conclude(P, S, i, X, V_ctrl)
-        if c[C_PHASE] == 2 and _finish_slots(P, S, i):
+        if c[C_PHASE] == 2:
             # the torque the controller would apply at the final sample (if not already held)
-            if c[C_STATUS] == 0 and (P.stage_sampling or c[C_K] % P.per_control != 0):
-                _control_instant(ctrl, P, S, i, c[C_K], X, c[C_PHASE] == 1)
-            _fill_slots(S, i, S.f[i, F_M:F_M + 3])
+            if (P.every > 0 and c[C_REC_NEXT] < S.records.shape[1] and c[C_STATUS] == 0
+                    and (P.stage_sampling or c[C_K] % P.per_control != 0)):
+                _control_instant(ctrl, P, S, i, c[C_K], X, False)
+            _finish(S, i, P.dt)

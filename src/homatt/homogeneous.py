@@ -133,13 +133,19 @@ class NormTables(NamedTuple):
     """What the compiled solver needs of a canonical norm with a diagonal generator.
 
     ``block_of[i]``: block of coordinate i (blocks: coordinates of equal weight),
-    ``weights[b]``: weight ``g_b`` of block b, ``P``, and the slope bounds of ``h(s)``."""
+    ``weights[b]``: weight ``g_b`` of block b, ``P``, the slope bounds of ``h(s)``, and the
+    nonzero terms of ``x^T P x = sum_t coef_t x_{i_t} x_{j_t}`` (``i_t <= j_t``, off-diagonal
+    coefficients doubled) with the block pair ``pair_t = b(i_t) nb + b(j_t)`` each adds to."""
 
     block_of: np.ndarray
     weights: np.ndarray
     P: np.ndarray
     slope_lo: float
     slope_hi: float
+    term_i: np.ndarray
+    term_j: np.ndarray
+    term_coef: np.ndarray
+    term_pair: np.ndarray
 
 
 class LyapunovRecord(NamedTuple):
@@ -152,21 +158,31 @@ class LyapunovRecord(NamedTuple):
 
 
 def norm_work_size(tables: NormTables) -> int:
-    """Length of the ``work`` array :func:`norm_solve` needs (``work[0]`` is the hint)."""
+    """Length of the ``work`` array :func:`norm_solve` needs (``work[0:2]``: the warm start)."""
     nb = len(tables.weights)
-    return 1 + 3 * nb + nb * nb
+    return 2 + 3 * nb + nb * nb
 
 
 # ======================================================================= compiled solver
-@jit
-def _evaluate(delta, ell, z, A, g, nb):
-    """``(h, h', h'')`` at ``delta`` of ``h = ln sum_{b <= b'} A_bb' e^{ell_b + ell_b' - (g_b + g_b') delta}``."""
-    F = -math.inf
+# The direct scaling (no per-block logarithms) is used while every nonzero block maximum lies in
+# [1e-50, 1e50] and the warm start in (-40, 40): then no exponential of the iteration leaves
+# float64's range (weights of a few units); anything else takes the log-space scaling.
+_DIRECT_RANGE = 1e50
+_DIRECT_HINT = 40.0
+
+
+@jit(hot=True)
+def _evaluate(delta, ell, z, A, g, nb, normalise):
+    """``(h, h', h'')`` at ``delta`` of ``h = ln sum_{b <= b'} A_bb' e^{ell_b + ell_b' - (g_b + g_b') delta}``;
+    leaves ``z_b = e^{ell_b - g_b delta - F}`` (``F`` the largest exponent if ``normalise``, else 0)."""
+    F = 0.0
     for b in range(nb):
-        e = ell[b] - g[b] * delta
-        z[b] = e
-        if e > F:
-            F = e
+        z[b] = ell[b] - g[b] * delta
+    if normalise:
+        F = -math.inf
+        for b in range(nb):
+            if z[b] > F:
+                F = z[b]
     for b in range(nb):
         z[b] = math.exp(z[b] - F)
     q = 0.0
@@ -185,103 +201,159 @@ def _evaluate(delta, ell, z, A, g, nb):
     return 2.0 * F + math.log(q), slope, d2q / q - slope * slope
 
 
-@jit
-def norm_solve(T, x, y, work):
-    """Canonical homogeneous norm of ``x`` for a diagonal generator (tables ``T``).
-
-    Returns ``(ln ||x||_d, ||x||_d)`` and writes ``y <- pi_d(x)`` (zeros at ``x = 0``, where the
-    result is ``(-inf, 0)``).  ``work`` (length :func:`norm_work_size`): ``work[0]``, if finite,
-    is a first guess of ``ln ||x||_d`` (a simulation passes the previous sample's) and receives
-    the result; the bracket is proven from the evaluation there, so the hint changes the
-    iteration count, not the root (to 4 ulp).
-    """
+@jit(hot=True)
+def _coefficients(T, x, y, m, A, nb, scaled):
+    """``A_bb'`` of ``q`` in the block-scaled coordinates ``y_i = x_i / m_b`` (``m_b = 1`` unscaled),
+    ``y`` left holding those coordinates."""
     n = x.shape[0]
-    g = T.weights
-    nb = g.shape[0]
-    m = work[1:1 + nb]
-    ell = work[1 + nb:1 + 2 * nb]
-    z = work[1 + 2 * nb:1 + 3 * nb]
-    A = work[1 + 3 * nb:1 + 3 * nb + nb * nb]
-    for b in range(nb):
-        m[b] = 0.0
+    block_of = T.block_of
     for i in range(n):
-        v = abs(x[i])
-        b = T.block_of[i]
-        if v > m[b]:
-            m[b] = v
-    sigma = -math.inf
-    for b in range(nb):
-        if m[b] > 0.0:
-            ell[b] = math.log(m[b])
-            r = ell[b] / g[b]
-            if r > sigma:
-                sigma = r
-        else:
-            ell[b] = -math.inf
-    if sigma == -math.inf:
-        for i in range(n):
-            y[i] = 0.0
-        return -math.inf, 0.0
-    for b in range(nb):  # the block that attains sigma gets ell_b = 0 exactly
-        if m[b] > 0.0:
-            ell[b] = 0.0 if ell[b] / g[b] == sigma else ell[b] - g[b] * sigma
-    # y holds the block-scaled x until the end; A_bb' are the coefficients of q in those
-    for i in range(n):
-        mb = m[T.block_of[i]]
-        y[i] = x[i] / mb if mb > 0.0 else 0.0
+        mb = m[block_of[i]]
+        y[i] = (x[i] / mb if mb > 0.0 else 0.0) if scaled else x[i]
     for k in range(nb * nb):
         A[k] = 0.0
-    for i in range(n):
-        yi = y[i]
-        if yi == 0.0:
-            continue
-        bi = T.block_of[i]
-        for j in range(i, n):
-            c = T.P[i, j] * yi * y[j]
-            if i != j:
-                c *= 2.0
-            bj = T.block_of[j]
-            if bi <= bj:
-                A[bi * nb + bj] += c
-            else:
-                A[bj * nb + bi] += c
-    if math.isfinite(work[0]):
-        delta = work[0] - sigma
-    else:  # the largest root of a diagonal term alone
-        delta = -math.inf
-        for b in range(nb):
-            a = A[b * nb + b]
-            if a > 0.0:
-                d = (2.0 * ell[b] + math.log(a)) / (2.0 * g[b])
-                if d > delta:
-                    delta = d
-    h, dh, d2h = _evaluate(delta, ell, z, A, g, nb)
+    ti = T.term_i
+    tj = T.term_j
+    tc = T.term_coef
+    tp = T.term_pair
+    for t in range(tc.shape[0]):
+        A[tp[t]] += tc[t] * y[ti[t]] * y[tj[t]]
+
+
+@jit(hot=True)
+def _iterate(T, delta, ell, z, A, g, nb, normalise):
+    """Safeguarded Halley/Newton from ``delta`` (see :func:`norm_solve`).  Returns ``(root, last
+    evaluated point)``, or NaNs if an evaluation left float64's range (direct scaling only)."""
+    h, dh, d2h = _evaluate(delta, ell, z, A, g, nb, normalise)
+    evaluated = delta
+    if not (math.isfinite(h) and math.isfinite(dh) and math.isfinite(d2h)):
+        return math.nan, math.nan
     r_near = h / (T.slope_hi * (1.0 + 1e-9))
     r_far = h / (T.slope_lo * (1.0 - 1e-9))
     lo = delta + min(r_near, r_far)
     hi = delta + max(r_near, r_far)
     step_old = math.inf
-    if h != 0.0:
-        for _ in range(MAX_ITER):
-            denom = 2.0 * dh * dh - h * d2h
-            # Halley's step where its correction keeps it within 2x of Newton's, else Newton's
-            step = -2.0 * h * dh / denom if denom > dh * dh else -h / dh
-            trial = delta + step
-            if trial < lo or trial > hi or abs(step) > 0.5 * abs(step_old):
-                trial = 0.5 * (lo + hi)
-            step = trial - delta
-            delta = trial
-            if abs(step) <= TOLERANCE * (1.0 + abs(trial)):
-                break
-            h, dh, d2h = _evaluate(delta, ell, z, A, g, nb)
-            if h == 0.0:
-                break
-            if h > 0.0:
-                lo = delta
+    if h == 0.0:
+        return delta, evaluated
+    for _ in range(MAX_ITER):
+        denom = 2.0 * dh * dh - h * d2h
+        # Halley's step where its correction keeps it within 2x of Newton's, else Newton's
+        halley = denom > dh * dh
+        step = -2.0 * h * dh / denom if halley else -h / dh
+        trial = delta + step
+        bisect = trial < lo or trial > hi or abs(step) > 0.5 * abs(step_old)
+        if bisect:
+            trial = 0.5 * (lo + hi)
+        step = trial - delta
+        delta = trial
+        if abs(step) <= TOLERANCE * (1.0 + abs(trial)):
+            break
+        if not bisect and abs(step) <= (1e-6 if halley else 1e-9):
+            break
+        h, dh, d2h = _evaluate(delta, ell, z, A, g, nb, normalise)
+        evaluated = delta
+        if not (math.isfinite(h) and math.isfinite(dh) and math.isfinite(d2h)):
+            return math.nan, math.nan
+        if h == 0.0:
+            break
+        if h > 0.0:
+            lo = delta
+        else:
+            hi = delta
+        step_old = step
+    return delta, evaluated
+
+
+@jit
+def norm_solve(T, x, y, work):
+    """Canonical homogeneous norm of ``x`` for a diagonal generator (tables ``T``).
+
+    Returns ``(ln ||x||_d, ||x||_d)`` and writes ``y <- pi_d(x)`` (zeros at ``x = 0``, where the
+    result is ``(-inf, 0)``).  ``work`` (length :func:`norm_work_size`): ``work[0]`` and
+    ``work[1]`` hold the last two results of this caller (NaN: none).  Along a smooth trajectory
+    their linear extrapolation is within O(dt^2) of the root, so one Halley step usually
+    suffices; when the last two differ by more than 1e-3 (noisy measurements) the last one alone
+    is the guess.  The bracket is proven from the evaluation at the guess, so the warm start
+    changes the iteration count, not the root.
+
+    Stopping: a Halley step below ``1e-6`` in ``delta`` leaves an error below ``~10 * 1e-18`` (its
+    error is ``K e^3`` with ``K`` bounded by the squared largest weight, ``h`` being a log-sum-exp
+    of slope in ``[-slope_hi, -slope_lo]``), a Newton step below ``1e-9`` likewise; otherwise the
+    iteration runs until a step falls below 4 ulp.
+    """
+    n = x.shape[0]
+    g = T.weights
+    nb = g.shape[0]
+    block_of = T.block_of
+    m = work[2:2 + nb]
+    ell = work[2 + nb:2 + 2 * nb]
+    z = work[2 + 2 * nb:2 + 3 * nb]
+    A = work[2 + 3 * nb:2 + 3 * nb + nb * nb]
+    for b in range(nb):
+        m[b] = 0.0
+    for i in range(n):
+        v = abs(x[i])
+        b = block_of[i]
+        if v > m[b]:
+            m[b] = v
+    direct = True
+    empty = True
+    for b in range(nb):
+        if m[b] > 0.0:
+            empty = False
+            if not (1.0 / _DIRECT_RANGE < m[b] < _DIRECT_RANGE):
+                direct = False
+    if empty:
+        for i in range(n):
+            y[i] = 0.0
+        return -math.inf, 0.0
+    guess = work[0]
+    if math.isfinite(guess) and math.isfinite(work[1]) and abs(guess - work[1]) < 1e-3:
+        guess = 2.0 * guess - work[1]
+    direct = direct and math.isfinite(guess) and abs(guess) < _DIRECT_HINT
+    sigma = 0.0
+    delta = math.nan
+    evaluated = math.nan
+    if direct:  # unscaled coordinates, delta = s
+        for b in range(nb):
+            ell[b] = 0.0
+            m[b] = 1.0 if m[b] > 0.0 else 0.0
+        _coefficients(T, x, y, m, A, nb, False)
+        delta, evaluated = _iterate(T, guess, ell, z, A, g, nb, False)
+        direct = math.isfinite(delta)
+        if not direct:  # restore the block maxima for the scaled path
+            for b in range(nb):
+                m[b] = 0.0
+            for i in range(n):
+                v = abs(x[i])
+                if v > m[block_of[i]]:
+                    m[block_of[i]] = v
+    if not direct:  # log space: s = sigma + delta, sigma = max_b ln(m_b)/g_b
+        sigma = -math.inf
+        for b in range(nb):
+            if m[b] > 0.0:
+                ell[b] = math.log(m[b])
+                if ell[b] / g[b] > sigma:
+                    sigma = ell[b] / g[b]
             else:
-                hi = delta
-            step_old = step
+                ell[b] = -math.inf
+        for b in range(nb):  # the block that attains sigma gets ell_b = 0 exactly
+            if m[b] > 0.0:
+                ell[b] = 0.0 if ell[b] / g[b] == sigma else ell[b] - g[b] * sigma
+        _coefficients(T, x, y, m, A, nb, True)
+        if math.isfinite(guess):
+            delta = guess - sigma
+        else:  # the largest root of a diagonal term alone
+            delta = -math.inf
+            for b in range(nb):
+                a = A[b * nb + b]
+                if a > 0.0:
+                    d = (2.0 * ell[b] + math.log(a)) / (2.0 * g[b])
+                    if d > delta:
+                        delta = d
+        delta, evaluated = _iterate(T, delta, ell, z, A, g, nb, True)
     s = sigma + delta
+    work[1] = work[0]
     work[0] = s
     if abs(s) < 30.0:
         r = math.exp(s)
@@ -293,10 +365,19 @@ def norm_solve(T, x, y, work):
                 if p > ref:
                     ref = p
         r = ref * math.exp(delta) if ref < math.inf else math.exp(s)
+    # the projection y_i <- y_i e^{ell_b - g_b delta}; in direct scaling z_b = e^{-g_b evaluated}
+    # is at hand, corrected by its Taylor series for the last step (below 1e-6: error < 1e-24)
+    step = delta - evaluated
     for b in range(nb):
-        z[b] = math.exp(ell[b] - g[b] * delta) if m[b] > 0.0 else 0.0
+        if m[b] == 0.0:
+            z[b] = 0.0
+        elif direct and abs(step) < 1e-6:
+            e = -g[b] * step
+            z[b] *= 1.0 + e * (1.0 + e * (0.5 + e / 6.0))
+        else:
+            z[b] = math.exp(ell[b] - g[b] * delta)
     for i in range(n):
-        y[i] *= z[T.block_of[i]]
+        y[i] *= z[block_of[i]]
     return s, r
 
 
@@ -325,6 +406,7 @@ def lyapunov_value(L, x, y, work):
 def _solve_rows(T, X, S, Rn, Y, work):
     for k in range(X.shape[0]):
         work[0] = math.nan
+        work[1] = math.nan
         S[k], Rn[k] = norm_solve(T, X[k], Y[k], work)
 
 
@@ -332,6 +414,7 @@ def _solve_rows(T, X, S, Rn, Y, work):
 def _lyapunov_rows(L, X, V, y, work):
     for k in range(X.shape[0]):
         work[0] = math.nan
+        work[1] = math.nan
         V[k] = lyapunov_value(L, X[k], y, work)
 
 
@@ -341,8 +424,14 @@ def _tables(weights: np.ndarray, P: np.ndarray, slopes) -> NormTables:
         if g not in values:
             values.append(g)
     block_of = np.array([values.index(g) for g in weights.tolist()], dtype=np.int64)
+    nb = len(values)
+    terms = [(i, j, (1.0 if i == j else 2.0) * P[i, j],
+              min(block_of[i], block_of[j]) * nb + max(block_of[i], block_of[j]))
+             for i in range(len(P)) for j in range(i, len(P)) if P[i, j] != 0.0]
+    ti, tj, tc, tp = (np.array(col) for col in zip(*terms))
     return NormTables(block_of, np.array(values, dtype=np.float64), np.array(P, dtype=np.float64),
-                      float(slopes[0]), float(slopes[1]))
+                      float(slopes[0]), float(slopes[1]), ti.astype(np.int64), tj.astype(np.int64),
+                      tc.astype(np.float64), tp.astype(np.int64))
 
 
 class HomogeneousNorm:

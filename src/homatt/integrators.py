@@ -98,7 +98,7 @@ RKMK4 = ExplicitRKMK("RKMK4", [[0, 0, 0, 0], ["1/2", 0, 0, 0], [0, "1/2", 0, 0],
 LIE_EULER = ExplicitRKMK("Lie-Euler", [[0]], [1], [0], order=1)
 
 
-@jit
+@jit(hot=True)
 def stage_state(tab, s, h, w, Kv, ka, sig, ws):
     """Stage ``s``: ``sig <- h sum_j a_sj Kv_j`` and ``ws <- w + h sum_j a_sj ka_j``; returns
     ``J_r^{-1}(sig) ws`` (the stage's so(3) velocity) as three scalars."""
@@ -115,7 +115,7 @@ def stage_state(tab, s, h, w, Kv, ka, sig, ws):
     return jr_inv_times(sig[0], sig[1], sig[2], ws[0], ws[1], ws[2])
 
 
-@jit
+@jit(hot=True)
 def finish_step(tab, h, R, w, Kv, ka, R_new, w_new, sig, E):
     """``R_new = R Exp(h sum_s b_s Kv_s)``, ``w_new = w + h sum_s b_s ka_s`` (E: 3x3 scratch)."""
     c = h / tab.b_den
@@ -133,7 +133,7 @@ def finish_step(tab, h, R, w, Kv, ka, R_new, w_new, sig, E):
     rotate_into(R, E, R_new)
 
 
-@jit
+@jit(hot=True)
 def rotate_into(R, E, out):
     """``out <- R E`` for 3x3 matrices."""
     for a in range(3):

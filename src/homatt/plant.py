@@ -32,7 +32,7 @@ def validate_inertia(J, name: str = "inertia") -> np.ndarray:
     return J
 
 
-@jit
+@jit(hot=True)
 def euler_acceleration(J, Jinv, w0, w1, w2, M0, M1, M2):
     """``J^{-1} (M - omega x J omega)`` on scalars (eq. (dyn2); the innermost loop of every run)."""
     Jw0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2

@@ -91,11 +91,11 @@ class SimulationResult:
 
     @property
     def xi_norm(self) -> np.ndarray:
-        """Euclidean ``|xi|`` (SPEC-NOTES item 13: the figures' "norm of the tracking error")."""
+        """Euclidean ``|xi|`` (interpretation item 13: the figures' "norm of the tracking error")."""
         return np.linalg.norm(self.xi, axis=-1)
 
     def control_energy(self, t_final: float = 4.0) -> float:
-        """``E = (int_0^t_final |M|^2 dt)^{1/2}`` (Table 1; SPEC-NOTES item 11).
+        """``E = (int_0^t_final |M|^2 dt)^{1/2}`` (Table 1; interpretation item 11).
 
         The integral is accumulated during the run: exactly for the zero-order-hold torque (sum of
         ``|M_k|^2 dt``), with the RK4 weights over the stages when the controller is evaluated at

@@ -264,10 +264,9 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     )
     T = 0 if saveat.every == 0 else len(_record_steps(n_steps, saveat.every))
     f = np.zeros((n, E.F_COLUMNS))
-    f[:, E.F_R:E.F_R + 9] = R.reshape(n, 9)
     f[:, E.F_W:E.F_W + 3] = omega
     state = State(
-        f=f, counters=np.zeros((n, E.C_COLUMNS), dtype=np.int64), rng=rng,
+        R=R, f=f, counters=np.zeros((n, E.C_COLUMNS), dtype=np.int64), rng=rng,
         memory=np.full((n, MEMORY), np.nan), monitor_work=np.full((n, norm_work_size(m_record.inner)), np.nan),
         histogram=np.zeros((n, 3, _HIST_BINS if saveat.histogram else 0), dtype=np.int64),
         records=np.zeros((n, T, E.REC_COLUMNS)), jumps=np.zeros((n, int(saveat.jumps), E.JUMP_COLUMNS)),

@@ -75,7 +75,7 @@ _CHUNK = 1 << 15
 
 
 # ============================================================================ scalar kernels
-@jit
+@jit(hot=True)
 def angle3(x0, x1, x2):
     """Euclidean norm of a 3-vector, without overflow or underflow of the squares."""
     s = x0 * x0 + x1 * x1 + x2 * x2
@@ -84,7 +84,7 @@ def angle3(x0, x1, x2):
     return math.hypot(math.hypot(x0, x1), x2)
 
 
-@jit
+@jit(hot=True)
 def sinc(t):
     """``sin(t)/t`` (Taylor series below SMALL_ANGLE)."""
     if t < SMALL_ANGLE:
@@ -93,7 +93,7 @@ def sinc(t):
     return math.sin(t) / t
 
 
-@jit
+@jit(hot=True)
 def one_minus_cos_over_t2(t):
     """``(1 - cos t)/t^2 = sinc(t/2)^2/2``."""
     s = sinc(0.5 * t)
@@ -110,7 +110,7 @@ def t_minus_sin_over_t3(t):
     return (t - math.sin(t)) / (t * t * t)
 
 
-@jit
+@jit(hot=True)
 def jr_inv_coefficient(t):
     """Coefficient of ``hat(x)^2`` in ``J_r^{-1}``: ``(1 - (t/2) cot(t/2))/t^2`` (see module doc)."""
     if t < CANCELLATION_ANGLE:
@@ -122,7 +122,7 @@ def jr_inv_coefficient(t):
 
 
 # ========================================================================= vector kernels
-@jit
+@jit(hot=True)
 def exp_into(x, out):
     """``out (3, 3) <- Exp(x)``: ``I + sinc|x| hat(x) + (1 - cos|x|)/|x|^2 hat(x)^2``."""
     x0, x1, x2 = x[0], x[1], x[2]
@@ -148,14 +148,14 @@ def exp_into(x, out):
     out[2, 1] = a * x0 + b * x1 * x2
 
 
-@jit
-def quaternion_of(R):
-    """Unit quaternion ``(x, y, z, w)`` of a rotation matrix, ``w >= 0``.
+@jit(hot=True)
+def quaternion_of_unnormalised(R):
+    """``c (x, y, z, w)`` with ``c > 0``: the unit quaternion of a rotation matrix times a scale.
 
-    Largest-pivot extraction (Shepperd 1978): the pivot, the largest of ``trace R`` and the
-    ``R_ii``, keeps the divisor at least 1/2, so every component is accurate to a few ulp at
-    all angles, pi included.  At ``w == 0`` (exactly pi) the pivot component is positive.
-    """
+    Largest-pivot extraction (Shepperd 1978): the pivot, the largest of ``1 + trace R`` and the
+    ``1 + 2 R_ii - trace R``, equals ``4 c q_k^2`` and the other components follow from sums and
+    differences of off-diagonal entries, without cancellation at any angle (pi included).  Log is
+    invariant under the scale ``c``, so it needs no square root or division here."""
     r00, r11, r22 = R[0, 0], R[1, 1], R[2, 2]
     tr = r00 + r11 + r22
     f0 = 1.0 + tr
@@ -170,43 +170,42 @@ def quaternion_of(R):
         k, best = 2, f2
     if f3 > best:
         k, best = 3, f3
-    p4 = 2.0 * math.sqrt(max(best, 0.0))  # 4 |pivot component|
-    p2 = 0.25 * p4 * p4
     d21 = R[2, 1] - R[1, 2]
     d02 = R[0, 2] - R[2, 0]
     d10 = R[1, 0] - R[0, 1]
     if k == 0:
-        qx, qy, qz, qw = d21, d02, d10, p2
-    elif k == 1:
-        qx, qy, qz, qw = p2, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0], d21
-    elif k == 2:
-        qx, qy, qz, qw = R[0, 1] + R[1, 0], p2, R[1, 2] + R[2, 1], d02
-    else:
-        qx, qy, qz, qw = R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], p2, d10
-    qx /= p4
-    qy /= p4
-    qz /= p4
-    qw /= p4
+        return d21, d02, d10, best
+    if k == 1:
+        return best, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0], d21
+    if k == 2:
+        return R[0, 1] + R[1, 0], best, R[1, 2] + R[2, 1], d02
+    return R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], best, d10
+
+
+@jit(hot=True)
+def quaternion_of(R):
+    """Unit quaternion ``(x, y, z, w)`` of a rotation matrix, ``w >= 0`` (see
+    :func:`quaternion_of_unnormalised`; at ``w == 0``, exactly pi, the pivot component is
+    positive)."""
+    qx, qy, qz, qw = quaternion_of_unnormalised(R)
     n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    qx /= n
-    qy /= n
-    qz /= n
-    qw /= n
     if qw < 0.0:
-        return -qx, -qy, -qz, -qw
-    return qx, qy, qz, qw
+        n = -n
+    return qx / n, qy / n, qz / n, qw / n
 
 
-@jit
+@jit(hot=True)
 def log_into(R, out):
     """``out (3,) <- Log(R)``, ``|theta| <= pi`` (quaternion route, see module doc).
 
     Sign rule at ``|theta| = pi`` (theta and -theta are the same rotation): theta follows the
     quaternion with ``w >= 0``; at ``w == 0`` exactly, its largest-magnitude component is positive.
     """
-    qx, qy, qz, qw = quaternion_of(R)
+    qx, qy, qz, qw = quaternion_of_unnormalised(R)
+    if qw < 0.0:
+        qx, qy, qz, qw = -qx, -qy, -qz, -qw
     nv = angle3(qx, qy, qz)
-    if nv < 1e-8:  # 2 atan2(|v|, w)/|v| = (2/w)(1 - |v|^2/(3 w^2)); w > 0.99 here
+    if nv < 1e-8 * qw:  # 2 atan2(|v|, w)/|v| = (2/w)(1 - |v|^2/(3 w^2)); w > 0.99 |q| here
         factor = 2.0 / qw * (1.0 - (nv / qw) ** 2 / 3.0)
     else:
         factor = 2.0 * math.atan2(nv, qw) / nv
@@ -215,7 +214,7 @@ def log_into(R, out):
     out[2] = qz * factor
 
 
-@jit
+@jit(hot=True)
 def jr_inv_times(s0, s1, s2, w0, w1, w2):
     """``J_r^{-1}(s) w = w + s x w / 2 + c(|s|) s x (s x w)`` on scalars (eq. (J_r))."""
     c = jr_inv_coefficient(angle3(s0, s1, s2))

@@ -22,11 +22,11 @@ from .so3 import EXACT_ROTATION_DEFECT, ROTATION_TOLERANCE, rotation_defect, val
 from .tracking_error import tracking_error_into
 from .trajectories import Reference, reference_at
 
-__all__ = ["torque_law", "torque_law_into", "tracker_step", "AttitudeTracker", "TrackerOutput",
+__all__ = ["torque_law", "torque_law_into", "tracker_step", "control_torque", "AttitudeTracker", "TrackerOutput",
            "validate_torque_limit"]
 
 
-@jit
+@jit(hot=True)
 def torque_law_into(u, Rd, w, wd, dwd, J, limit, M):
     """Eq. (att_control), then ``|M_i| <= limit_i`` (``limit`` inf: no saturation)."""
     a0 = Rd[0, 0] * u[0] + Rd[1, 0] * u[1] + Rd[2, 0] * u[2] - (wd[1] * w[2] - wd[2] * w[1]) + dwd[0]
@@ -45,15 +45,22 @@ def torque_law_into(u, Rd, w, wd, dwd, J, limit, M):
             M[a] = -limit[a]
 
 
+@jit(hot=True)
+def control_torque(controller, memory, J, limit, xi, w, Rd, wd, dwd, M, u):
+    """The control period from a known error ``xi``: ``u`` (law), ``M`` (torque law +
+    saturation); returns the law's Lyapunov value at xi (NaN if none)."""
+    V = control_law(controller, xi, u, memory)
+    torque_law_into(u, Rd, w, wd, dwd, J, limit, M)
+    return V
+
+
 @jit
 def tracker_step(controller, memory, J, limit, R, w, Rd, wd, dwd, M, xi, u, Re):
     """One control period: ``xi`` (error map), ``u`` (law), ``M`` (torque law + saturation).
 
     Returns the law's Lyapunov value at xi (NaN if none).  ``Re``: 3x3 scratch."""
     tracking_error_into(R, w, Rd, wd, xi, Re)
-    V = control_law(controller, xi, u, memory)
-    torque_law_into(u, Rd, w, wd, dwd, J, limit, M)
-    return V
+    return control_torque(controller, memory, J, limit, xi, w, Rd, wd, dwd, M, u)
 
 
 # status codes of the single-call kernel (raised as ValueError by AttitudeTracker)

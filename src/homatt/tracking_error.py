@@ -24,7 +24,7 @@ from .so3 import log_into, validate_rotation, validate_vectors
 __all__ = ["tracking_error", "tracking_error_into", "is_jump", "log_sign_flipped"]
 
 
-@jit
+@jit(hot=True)
 def tracking_error_into(R, w, Rd, wd, xi, Re):
     """``xi (6,) <- [Log(R R_d^T); R_d (w - w_d)]`` (``Re``: 3x3 scratch, left holding R_e)."""
     for a in range(3):
@@ -36,7 +36,7 @@ def tracking_error_into(R, w, Rd, wd, xi, Re):
         xi[3 + a] = Rd[a, 0] * d0 + Rd[a, 1] * d1 + Rd[a, 2] * d2
 
 
-@jit
+@jit(hot=True)
 def is_jump(t0, t1, t2, s0, s1, s2):
     """True if theta_e went from ``t`` to ``s`` through a reset: ``|s - t| > pi``."""
     d0, d1, d2 = s0 - t0, s1 - t1, s2 - t2

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -28,8 +29,8 @@ def homogeneous_control(K, mu, norm, xi, u, memory):
     every size of xi.  ``memory[0]`` carries the previous ``ln||xi||_d`` as the solver's warm start;
     ``memory[MEMORY - 6:]`` holds the projection."""
     y = memory[MEMORY - 6:MEMORY]
-    _, r = norm_solve(norm, xi, y, memory)
-    scale = r ** (1.0 + mu)
+    s, r = norm_solve(norm, xi, y, memory)
+    scale = math.exp((1.0 + mu) * s) if r > 0.0 else 0.0 ** (1.0 + mu)  # r^{1+mu}
     for a in range(3):
         acc = 0.0
         for j in range(6):

@@ -1,6 +1,6 @@
 """The paper's Section 5, end to end: ``homatt reproduce --out DIR``.
 
-Runs Case 1 (no noise) and Case 2 (measurement noise of SPEC-NOTES item 9 over several seeds,
+Runs Case 1 (no noise) and Case 2 (measurement noise of interpretation item 9 over several seeds,
 perturbation delta_2 under both readings of item 10) for u_hom, u_1, u_2 and, as an extra column,
 u_fxt (Corollary 2 with mu1 = 1/3, mu2 = -1/3, the paper's K1, k2 and epsilon).  All
 4 x (1 + 2 x seeds) closed loops run as one batch (:func:`homatt.simulate.simulate_batch`).
