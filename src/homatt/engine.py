@@ -50,7 +50,7 @@ from .so3 import exp_into
 from .tracker import control_torque, tracker_step
 from .tracking_error import is_jump, tracking_error_into
 
-__all__ = ["Problem", "State", "advance", "scratch", "STATUS", "check_state", "hold_energy",
+__all__ = ["Problem", "State", "advance", "advance_held", "advance_sampled", "scratch", "STATUS", "check_state", "hold_energy",
            "P_COLUMNS", "F_COLUMNS", "C_COLUMNS", "REC_COLUMNS", "JUMP_COLUMNS"]
 
 #: trajectory status codes
@@ -82,7 +82,11 @@ F_WIN_SUM = 35  # 3: sums of |xi|, |theta_e|, |omega_e| over the window
 F_WIN_MAX = 38  # 3
 F_WIN_VARIATION = 41
 F_WIN_ENERGY = 42
-F_COLUMNS = 43
+F_XI_MEASURED = 43  # 6: the controller's xi (measured state), noisy rows
+F_W_MEASURED = 49  # 3: the measured rate, noisy rows
+F_V_CONTROLLER = 55  # the law's value at the true xi when it was evaluated there, else NaN
+F_THETA_BEFORE = 56  # 3: theta_e before the step (the jump test)
+F_COLUMNS = 59
 # State.counters columns
 C_K = 0  # steps done
 C_PHASE = 1  # 0 new, 1 running, 2 ended, 3 finished
@@ -90,7 +94,9 @@ C_JUMPS = 2
 C_STATUS = 3
 C_WIN_COUNT = 4
 C_REC_NEXT = 5
-C_COLUMNS = 6
+C_MARK = 6  # selected for the next control instant / conclusion
+C_CONTROL = 7  # the tracker is to be evaluated now
+C_COLUMNS = 8
 # record columns: R (9), omega (3), xi (6), torque (3), V, energy
 REC_COLUMNS = 23
 # jump log columns: time, xi before (6), xi after (6), V before, V after
@@ -139,18 +145,32 @@ class State(NamedTuple):
 
 
 class _Scratch(NamedTuple):
-    Kv: np.ndarray  # (stages, 3) so(3) velocities of the stages
-    ka: np.ndarray  # (stages, 3) accelerations of the stages
-    vectors: np.ndarray  # (8, 3): sig, ws, wm, w_new, Ms, applied, u, theta before the step
-    matrices: np.ndarray  # (6, 3, 3): Rs, Rm, E, R_new, Re, spare
-    xi_c: np.ndarray
-    y: np.ndarray
+    """Work arrays of one thread (three arrays: every field is passed along in compiled calls).
+
+    ``vec`` rows: the stages' so(3) velocities (``0 .. s-1``) and accelerations (``s .. 2s-1``),
+    then ``V_SIG``, ``V_WS`` (stage rate), ``V_WM`` (measured rate), ``V_WNEW``, ``V_MS`` (stage
+    torque), ``V_APPLIED``, ``V_U``; ``mat``: ``M_RS``
+    (stage attitude), ``M_RM`` (measured), ``M_E``, ``M_RNEW``, ``M_RE``; ``six``: the tracker's
+    xi and the monitor's projection."""
+
+    vec: np.ndarray
+    mat: np.ndarray
+    six: np.ndarray
+
+
+V_SIG, V_WS, V_WM, V_WNEW, V_MS, V_APPLIED, V_U = range(7)
+M_RS, M_RM, M_E, M_RNEW, M_RE = range(5)
 
 
 def scratch(stages: int) -> _Scratch:
     """Work arrays of one thread running :func:`advance` (allocated by the caller)."""
-    return _Scratch(np.empty((stages, 3)), np.empty((stages, 3)), np.empty((8, 3)), np.empty((6, 3, 3)),
-                    np.empty(6), np.empty(6))
+    return _Scratch(np.empty((2 * stages + 7, 3)), np.empty((5, 3, 3)), np.empty((2, 6)))
+
+
+@jit(inline="always")  # a view cannot be returned from a compiled call without reference counting
+def _v(X, P, k):
+    """Row ``k`` of the scratch vectors (after the stages' rows)."""
+    return X.vec[2 * P.tableau.b_num.shape[0] + k]
 
 
 @jit(hot=True)
@@ -224,37 +244,6 @@ def _window(f, counts, histogram, M, de, hist_lo, hist_per_decade):
 
 
 @jit(internal=True)
-def _control_instant(ctrl, P, S, i, k, X, fresh):
-    """The tracker at sample ``k`` -> the held torque ``S.f[i, F_M:]``.
-
-    ``fresh``: a control instant -- new noise and random-torque draws first; with stage sampling
-    the torque is then left to the integrator.  Returns the law's value at the true xi when it was
-    evaluated there (noise-free), else NaN."""
-    p = P.params[i]
-    f = S.f[i]
-    noisy = _noisy(p)
-    if fresh:
-        if noisy:
-            draw_noise(S.rng[i, 0:4], p[P_NOISE], p[P_NOISE + 1], f[F_NOISE:F_NOISE + 6])
-        if p[P_RANDOM] > 0.0:
-            draw_direction(S.rng[i, 4:8], p[P_RANDOM], f[F_RANDOM:F_RANDOM + 3])
-        if P.stage_sampling:
-            return math.nan
-    ref = P.reference[P.tableau.subdivisions * k]
-    w = f[F_W:F_W + 3]
-    if noisy:
-        R = X.matrices[1]
-        w_m = X.vectors[2]
-        measure(f[F_NOISE:F_NOISE + 6], S.R[i], w, R, w_m, X.matrices[2])
-        tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w_m, ref[0:3], ref[3], ref[4],
-                     f[F_M:F_M + 3], X.xi_c, X.vectors[6], X.matrices[4])
-        return math.nan
-    # noise-free: the controller sees the true state, whose xi the engine holds already
-    return control_torque(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], f[F_XI:F_XI + 6], w,
-                          ref[0:3], ref[3], ref[4], f[F_M:F_M + 3], X.vectors[6])
-
-
-@jit(internal=True)
 def _begin(P, S, i, X):
     """Reset trajectory i and form xi(0); False if its initial state is already unresolvable."""
     f = S.f[i]
@@ -274,7 +263,7 @@ def _begin(P, S, i, X):
     f[F_CONVERGED] = math.inf
     f[F_STATUS_TIME] = math.nan
     ref = P.reference[0]
-    tracking_error_into(S.R[i], f[F_W:F_W + 3], ref[0:3], ref[3], f[F_XI:F_XI + 6], X.matrices[4])
+    tracking_error_into(S.R[i], f[F_W:F_W + 3], ref[0:3], ref[3], f[F_XI:F_XI + 6], X.mat[M_RE])
     code = check_state(S.R[i], f[F_W:F_W + 3], P.dt, P.max_step_angle)
     if code != 0:
         c[C_STATUS] = code
@@ -286,21 +275,16 @@ def _begin(P, S, i, X):
     return True
 
 
-@jit(internal=True)
-def _monitor(P, S, i, V_ctrl, X):
-    if not P.monitored:
-        return math.nan
-    if P.shared_monitor and V_ctrl == V_ctrl:
-        return V_ctrl
-    return lyapunov_value(P.monitor, S.f[i, F_XI:F_XI + 6], X.y, S.monitor_work[i])
-
-
-@jit(internal=True)
-def _begin_monitor(P, S, i, X, V_ctrl):
+@jit(internal=True, hot=True)
+def _begin_monitor(P, S, i, X):
     f = S.f[i]
     for a in range(3):
         f[F_M_PREV + a] = f[F_M + a]
-    V = _monitor(P, S, i, V_ctrl, X)
+    V = math.nan
+    if P.monitored:
+        V = f[F_V_CONTROLLER]
+        if not (P.shared_monitor and V == V):
+            V = lyapunov_value(P.monitor, f[F_XI:F_XI + 6], X.six[1], S.monitor_work[i])
     f[F_V] = V
     f[F_INITIAL_V] = V
     if P.stop_tolerance > 0.0 and _xi_norms(f[F_XI:F_XI + 6])[0] < P.stop_tolerance:
@@ -310,28 +294,30 @@ def _begin_monitor(P, S, i, X, V_ctrl):
 
 @jit(internal=True, hot=True)
 def _stage_prepare(P, S, i, s, X):
-    """Stage ``s`` of step k: its so(3) velocity ``X.Kv[s]``, state ``X.vectors[1]`` and (if needed)
-    attitude ``X.matrices[0]``.  Returns its index on the reference grid."""
+    """Stage ``s`` of step k: its so(3) velocity (``X.vec[s]``), rate (``V_WS``) and, if needed,
+    attitude (``M_RS``).  Returns its index on the reference grid."""
     tab = P.tableau
-    sig = X.vectors[0]
-    X.Kv[s, 0], X.Kv[s, 1], X.Kv[s, 2] = stage_state(tab, s, P.dt, S.f[i, F_W:F_W + 3], X.Kv, X.ka, sig,
-                                                     X.vectors[1])
+    sig = _v(X, P, V_SIG)
+    n_st = tab.b_num.shape[0]
+    Kv = X.vec[0:n_st]
+    Kv[s, 0], Kv[s, 1], Kv[s, 2] = stage_state(tab, s, P.dt, S.f[i, F_W:F_W + 3], Kv, X.vec[n_st:2 * n_st], sig,
+                                               _v(X, P, V_WS))
     if P.need_attitude:
-        exp_into(sig, X.matrices[2])
-        rotate_into(S.R[i], X.matrices[2], X.matrices[0])
+        exp_into(sig, X.mat[M_E])
+        rotate_into(S.R[i], X.mat[M_E], X.mat[M_RS])
     return tab.subdivisions * S.counters[i, C_K] + tab.c_index[s]
 
 
 @jit(internal=True, hot=True)
 def _stage_accelerate(hook, P, S, i, s, g, X):
-    """The acceleration ``X.ka[s]`` of stage ``s`` from its state and its controller torque
-    ``X.vectors[4]``: perturbations added, then Euler's equation."""
+    """The acceleration of stage ``s`` (``X.vec[stages + s]``) from its state and its controller
+    torque (``V_MS``): perturbations added, then Euler's equation."""
     tab = P.tableau
     p = P.params[i]
     f = S.f[i]
-    ws = X.vectors[1]
-    Ms = X.vectors[4]
-    applied = X.vectors[5]
+    ws = _v(X, P, V_WS)
+    Ms = _v(X, P, V_MS)
+    applied = _v(X, P, V_APPLIED)
     for a in range(3):
         if abs(Ms[a]) > f[F_MAX_ABS_M + a]:
             f[F_MAX_ABS_M + a] = abs(Ms[a])
@@ -344,7 +330,7 @@ def _stage_accelerate(hook, P, S, i, s, g, X):
     if P.any_extra_torque:
         for a in range(3):
             applied[a] += p[P_CONSTANT + a] + f[F_RANDOM + a]
-    disturbance_torque(hook, (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt, X.matrices[0], ws,
+    disturbance_torque(hook, (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt, X.mat[M_RS], ws,
                        applied)
     J = P.inertia[i]
     a0, a1, a2 = euler_acceleration(J[0], J[1], ws0, ws1, ws2, applied[0], applied[1], applied[2])
@@ -358,15 +344,16 @@ def _stage_accelerate(hook, P, S, i, s, g, X):
         a0 += Rd[0, 0] * g0 + Rd[1, 0] * g1 + Rd[2, 0] * g2
         a1 += Rd[0, 1] * g0 + Rd[1, 1] * g1 + Rd[2, 1] * g2
         a2 += Rd[0, 2] * g0 + Rd[1, 2] * g1 + Rd[2, 2] * g2
-    X.ka[s, 0], X.ka[s, 1], X.ka[s, 2] = a0, a1, a2
+    n_st = tab.b_num.shape[0]
+    X.vec[n_st + s, 0], X.vec[n_st + s, 1], X.vec[n_st + s, 2] = a0, a1, a2
 
 
-@jit(internal=True)
+@jit(internal=True, hot=True)
 def _integrate_held(hook, P, S, i, X):
     """The stages of step k with the controller's torque held (zero-order hold); returns the
     energy increment ``dt |M|^2``."""
     M = S.f[i, F_M:F_M + 3]
-    Ms = X.vectors[4]
+    Ms = _v(X, P, V_MS)
     for s in range(P.tableau.b_num.shape[0]):
         g = _stage_prepare(P, S, i, s, X)
         for a in range(3):
@@ -384,18 +371,18 @@ def _integrate_sampled(ctrl, hook, P, S, i, X):
     p = P.params[i]
     f = S.f[i]
     M = f[F_M:F_M + 3]
-    Ms = X.vectors[4]
+    Ms = _v(X, P, V_MS)
     noisy = _noisy(p)
     e_stage = 0.0
     for s in range(tab.b_num.shape[0]):
         g = _stage_prepare(P, S, i, s, X)
-        R, w = X.matrices[0], X.vectors[1]
+        R, w = X.mat[M_RS], _v(X, P, V_WS)
         if noisy:
-            measure(f[F_NOISE:F_NOISE + 6], R, w, X.matrices[1], X.vectors[2], X.matrices[2])
-            R, w = X.matrices[1], X.vectors[2]
+            measure(f[F_NOISE:F_NOISE + 6], R, w, X.mat[M_RM], _v(X, P, V_WM), X.mat[M_E])
+            R, w = X.mat[M_RM], _v(X, P, V_WM)
         ref = P.reference[g]
         tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w, ref[0:3], ref[3], ref[4],
-                     Ms, X.xi_c, X.vectors[6], X.matrices[4])
+                     Ms, X.six[0], _v(X, P, V_U), X.mat[M_RE])
         e_stage += tab.b_num[s] * (Ms[0] * Ms[0] + Ms[1] * Ms[1] + Ms[2] * Ms[2])
         if s == 0:
             for a in range(3):
@@ -404,7 +391,7 @@ def _integrate_sampled(ctrl, hook, P, S, i, X):
     return (P.dt / tab.b_den) * e_stage
 
 
-@jit(internal=True)
+@jit(internal=True, hot=True)
 def _commit(P, S, i, X, de):
     """After the stages of step k: record sample k, energy and window statistics, divergence
     test, then the new state and its true xi.  False if the trajectory ended (diverged)."""
@@ -416,9 +403,10 @@ def _commit(P, S, i, X, de):
     R = S.R[i]
     w = f[F_W:F_W + 3]
     M = f[F_M:F_M + 3]
-    R_new = X.matrices[3]
-    w_new = X.vectors[3]
-    finish_step(tab, h, R, w, X.Kv, X.ka, R_new, w_new, X.vectors[0], X.matrices[2])
+    R_new = X.mat[M_RNEW]
+    w_new = _v(X, P, V_WNEW)
+    n_st = tab.b_num.shape[0]
+    finish_step(tab, h, R, w, X.vec[0:n_st], X.vec[n_st:2 * n_st], R_new, w_new, _v(X, P, V_SIG), X.mat[M_E])
     if P.every > 0 and k % P.every == 0:
         _record(S.records[i, c[C_REC_NEXT]], R, f, M)
         c[C_REC_NEXT] += 1
@@ -434,10 +422,9 @@ def _commit(P, S, i, X, de):
         c[C_PHASE] = 2
         return False
     xi = f[F_XI:F_XI + 6]
-    before = X.vectors[7]
     for a in range(3):
         w[a] = w_new[a]
-        before[a] = xi[a]
+        f[F_THETA_BEFORE + a] = xi[a]
         for b in range(3):
             R[a, b] = R_new[a, b]
     j = c[C_JUMPS]
@@ -447,24 +434,25 @@ def _commit(P, S, i, X, de):
     k1 = k + 1
     c[C_K] = k1
     ref = P.reference[tab.subdivisions * k1]
-    tracking_error_into(R, w, ref[0:3], ref[3], xi, X.matrices[4])
+    tracking_error_into(R, w, ref[0:3], ref[3], xi, X.mat[M_RE])
     return True
 
 
-@jit(internal=True)
-def _conclude(P, S, i, X, V_ctrl):
+@jit(internal=True, hot=True)
+def _conclude(P, S, i, X):
     """Monitor, jump log, largest increase and early stop at the new sample."""
     f = S.f[i]
+    V_ctrl = f[F_V_CONTROLLER]
     c = S.counters[i]
     k1 = c[C_K]
     xi = f[F_XI:F_XI + 6]
-    before = X.vectors[7]
+    before = f[F_THETA_BEFORE:F_THETA_BEFORE + 3]
     V_prev = f[F_V]
     V_new = V_ctrl
     if not P.monitored:
         V_new = math.nan
     elif not (P.shared_monitor and V_ctrl == V_ctrl):
-        V_new = lyapunov_value(P.monitor, xi, X.y, S.monitor_work[i])
+        V_new = lyapunov_value(P.monitor, xi, X.six[1], S.monitor_work[i])
     if is_jump(before[0], before[1], before[2], xi[0], xi[1], xi[2]):
         j = c[C_JUMPS]
         if j < S.jumps.shape[1]:
@@ -489,7 +477,7 @@ def _conclude(P, S, i, X, V_ctrl):
         c[C_PHASE] = 2
 
 
-@jit(internal=True)
+@jit(internal=True, hot=True)
 def _finish(S, i, dt):
     """Final time; every record slot left gets the final state (with the torque in F_M)."""
     c = S.counters[i]
@@ -501,27 +489,176 @@ def _finish(S, i, dt):
     c[C_REC_NEXT] = S.records.shape[1]
 
 
-@jit
-def advance(ctrl, hook, P, S, rows, k_end, X):
-    """Run the trajectories ``rows`` up to step ``k_end`` (``n_steps``: to the end); ``X``:
-    :func:`scratch` of the calling thread."""
+# ------------------------------------------------------------------- rows of a chunk, in lockstep
+# The functions below loop over the rows of a chunk.  Only the tracker's evaluation depends on
+# the controller's type: everything else is compiled once, with its kernels inlined, and the
+# per-controller part is a loop of small calls (see :func:`_control_rows`).
+
+@jit(internal=True)
+def _begin_rows(P, S, rows, X):
     for i in rows:
         c = S.counters[i]
+        c[C_MARK] = 0
         if c[C_PHASE] == 0 and _begin(P, S, i, X):
-            _begin_monitor(P, S, i, X, _control_instant(ctrl, P, S, i, c[C_K], X, c[C_PHASE] == 1))
-        while c[C_PHASE] == 1 and c[C_K] < k_end:
+            c[C_MARK] = 1
+            S.f[i, F_V_CONTROLLER] = math.nan
+
+
+@jit(internal=True)
+def _begin_monitor_rows(P, S, rows, X):
+    for i in rows:
+        if S.counters[i, C_MARK]:
+            S.counters[i, C_MARK] = 0
+            _begin_monitor(P, S, i, X)
+
+
+@jit(internal=True)
+def _steps_held(hook, P, S, rows, k_end, X):
+    """One step of every running row below ``k_end`` (held torque); marks the rows it stepped.
+    Returns how many rows are still running below ``k_end``."""
+    running = 0
+    for i in rows:
+        c = S.counters[i]
+        if c[C_PHASE] == 1 and c[C_K] < k_end:
+            if _commit(P, S, i, X, _integrate_held(hook, P, S, i, X)):
+                c[C_MARK] = 1
+                S.f[i, F_V_CONTROLLER] = math.nan
+            if c[C_PHASE] == 1 and c[C_K] < k_end:
+                running += 1
+    return running
+
+
+@jit(internal=True)
+def _prepare_control(P, S, rows, X, fresh):
+    """For the marked rows at a control instant (``fresh``: new draws; with stage sampling the
+    tracker then waits for the integrator) or, not fresh, at their final sample: the measured
+    state of noisy rows (``F_XI_MEASURED``, ``F_W_MEASURED``).  Flags the rows whose tracker is to
+    be evaluated now (``C_CONTROL``)."""
+    sub = P.tableau.subdivisions
+    for i in rows:
+        c = S.counters[i]
+        c[C_CONTROL] = 0
+        if not c[C_MARK] or (fresh and c[C_K] % P.per_control != 0):
+            continue
+        p = P.params[i]
+        f = S.f[i]
+        noisy = _noisy(p)
+        if fresh:
+            if noisy:
+                draw_noise(S.rng[i, 0:4], p[P_NOISE], p[P_NOISE + 1], f[F_NOISE:F_NOISE + 6])
+            if p[P_RANDOM] > 0.0:
+                draw_direction(S.rng[i, 4:8], p[P_RANDOM], f[F_RANDOM:F_RANDOM + 3])
             if P.stage_sampling:
-                de = _integrate_sampled(ctrl, hook, P, S, i, X)
+                continue
+        if noisy:
+            ref = P.reference[sub * c[C_K]]
+            w_m = f[F_W_MEASURED:F_W_MEASURED + 3]
+            measure(f[F_NOISE:F_NOISE + 6], S.R[i], f[F_W:F_W + 3], X.mat[M_RM], w_m, X.mat[M_E])
+            tracking_error_into(X.mat[M_RM], w_m, ref[0:3], ref[3], f[F_XI_MEASURED:F_XI_MEASURED + 6],
+                                X.mat[M_RE])
+        c[C_CONTROL] = 1
+
+
+@jit(internal=True)
+def _control_rows(ctrl, P, S, rows, X):
+    """The tracker on the rows :func:`_prepare_control` flagged: the per-controller loop, one small
+    call per row (the controller sees the measured state; noise-free, the true xi the engine
+    holds, and its value then serves the monitor)."""
+    sub = P.tableau.subdivisions
+    u = _v(X, P, V_U)
+    for i in rows:
+        if S.counters[i, C_CONTROL]:
+            f = S.f[i]
+            ref = P.reference[sub * S.counters[i, C_K]]
+            if _noisy(P.params[i]):
+                control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
+                               f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3], ref[0:3],
+                               ref[3], ref[4], f[F_M:F_M + 3], u)
             else:
-                de = _integrate_held(hook, P, S, i, X)
-            if _commit(P, S, i, X, de):
-                V_ctrl = math.nan
-                if c[C_K] % P.per_control == 0:
-                    V_ctrl = _control_instant(ctrl, P, S, i, c[C_K], X, c[C_PHASE] == 1)
-                _conclude(P, S, i, X, V_ctrl)
-        if c[C_PHASE] == 2:
-            # the torque the controller would apply at the final sample (if not already held)
-            if (P.every > 0 and c[C_REC_NEXT] < S.records.shape[1] and c[C_STATUS] == 0
-                    and (P.stage_sampling or c[C_K] % P.per_control != 0)):
-                _control_instant(ctrl, P, S, i, c[C_K], X, False)
+                f[F_V_CONTROLLER] = control_torque(
+                    ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3], f[F_XI:F_XI + 6],
+                    f[F_W:F_W + 3], ref[0:3], ref[3], ref[4], f[F_M:F_M + 3], u)
+
+
+@jit(internal=True)
+def _conclude_rows(P, S, rows, X):
+    for i in rows:
+        if S.counters[i, C_MARK]:
+            S.counters[i, C_MARK] = 0
+            _conclude(P, S, i, X)
+
+
+@jit(internal=True)
+def _mark_final(P, S, rows):
+    """Mark the ended rows whose final record needs the torque the controller would apply there
+    (not already held: stage sampling, or not a control instant)."""
+    for i in rows:
+        c = S.counters[i]
+        c[C_MARK] = int(c[C_PHASE] == 2 and P.every > 0 and c[C_REC_NEXT] < S.records.shape[1]
+                        and c[C_STATUS] == 0 and (P.stage_sampling or c[C_K] % P.per_control != 0))
+
+
+@jit(internal=True)
+def _finish_rows(P, S, rows):
+    for i in rows:
+        S.counters[i, C_MARK] = 0
+        if S.counters[i, C_PHASE] == 2:
             _finish(S, i, P.dt)
+
+
+@jit(internal=True)
+def _steps_sampled(ctrl, hook, P, S, rows, k_end, X):
+    """As :func:`_steps_held`, with the tracker at every integrator stage."""
+    running = 0
+    for i in rows:
+        c = S.counters[i]
+        if c[C_PHASE] == 1 and c[C_K] < k_end:
+            if _commit(P, S, i, X, _integrate_sampled(ctrl, hook, P, S, i, X)):
+                c[C_MARK] = 1
+                S.f[i, F_V_CONTROLLER] = math.nan
+            if c[C_PHASE] == 1 and c[C_K] < k_end:
+                running += 1
+    return running
+
+
+@jit
+def advance_held(ctrl, hook, P, S, rows, k_end, X):
+    """Run the trajectories ``rows`` up to step ``k_end`` (``n_steps``: to the end), in lockstep,
+    with the controller's torque held over each control period; ``X``: :func:`scratch` of the
+    calling thread."""
+    _begin_rows(P, S, rows, X)
+    _prepare_control(P, S, rows, X, True)
+    _control_rows(ctrl, P, S, rows, X)
+    _begin_monitor_rows(P, S, rows, X)
+    running = 1
+    while running > 0:
+        running = _steps_held(hook, P, S, rows, k_end, X)
+        _prepare_control(P, S, rows, X, True)
+        _control_rows(ctrl, P, S, rows, X)
+        _conclude_rows(P, S, rows, X)
+    _mark_final(P, S, rows)
+    _prepare_control(P, S, rows, X, False)
+    _control_rows(ctrl, P, S, rows, X)
+    _finish_rows(P, S, rows)
+
+
+@jit
+def advance_sampled(ctrl, hook, P, S, rows, k_end, X):
+    """As :func:`advance_held`, with the tracker evaluated at every integrator stage."""
+    _begin_rows(P, S, rows, X)
+    _prepare_control(P, S, rows, X, True)
+    _begin_monitor_rows(P, S, rows, X)
+    running = 1
+    while running > 0:
+        running = _steps_sampled(ctrl, hook, P, S, rows, k_end, X)
+        _prepare_control(P, S, rows, X, True)
+        _conclude_rows(P, S, rows, X)
+    _mark_final(P, S, rows)
+    _prepare_control(P, S, rows, X, False)
+    _control_rows(ctrl, P, S, rows, X)
+    _finish_rows(P, S, rows)
+
+
+def advance(ctrl, hook, P, S, rows, k_end, X):
+    """The engine: :func:`advance_sampled` or :func:`advance_held` by ``P.stage_sampling``."""
+    (advance_sampled if P.stage_sampling else advance_held)(ctrl, hook, P, S, rows, k_end, X)

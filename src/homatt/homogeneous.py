@@ -133,19 +133,17 @@ class NormTables(NamedTuple):
     """What the compiled solver needs of a canonical norm with a diagonal generator.
 
     ``block_of[i]``: block of coordinate i (blocks: coordinates of equal weight),
-    ``weights[b]``: weight ``g_b`` of block b, ``P``, the slope bounds of ``h(s)``, and the
-    nonzero terms of ``x^T P x = sum_t coef_t x_{i_t} x_{j_t}`` (``i_t <= j_t``, off-diagonal
-    coefficients doubled) with the block pair ``pair_t = b(i_t) nb + b(j_t)`` each adds to."""
+    ``weights[b]``: weight ``g_b`` of block b, the slope bounds of ``h(s)``, and the nonzero terms
+    of ``x^T P x = sum_t coef_t x_{i_t} x_{j_t}`` (``i_t <= j_t``, off-diagonal coefficients
+    doubled): ``terms[:, t] = (i_t, j_t, pair_t)`` with ``pair_t = b(i_t) nb + b(j_t)`` the block
+    pair the term adds to.  (Few fields: every field is passed along in compiled calls.)"""
 
     block_of: np.ndarray
     weights: np.ndarray
-    P: np.ndarray
     slope_lo: float
     slope_hi: float
-    term_i: np.ndarray
-    term_j: np.ndarray
-    term_coef: np.ndarray
-    term_pair: np.ndarray
+    terms: np.ndarray
+    coef: np.ndarray
 
 
 class LyapunovRecord(NamedTuple):
@@ -212,12 +210,10 @@ def _coefficients(T, x, y, m, A, nb, scaled):
         y[i] = (x[i] / mb if mb > 0.0 else 0.0) if scaled else x[i]
     for k in range(nb * nb):
         A[k] = 0.0
-    ti = T.term_i
-    tj = T.term_j
-    tc = T.term_coef
-    tp = T.term_pair
-    for t in range(tc.shape[0]):
-        A[tp[t]] += tc[t] * y[ti[t]] * y[tj[t]]
+    terms = T.terms
+    coef = T.coef
+    for t in range(coef.shape[0]):
+        A[terms[2, t]] += coef[t] * y[terms[0, t]] * y[terms[1, t]]
 
 
 @jit(hot=True)
@@ -381,23 +377,21 @@ def norm_solve(T, x, y, work):
     return s, r
 
 
-@jit
-def quadratic_form(P, x):
-    """``x^T P x``."""
-    n = x.shape[0]
+@jit(hot=True)
+def quadratic_form(T, x):
+    """``x^T P x`` from the terms of the tables ``T``."""
+    terms = T.terms
+    coef = T.coef
     q = 0.0
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += P[i, j] * x[j]
-        q += x[i] * acc
+    for t in range(coef.shape[0]):
+        q += coef[t] * x[terms[0, t]] * x[terms[1, t]]
     return q
 
 
 @jit
 def lyapunov_value(L, x, y, work):
     """``V(x)`` of a :class:`LyapunovRecord` (``y``, ``work``: as for :func:`norm_solve`)."""
-    if L.switched and quadratic_form(L.inner.P, x) >= 1.0:
+    if L.switched and quadratic_form(L.inner, x) >= 1.0:
         return norm_solve(L.outer, x, y, work)[1]
     return norm_solve(L.inner, x, y, work)[1]
 
@@ -429,9 +423,8 @@ def _tables(weights: np.ndarray, P: np.ndarray, slopes) -> NormTables:
               min(block_of[i], block_of[j]) * nb + max(block_of[i], block_of[j]))
              for i in range(len(P)) for j in range(i, len(P)) if P[i, j] != 0.0]
     ti, tj, tc, tp = (np.array(col) for col in zip(*terms))
-    return NormTables(block_of, np.array(values, dtype=np.float64), np.array(P, dtype=np.float64),
-                      float(slopes[0]), float(slopes[1]), ti.astype(np.int64), tj.astype(np.int64),
-                      tc.astype(np.float64), tp.astype(np.int64))
+    return NormTables(block_of, np.array(values, dtype=np.float64), float(slopes[0]), float(slopes[1]),
+                      np.ascontiguousarray(np.stack([ti, tj, tp]).astype(np.int64)), tc.astype(np.float64))
 
 
 class HomogeneousNorm:
@@ -625,16 +618,9 @@ class SwitchedNorm:
     def lyapunov_record(self) -> LyapunovRecord:
         return LyapunovRecord(self.inner.tables, self.outer.tables, True)
 
-    def solve(self, x, projection: bool = False):
-        x = np.asarray(x, dtype=np.float64)
-        outside = np.einsum("...i,ij,...j->...", x, self.P, x) >= 1.0
-        s_i, r_i, y_i = self.inner.solve(x, projection)
-        s_o, r_o, y_o = self.outer.solve(x, projection)
-        y = np.where(outside[..., None], y_o, y_i) if projection else None
-        return np.where(outside, s_o, s_i), np.where(outside, r_o, r_i), y
-
     def __call__(self, x):
-        return self.solve(self.inner._check(x))[1]
+        """The switched norm (compiled :func:`lyapunov_value`), batched."""
+        return lyapunov_values(self.lyapunov_record(), self.inner._check(x))
 
 
 def lyapunov_values(record: LyapunovRecord, X: np.ndarray) -> np.ndarray:

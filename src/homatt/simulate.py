@@ -328,7 +328,9 @@ def _run(trackers, hook, problem, state, n, n_steps, threads, progress) -> None:
         tasks = []
         for record, rows in groups.values():
             rows = np.array(rows, dtype=np.int64)
-            chunk = max(1, min(256, -(-len(rows) // (8 * max(threads, 1)))))
+            # rows of a task run in lockstep (the per-step calls are shared by the task's rows), so
+            # tasks are large: two per thread, at most 1024 rows
+            chunk = max(1, min(1024, -(-len(rows) // (2 * max(threads, 1)))))
             for a in range(0, len(rows), chunk):
                 tasks.append((record, rows[a:a + chunk]))
         done = [0]

@@ -28,7 +28,7 @@ class FixedTimeRecord(NamedTuple):
 @jit
 def _law(p, xi, u, memory):
     # returns the switched norm of Corollary 2 (the value of whichever norm acts here)
-    if quadratic_form(p.inner.P, xi) >= 1.0:
+    if quadratic_form(p.inner, xi) >= 1.0:
         return homogeneous_control(p.K, p.mu_outer, p.outer, xi, u, memory)
     return homogeneous_control(p.K, p.mu_inner, p.inner, xi, u, memory)
 
