@@ -152,7 +152,7 @@ def _python(p, t, R, w, out):
 
 
 @DISTURBANCE_LAWS.register(JitTorque)
-@jit
+@jit(python_objects=True)  # the user's function may allocate its result
 def _jitted(p, t, R, w, out):
     v = p.function(t, R, w)
     for a in range(3):

@@ -276,9 +276,12 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     status = state.counters[:, E.C_STATUS]
     if on_divergence == "raise" and status.any():
         i = int(np.flatnonzero(status)[0])
+        w = float(np.linalg.norm(state.f[i, E.F_W:E.F_W + 3]))
+        why = (f"the state is not finite (|omega| = {w:.3g} rad/s before)" if status[i] == 1 else
+               f"the body turns {w * dt:.3g} rad in one step of {dt:g} s (|omega| = {w:.3g} rad/s), more than "
+               f"max_step_angle = {max_step_angle:.3g}: no fixed-step integrator follows that")
         raise SimulationDivergedError(
-            f"the closed loop diverged: {STATUS[int(status[i])]} at t = {state.f[i, E.F_STATUS_TIME]:.6g} s "
-            f"in trajectory {i} (|omega| = {np.linalg.norm(state.f[i, E.F_W:E.F_W + 3]):.3g} rad/s, dt = {dt:g} s)"
+            f"the closed loop diverged at t = {state.f[i, E.F_STATUS_TIME]:.6g} s in trajectory {i}: {why}"
         )
     settings = {
         "integrator": integrator.describe(),
