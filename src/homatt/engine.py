@@ -117,6 +117,7 @@ class Problem(NamedTuple):
     per_control: int  # integrator steps per control period
     stage_sampling: bool  # controller evaluated at every stage (else zero-order hold)
     need_attitude: bool  # stage attitudes are needed (stage sampling or a user disturbance)
+    has_hook: bool  # a user disturbance acts
     any_acceleration: bool
     any_torque: bool
     any_extra_torque: bool
@@ -330,8 +331,9 @@ def _stage_accelerate(hook, P, S, i, s, g, X):
     if P.any_extra_torque:
         for a in range(3):
             applied[a] += p[P_CONSTANT + a] + f[F_RANDOM + a]
-    disturbance_torque(hook, (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt, X.mat[M_RS], ws,
-                       applied)
+    if P.has_hook:
+        disturbance_torque(hook, (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt, X.mat[M_RS],
+                           ws, applied)
     J = P.inertia[i]
     a0, a1, a2 = euler_acceleration(J[0], J[1], ws0, ws1, ws2, applied[0], applied[1], applied[2])
     if P.any_acceleration:

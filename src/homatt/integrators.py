@@ -112,6 +112,8 @@ def stage_state(tab, s, h, w, Kv, ka, sig, ws):
                 acc += (h * a) * ka[j, c]
         sig[c] = sg
         ws[c] = w[c] + acc
+    if s == 0:  # sigma = 0: J_r^{-1}(0) w = w exactly
+        return ws[0], ws[1], ws[2]
     return jr_inv_times(sig[0], sig[1], sig[2], ws[0], ws[1], ws[2])
 
 

@@ -83,7 +83,7 @@ def pcg64_state(seed, stream: int = 0) -> np.ndarray:
     return np.array([s >> 64, s & mask, inc >> 64, inc & mask], dtype=np.uint64)
 
 
-@jit
+@jit(hot=True)
 def _mul_64x64(a, b):
     """Full 128-bit product of two uint64: ``(hi, lo)``."""
     a_lo = a & _M32
@@ -100,7 +100,7 @@ def _mul_64x64(a, b):
     return hi, lo
 
 
-@jit
+@jit(hot=True)
 def pcg64_next(state):
     """Advance ``state`` ``[s_hi, s_lo, inc_hi, inc_lo]`` one step and return the next uint64.
 
@@ -119,13 +119,13 @@ def pcg64_next(state):
     return (x >> r) | (x << ((_S63 + _ONE - r) & _S63))
 
 
-@jit
+@jit(hot=True)
 def next_uniform(state):
     """Next double in ``[0, 1)``: NumPy's ``(next_uint64 >> 11) * 2^-53``."""
     return float(pcg64_next(state) >> _S11) * (1.0 / 9007199254740992.0)
 
 
-@jit
+@jit(hot=True)
 def draw_noise(state, attitude, rate, out):
     """``out (6,) <- [n_R, n_w]``: six draws of ``uniform(-1, 1)`` scaled by the amplitudes."""
     for a in range(6):
@@ -133,7 +133,7 @@ def draw_noise(state, attitude, rate, out):
         out[a] = v * (attitude if a < 3 else rate)
 
 
-@jit
+@jit(hot=True)
 def draw_direction(state, amplitude, out):
     """``out (3,) <-`` a vector of norm ``amplitude``, direction uniform on the sphere
     (Archimedes: ``z`` uniform on [-1, 1], azimuth uniform)."""
@@ -145,7 +145,7 @@ def draw_direction(state, amplitude, out):
     out[2] = amplitude * z
 
 
-@jit
+@jit(hot=True)
 def measure(noise, R, w, Rm, wm, E):
     """``Rm <- Exp(n_R) R``, ``wm <- w + n_w`` for the held draw ``noise (6,)`` (E: 3x3 scratch)."""
     exp_into(noise[0:3], E)

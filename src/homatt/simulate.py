@@ -256,6 +256,7 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
         reference=np.ascontiguousarray(np.concatenate([R_d, w_d[:, None], dw_d[:, None]], axis=1)),
         tableau=integrator.record(), monitor=m_record, dt=dt, n_steps=n_steps, per_control=per_control,
         stage_sampling=sampling == "stage", need_attitude=sampling == "stage" or hook is not None,
+        has_hook=hook is not None,
         any_acceleration=bool(gain_acc.any()), any_torque=bool(gain_torque.any()),
         any_extra_torque=bool(constant.any() or random_amp.any()),
         monitored=m_object is not None, shared_monitor=bool(shared),

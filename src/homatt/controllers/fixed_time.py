@@ -1,36 +1,17 @@
 """u_fxt of Corollary 2, eq. (fxt): u_hom of degree mu1 > 0 outside ``xi^T P xi = 1``, of degree
-mu2 < 0 inside (the paper's ``d`` read as ``d_1`` and ``d_2``: ``docs/interpretation.md``)."""
+mu2 < 0 inside (the paper's ``d`` read as ``d_1`` and ``d_2``: ``docs/interpretation.md`` item 7).
+
+The law is u_hom's with its degree switch on (:mod:`homatt.controllers.homogeneous`)."""
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
-from .._jit import jit
 from ..design import FixedTimeDesign
-from ..homogeneous import NormTables, quadratic_form
-from .base import CONTROL_LAWS, Controller
-from .homogeneous import homogeneous_control
+from .base import Controller
+from .homogeneous import HomogeneousRecord
 
-__all__ = ["FixedTimeController", "FixedTimeRecord"]
-
-
-class FixedTimeRecord(NamedTuple):
-    K: np.ndarray
-    mu_inner: float
-    mu_outer: float
-    inner: NormTables
-    outer: NormTables
-
-
-@CONTROL_LAWS.register(FixedTimeRecord)
-@jit
-def _law(p, xi, u, memory):
-    # returns the switched norm of Corollary 2 (the value of whichever norm acts here)
-    if quadratic_form(p.inner, xi) >= 1.0:
-        return homogeneous_control(p.K, p.mu_outer, p.outer, xi, u, memory)
-    return homogeneous_control(p.K, p.mu_inner, p.inner, xi, u, memory)
+__all__ = ["FixedTimeController"]
 
 
 class FixedTimeController(Controller):
@@ -45,8 +26,8 @@ class FixedTimeController(Controller):
             raise TypeError("FixedTimeController needs a FixedTimeDesign (see design_fixed_time)")
         self.design = design
         self.norm = design.lyapunov_function
-        self._record = FixedTimeRecord(np.array(design.K), float(design.mu2), float(design.mu1),
-                                       design.inner.norm.tables, design.outer.norm.tables)
+        self._record = HomogeneousRecord(np.array(design.K), float(design.mu2), design.inner.norm.tables, True,
+                                         float(design.mu1), design.outer.norm.tables)
 
-    def record(self) -> FixedTimeRecord:
+    def record(self) -> HomogeneousRecord:
         return self._record

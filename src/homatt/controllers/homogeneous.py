@@ -1,4 +1,8 @@
-"""u_hom of Theorem 3, eq. (hom_con_Q): ``u = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi``."""
+"""u_hom of Theorem 3, eq. (hom_con_Q): ``u = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi``.
+
+Its record and law also carry the degree switch of Corollary 2 (u_fxt,
+:mod:`homatt.controllers.fixed_time`): one law for the homogeneous family, one compiled engine
+for both controllers."""
 
 from __future__ import annotations
 
@@ -9,16 +13,22 @@ import numpy as np
 
 from .._jit import jit
 from ..design import AttitudeDesign
-from ..homogeneous import NormTables, norm_solve, norm_work_size
+from ..homogeneous import NormTables, norm_solve, norm_work_size, quadratic_form
 from .base import CONTROL_LAWS, MEMORY, Controller
 
 __all__ = ["HomogeneousController", "HomogeneousRecord", "homogeneous_control"]
 
 
 class HomogeneousRecord(NamedTuple):
-    K: np.ndarray  # (3, 6): [-K1, -k2 I]
+    """``K = [-K1, -k2 I]`` (3, 6); degree ``mu`` with the canonical norm ``norm``; if ``switched``,
+    degree ``mu_outer`` with ``outer`` where ``xi^T P xi >= 1`` (Corollary 2)."""
+
+    K: np.ndarray
     mu: float
     norm: NormTables
+    switched: bool
+    mu_outer: float
+    outer: NormTables
 
 
 @jit
@@ -42,6 +52,9 @@ def homogeneous_control(K, mu, norm, xi, u, memory):
 @CONTROL_LAWS.register(HomogeneousRecord)
 @jit
 def _law(p, xi, u, memory):
+    # switched: returns the switched norm of Corollary 2 (the value of whichever norm acts here)
+    if p.switched and quadratic_form(p.norm, xi) >= 1.0:
+        return homogeneous_control(p.K, p.mu_outer, p.outer, xi, u, memory)
     return homogeneous_control(p.K, p.mu, p.norm, xi, u, memory)
 
 
@@ -60,7 +73,8 @@ class HomogeneousController(Controller):
         self.design = design
         self.norm = design.norm
         assert norm_work_size(design.norm.tables) <= MEMORY - 6
-        self._record = HomogeneousRecord(np.array(design.K), float(design.mu), design.norm.tables)
+        self._record = HomogeneousRecord(np.array(design.K), float(design.mu), design.norm.tables, False,
+                                         float(design.mu), design.norm.tables)
 
     def record(self) -> HomogeneousRecord:
         return self._record
