@@ -15,17 +15,18 @@ Conventions: R maps body to inertial frame, omega is the body angular velocity,
 from importlib.metadata import PackageNotFoundError, version
 
 from . import so3
-from ._jit import get_num_threads, set_num_threads
+from ._jit import get_num_threads, jit, set_num_threads
 from .controllers import (Controller, FixedTimeController, HomogeneousController, LinearPD, PythonController,
                           ShiFiniteTime)
 from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
+from .errors import FileFormatError, HomattError, OutputError, RunLockedError, SimulationDivergedError
 from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
 from .homogeneous import Dilation, HomogeneousNorm, SwitchedNorm
 from .integrators import LIE_EULER, RKMK4, ExplicitRKMK
 from .plant import RigidBody
 from .results import BatchResult, BatchSummary, SimulationResult
 from .sensors import MeasurementNoise
-from .simulate import SaveAt, SimulationDivergedError, simulate, simulate_batch, solve
+from .simulate import SaveAt, simulate, simulate_batch, solve
 from .tracker import AttitudeTracker, torque_law
 from .tracking_error import tracking_error
 from .trajectories import ConstantAttitude, FunctionReference, IntegratedReference, PolynomialRate, paper_reference
@@ -79,8 +80,14 @@ __all__ = [
     "SimulationResult",
     "BatchResult",
     "BatchSummary",
+    # errors
+    "HomattError",
     "SimulationDivergedError",
-    # threads
+    "FileFormatError",
+    "OutputError",
+    "RunLockedError",
+    # compiling your own laws, threads
+    "jit",
     "get_num_threads",
     "set_num_threads",
 ]

@@ -104,7 +104,13 @@ def jit(function=None, *, python_objects: bool = False, internal: bool = False, 
         opts["no_cfunc_wrapper"] = True
 
     def make(f):
-        dispatcher = njit(**opts)(f)
+        try:
+            dispatcher = njit(**opts)(f)
+        except RuntimeError as exc:  # defined where numba keeps no cache (exec, a bare REPL)
+            if "cannot cache" not in str(exc):
+                raise
+            dispatcher = njit(**dict(opts, cache=False))(f)
+            return dispatcher
         if opts.get("cache") and _HomattCache is not None:
             dispatcher._cache = _HomattCache(dispatcher.py_func)
         return dispatcher

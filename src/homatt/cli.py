@@ -1,17 +1,19 @@
 """Command line: ``homatt design | reproduce | verify``.
 
-Every sub-command exits 0 on success, 2 with a one-line message on invalid input.
+Every sub-command exits 0 on success; a user's mistake (a bad argument, an unusable output folder,
+an unreadable file, a run already in progress, an unreachable scheduler) prints one line on stderr
+and exits 2; a missing optional package exits 3.  Anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
 from .design import design_attitude, design_fixed_time, parse_number
+from .files import strict_json
 
 # options that take a value which may look like a negative number ("-1/3")
 _VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level"}
@@ -47,8 +49,15 @@ def _gain_from_text(text: str):
     raise ValueError("--k1 takes 1 number (k I_3), 3 (a diagonal) or 9 (a 3x3 matrix, row-major)")
 
 
+def _num(v: float) -> str:
+    """A number for people: 6 significant digits, never ``-0``."""
+    v = float(v)
+    return f"{0.0 if v == 0.0 else v:.6g}"
+
+
 def _matrix_text(M: np.ndarray) -> str:
-    return "\n".join("    [" + " ".join(f"{v:9.5f}" for v in row) + " ]" for row in np.asarray(M))
+    return "\n".join("    [" + " ".join(f"{(0.0 if v == 0 else v):9.5f}" for v in row) + " ]"
+                     for row in np.asarray(M))
 
 
 def _cmd_design(args) -> int:
@@ -62,11 +71,16 @@ def _cmd_design(args) -> int:
         fx = design_fixed_time(args.mu1, args.mu, K1, args.k2, args.epsilon)
         out = fx.summary()
         if args.json:
-            print(json.dumps(out, indent=2))
-        else:
-            print("Fixed-time controller (Corollary 2)")
-            for key, val in out.items():
-                print(f"  {key:26s} {val}")
+            print(strict_json(out))
+            return 0
+        how = " (chosen by homatt: minimises the bound)" if fx.epsilon_chosen else ""
+        print(f"Fixed-time controller (Corollary 2), mu1 = {_num(fx.mu1)} (outside xi^T P xi = 1), "
+              f"mu2 = {_num(fx.mu2)} (inside)")
+        print("  P =\n" + _matrix_text(fx.P))
+        print(f"  epsilon               {_num(fx.epsilon)}{how}")
+        print(f"  rho_tilde_1           {_num(fx.outer.rho)}   (degree mu1)")
+        print(f"  rho_tilde_2           {_num(fx.inner.rho)}   (degree mu2)")
+        print(f"  fixed-time bound [s]  {_num(fx.fixed_time_bound)}   (1/(-rho2 mu2) + 1/(rho1 mu1), any xi(0))")
         return 0
     d = design_attitude(args.mu, K1, args.k2, args.epsilon)
     level = args.level
@@ -96,24 +110,21 @@ def _cmd_design(args) -> int:
     if paper:
         out["paper_printed"] = {"rho": PRINTED_RHO, "settling_time_bound": PRINTED_SETTLING_TIME}
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(strict_json(out))
         return 0
-    print(f"Homogeneous attitude controller (Theorem 3), mu = {d.mu:.6g}, k2 = {d.k2:g}")
+    print(f"Homogeneous attitude controller (Theorem 3), mu = {_num(d.mu)}, k2 = {_num(d.k2)}")
     print("  K1 =\n" + _matrix_text(d.K1))
     print("  G_d =\n" + _matrix_text(d.G_d))
     print("  P =\n" + _matrix_text(d.P))
     how = " (chosen by homatt: maximises rho)" if d.epsilon_chosen else ""
-    print(f"  epsilon               {d.epsilon:.6g}{how}")
-    print(f"  epsilon_mu            {d.epsilon_mu:.6g}")
-    print(f"  epsilon_tilde         {d.epsilon_tilde:.6g}")
-    print(f"  c                     {d.c:.6g}   (max lambda_max(J_r^-1 + J_r^-T), computed)")
-    print(f"  rho_tilde             {d.rho:.6g}" + (f"   (paper prints {PRINTED_RHO})" if paper else ""))
-    print(f"  xi0                   {np.array2string(xi0, precision=5)}")
-    print(f"  ||xi0||_d             {d.norm(xi0):.6g}")
-    print(
-        f"  {bound_name:22s}  {float(bound):.6g}"
-        + (f"   (paper prints {PRINTED_SETTLING_TIME} s)" if paper else "")
-    )
+    print(f"  epsilon               {_num(d.epsilon)}{how}")
+    print(f"  epsilon_mu            {_num(d.epsilon_mu)}")
+    print(f"  epsilon_tilde         {_num(d.epsilon_tilde)}")
+    print(f"  c                     {_num(d.c)}   (max lambda_max(J_r^-1 + J_r^-T), computed)")
+    print(f"  rho_tilde             {_num(d.rho)}" + (f"   (paper prints {PRINTED_RHO})" if paper else ""))
+    print(f"  xi0                   [{', '.join(_num(v) for v in xi0)}]")
+    print(f"  ||xi0||_d             {_num(d.norm(xi0))}")
+    print(f"  {bound_name:22s}  {_num(bound)}" + (f"   (paper prints {PRINTED_SETTLING_TIME} s)" if paper else ""))
     return 0
 
 
@@ -128,72 +139,90 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_verify(args) -> int:
-    from .verify import run_verification
+    from .verify import default_out, run_verification, summary_lines
 
-    run_verification(
+    summary = run_verification(
         samples=args.samples, out=args.out, controller=args.controller, workers=args.workers,
-        scheduler=args.scheduler, chunk_size=args.chunk_size, seed=args.seed,
-        omega_max=args.omega_max, t_final=args.t_final, progress=not args.quiet,
+        scheduler=args.scheduler, chunk_size=args.chunk_size, seed=args.seed, omega_max=args.omega_max,
+        t_final=args.t_final, progress=not args.quiet, overwrite=args.overwrite,
+        scheduler_timeout=args.scheduler_timeout,
     )
+    out = args.out or default_out(summary["settings"])
+    for line in summary_lines(summary, out):
+        print(line)
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="homatt", description="Generalized homogeneous rigid-body attitude control."
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
+    from . import __version__
 
-    p = sub.add_parser("design", help="Theorem 3 / Corollary 2 design: G_d, P, eps bounds, rho, bounds")
-    p.add_argument("--mu", default="-1/3", help="homogeneity degree in [-1, 1) (default -1/3)")
-    p.add_argument("--k1", default="12", help="K1: k, 'a,b,c' (diagonal) or 9 numbers (default 12)")
-    p.add_argument("--k2", default="6", help="k2 > 0 (default 6)")
-    p.add_argument("--epsilon", default=None, help="epsilon (default: the one maximising rho)")
-    p.add_argument("--xi0", default=None, help="initial error, 6 numbers (default: the paper's)")
-    p.add_argument("--level", default=None, help="for mu >= 0: level of ||xi||_d (default 1e-3)")
-    p.add_argument("--fixed-time", action="store_true", help="Corollary 2 design (mu is mu2)")
-    p.add_argument("--mu1", default=None, help="Corollary 2 outer degree (default -mu2)")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    parser = argparse.ArgumentParser(
+        prog="homatt", description="Generalized homogeneous rigid-body attitude control (Zhou, Polyakov, Zheng).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"homatt {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    fmt = {"formatter_class": argparse.ArgumentDefaultsHelpFormatter}
+
+    p = sub.add_parser("design", help="Theorem 3 / Corollary 2 design: G_d, P, eps bounds, rho, bounds", **fmt)
+    p.add_argument("--mu", default="-1/3", help="homogeneity degree in [-1, 1); with --fixed-time, mu2 in [-1, 0)")
+    p.add_argument("--k1", default="12", help="K1: k (k I_3), 'a,b,c' (diagonal) or 9 numbers (row-major)")
+    p.add_argument("--k2", default="6", help="k2 > 0")
+    p.add_argument("--epsilon", default=None, help="epsilon of P (default: the one maximising rho)")
+    p.add_argument("--xi0", default=None, help="initial error, 6 numbers theta_e, omega_e (default: the paper's)")
+    p.add_argument("--level", default=None, help="for mu >= 0: the level of ||xi||_d to reach (default 1e-3)")
+    p.add_argument("--fixed-time", action="store_true", help="Corollary 2 design (--mu is mu2)")
+    p.add_argument("--mu1", default=None, help="Corollary 2 outer degree in (0, 1) (default -mu2)")
+    p.add_argument("--json", action="store_true", help="print JSON (strict: no NaN or Infinity)")
     p.set_defaults(func=_cmd_design)
 
-    p = sub.add_parser("reproduce", help="reproduce the paper's Section 5 (figures, Table 1, claims)")
-    p.add_argument("--out", default="results", help="output directory (default ./results)")
-    p.add_argument("--seeds", type=int, default=8, help="Case 2 noise seeds (default 8)")
-    p.add_argument("--t-final", type=float, default=10.0, help="simulated time [s] (default 10)")
-    p.add_argument(
-        "--sampling", choices=["zoh", "stage"], default="zoh",
-        help="controller: zero-order hold each 1 ms (default) or evaluated at every RK4 stage",
-    )
+    p = sub.add_parser("reproduce", help="reproduce the paper's Section 5 (figures, Table 1, claims)", **fmt)
+    p.add_argument("--out", default="results", help="output folder (created; files in it are replaced)")
+    p.add_argument("--seeds", type=int, default=8, help="Case 2 noise seeds (an integer >= 1)")
+    p.add_argument("--t-final", type=float, default=10.0,
+                   help="simulated time [s], >= 6 (Case 2 accuracy is measured over [6, t_final])")
+    p.add_argument("--sampling", choices=["zoh", "stage"], default="zoh",
+                   help="controller: zero-order hold each 1 ms, or evaluated at every RK4 stage")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_reproduce)
 
-    p = sub.add_parser("verify", help="check Theorem 3 / Corollary 2 on many initial errors (Dask)")
-    p.add_argument("--samples", type=int, default=10000)
-    p.add_argument("--out", default="verify-out")
-    p.add_argument("--controller", choices=["u_hom", "u_fxt"], default="u_hom")
-    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
-    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
-    p.add_argument("--chunk-size", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser("verify", help="check Theorem 3 / Corollary 2 on many initial errors (Dask)", **fmt)
+    p.add_argument("--samples", type=int, default=10000, help="initial errors to simulate")
+    p.add_argument("--out", default=None,
+                   help="output folder (default: verify-CONTROLLER-SAMPLES-HASH of the arguments); a folder "
+                        "with the same arguments is resumed, one with other arguments refused")
+    p.add_argument("--overwrite", action="store_true", help="replace a run with other arguments in --out")
+    p.add_argument("--controller", choices=["u_hom", "u_fxt"], default="u_hom",
+                   help="u_hom: Theorem 3's bound; u_fxt: Corollary 2's fixed-time bound")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--scheduler-timeout", type=float, default=10.0, help="seconds to wait for --scheduler")
+    p.add_argument("--chunk-size", type=int, default=1000, help="samples per task and Parquet file")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampling (chunk c uses [seed, c])")
     p.add_argument("--omega-max", type=float, default=5.0, help="bound on |omega_e(0)| [rad/s]")
-    p.add_argument("--t-final", type=float, default=None, help="simulated time (default: bound+1 s)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--t-final", type=float, default=None, help="simulated time [s] (default: largest bound + 1 s)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_verify)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .errors import HomattError
+
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(argv))
     try:
         return int(args.func(args) or 0)
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, HomattError) as exc:
         print(f"homatt {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except ImportError as exc:
         print(f"homatt {args.command}: error: {exc}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        print(f"homatt {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

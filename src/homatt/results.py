@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -138,21 +139,52 @@ class SimulationResult:
         return pd.DataFrame(data, index=pd.Index(self.time, name="time"))
 
     def save(self, path) -> None:
-        """Save to ``.npz`` (arrays, jumps and settings)."""
+        """Save to ``.npz`` (arrays, jumps and settings), atomically."""
+        import io
+
+        from .files import atomic_write_bytes, output_dir
+
+        path = Path(path)
+        output_dir(path.parent, "the folder of")
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         arrays["jumps"] = np.array(json.dumps([j.as_dict() for j in self.jumps]))
         arrays["settings"] = np.array(json.dumps(self.settings, default=str))
-        np.savez_compressed(path, **arrays)
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)
+        atomic_write_bytes(path, buffer.getvalue())
 
     @classmethod
     def load(cls, path) -> "SimulationResult":
-        with np.load(path, allow_pickle=False) as f:
-            kw = {name: f[name] for name in _ARRAYS}
-            jumps = [
-                Jump(j["time"], np.array(j["xi_before"]), np.array(j["xi_after"]), j["norm_before"], j["norm_after"])
-                for j in json.loads(str(f["jumps"]))
-            ]
-            settings = json.loads(str(f["settings"]))
+        """Read a file written by :meth:`save`; :class:`homatt.errors.FileFormatError` (a
+        ``ValueError``) naming the file if it is missing, truncated, corrupt or not a result."""
+        import zipfile
+
+        from .errors import FileFormatError
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileFormatError(f"result file {path} does not exist" if not path.exists()
+                                  else f"result file {path} is not a file")
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                missing = [name for name in _ARRAYS + ("jumps", "settings") if name not in f]
+                if missing:
+                    raise FileFormatError(f"result file {path} lacks {', '.join(missing)}: not written by "
+                                          "SimulationResult.save")
+                kw = {name: np.asarray(f[name]) for name in _ARRAYS}
+                jumps = [Jump(float(j["time"]), np.array(j["xi_before"]), np.array(j["xi_after"]),
+                              float(j["norm_before"]), float(j["norm_after"])) for j in json.loads(str(f["jumps"]))]
+                settings = json.loads(str(f["settings"]))
+        except FileFormatError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+            raise FileFormatError(f"result file {path} is truncated or corrupt ({type(exc).__name__}: {exc})") from None
+        T = len(kw["time"])
+        shapes = {"R": (T, 3, 3), "omega": (T, 3), "R_d": (T, 3, 3), "omega_d": (T, 3), "theta_e": (T, 3),
+                  "omega_e": (T, 3), "torque": (T, 3), "homogeneous_norm": (T,), "energy_sq": (T,)}
+        bad = [n for n, shape in shapes.items() if kw[n].shape != shape]
+        if kw["time"].ndim != 1 or bad:
+            raise FileFormatError(f"result file {path} has inconsistent arrays ({', '.join(bad) or 'time'})")
         return cls(**kw, jumps=jumps, settings=settings)
 
     def plot(self, ax=None, label=None, quantity: str = "xi_norm"):

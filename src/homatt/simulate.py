@@ -40,9 +40,11 @@ from .disturbances import (NO_DISTURBANCE, ConstantTorque, RandomTorque, RatePer
                            TorqueDisturbance)
 from . import engine as E
 from .engine import STATUS, Problem, State, advance, scratch
+from .errors import SimulationDivergedError
 from .homogeneous import HomogeneousNorm, LyapunovRecord, SwitchedNorm, norm_work_size
 from .integrators import RKMK4, ExplicitRKMK
 from .plant import RigidBody, validate_inertia
+from .progress import as_callback
 from .results import BatchResult, BatchSummary, Jump, SimulationResult
 from .sensors import MeasurementNoise, pcg64_state
 from .so3 import validate_rotation, validate_vectors
@@ -52,10 +54,6 @@ __all__ = ["solve", "simulate", "simulate_batch", "SaveAt", "SimulationDivergedE
 
 SAMPLING_MODES = ("zoh", "stage")
 _DUMMY_LYAPUNOV = None
-
-
-class SimulationDivergedError(RuntimeError):
-    """The closed loop left the region the integrator can follow (see ``BatchSummary.status``)."""
 
 
 @dataclass(frozen=True)
@@ -184,7 +182,8 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     (default ``0..N-1``), for the noise and the random torques.  ``on_divergence``: ``"raise"``
     (:class:`SimulationDivergedError` naming the trajectory and the time) or ``"flag"`` (only
     ``summary.status``).  ``threads``: for the batch (default :func:`homatt.get_num_threads`);
-    a single trajectory always runs on the calling thread.  ``progress(done, total)``.
+    a single trajectory always runs on the calling thread.  ``progress``: True for a progress bar
+    on stderr, or a callable ``(done, total)``.
     """
     if not isinstance(plant, RigidBody):
         raise TypeError(f"plant must be a homatt RigidBody, got {type(plant).__name__}")
@@ -273,7 +272,11 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
         records=np.zeros((n, T, E.REC_COLUMNS)), jumps=np.zeros((n, int(saveat.jumps), E.JUMP_COLUMNS)),
     )
     hook_record = NO_DISTURBANCE if hook is None else hook.record()
-    _run(trackers, hook_record, problem, state, n, n_steps, threads, progress)
+    callback, close = as_callback(progress, "homatt simulate", "steps" if n == 1 else "chunks")
+    try:
+        _run(trackers, hook_record, problem, state, n, n_steps, threads, callback)
+    finally:
+        close()
     status = state.counters[:, E.C_STATUS]
     if on_divergence == "raise" and status.any():
         i = int(np.flatnonzero(status)[0])
@@ -332,9 +335,9 @@ def _run(trackers, hook, problem, state, n, n_steps, threads, progress) -> None:
         tasks = []
         for record, rows in groups.values():
             rows = np.array(rows, dtype=np.int64)
-            # rows of a task run in lockstep (the per-step calls are shared by the task's rows), so
-            # tasks are large: two per thread, at most 1024 rows
-            chunk = max(1, min(1024, -(-len(rows) // (2 * max(threads, 1)))))
+            # rows of a task run in lockstep: the per-step calls are shared by the task's rows, and
+            # 128 rows of state (~140 kB) stay in the core's cache while they are swept
+            chunk = max(1, min(128, -(-len(rows) // (2 * max(threads, 1)))))
             for a in range(0, len(rows), chunk):
                 tasks.append((record, rows[a:a + chunk]))
         done = [0]
@@ -486,7 +489,8 @@ def simulate(controller, inertia, reference, R0, omega0, t_final: float, *, dt: 
         Lyapunov function recorded along the run and at jumps (default: the controller's own).
     record_every : int
         Keep every k-th sample (the jump detector and the energy still see every step).
-    progress : callable ``(done_steps, total_steps)``, optional
+    progress : bool or callable ``(done_steps, total_steps)``, optional
+        True shows a progress bar on stderr.
 
     Raises ``ValueError``/``TypeError`` on bad input and :class:`SimulationDivergedError` if the
     state becomes non-finite or rotates more than pi per step (with the time).

@@ -23,14 +23,18 @@ is an embedded ``dask.distributed.LocalCluster`` with one single-threaded proces
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
+import numbers
 import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from .progress import progress_bar
 
 __all__ = ["run_verification", "verify_chunk", "sample_initial_errors", "replay_sample", "VerificationSettings"]
 
@@ -155,17 +159,49 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
     return cols
 
 
+def _chunk_path(out: Path, chunk: int) -> Path:
+    return out / "chunks" / f"chunk-{chunk:06d}.parquet"
+
+
 def _write_chunk(out: Path, settings: dict, chunk: int) -> str:
+    """Compute a chunk and write it with its checksum: the Parquet file through a temporary name
+    and a rename, its SHA-256 beside it first, so a killed run leaves either both or a chunk that
+    the next run recomputes."""
     import pandas as pd
 
-    path = out / "chunks" / f"chunk-{chunk:06d}.parquet"
-    if path.exists():
-        return str(path)
+    from .files import atomic_write_text, sha256_of
+
+    path = _chunk_path(out, chunk)
     cols = verify_chunk(settings, chunk)
-    tmp = path.with_suffix(f".tmp-{os.getpid()}")
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     pd.DataFrame(cols).to_parquet(tmp, index=False)
-    os.replace(tmp, path)  # atomic: a killed run never leaves a partial chunk behind
+    atomic_write_text(path.with_suffix(".sha256"), sha256_of(tmp) + "\n")
+    os.replace(tmp, path)
     return str(path)
+
+
+def _chunk_problem(out: Path, settings: dict, chunk: int):
+    """Why chunk ``chunk`` on disk cannot be used (None: it is complete and intact)."""
+    import pyarrow.parquet as pq
+
+    from .files import sha256_of
+
+    path = _chunk_path(out, chunk)
+    if not path.exists():
+        return "missing"
+    digest = path.with_suffix(".sha256")
+    if not digest.exists():
+        return "its checksum file is missing"
+    try:
+        if sha256_of(path) != digest.read_text().strip():
+            return "its checksum does not match (corrupt or truncated)"
+        rows = pq.ParquetFile(path).metadata.num_rows
+    except Exception as exc:  # pyarrow raises several kinds for a damaged file
+        return f"it cannot be read ({type(exc).__name__}: {exc})"
+    expected = min(settings["chunk_size"], settings["samples"] - chunk * settings["chunk_size"])
+    if rows != expected:
+        return f"it holds {rows} rows, expected {expected}"
+    return None
 
 
 def replay_sample(out_dir, sample: int):
@@ -183,93 +219,140 @@ def replay_sample(out_dir, sample: int):
     return simulate(controller, C.INERTIA, reference, R0[0], w0[0], float(t_final), norm=norm)
 
 
-class _Bar:
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.enabled, self.t0 = total, enabled, time.perf_counter()
-        self.tty = enabled and sys.stderr.isatty()
-
-    def __call__(self, done: int, samples_done: int):
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        frac = done / max(self.total, 1)
-        eta = f"{el / frac - el:6.1f}s" if frac > 0 else "     ?"
-        line = (f"homatt verify [{'#' * int(30 * frac):<30s}] {done}/{self.total} chunks, "
-                f"{samples_done} samples, {el:6.1f}s elapsed, ETA {eta}")
-        if self.tty:
-            sys.stderr.write("\r" + line + ("\n" if done == self.total else ""))
-        else:
-            sys.stderr.write(line + "\n")
-        sys.stderr.flush()
+def _check_fraction(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (0.0 <= float(value) <= 1.0):
+        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+    return float(value)
 
 
-def run_verification(samples: int = 10000, out="verify-out", controller: str = "u_hom", workers: int | None = None,
+def _check_positive(value, name: str, integer: bool = False):
+    kind = numbers.Integral if integer else numbers.Real
+    if isinstance(value, bool) or not isinstance(value, kind) or not (math.isfinite(value) and value > 0):
+        what = "an integer >= 1" if integer else "a finite number > 0"
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def default_out(settings: dict) -> str:
+    """The default output folder of a run: named by its controller, size and a short hash of all
+    its arguments, so runs with other arguments never meet in one folder."""
+    key = json.dumps(settings, sort_keys=True).encode()
+    return f"verify-{settings['controller']}-{settings['samples']}-{hashlib.sha256(key).hexdigest()[:8]}"
+
+
+def _connect(scheduler: str, timeout: float):
+    distributed = _require("distributed")
+    from .errors import SchedulerUnreachableError
+
+    try:
+        return distributed.Client(scheduler, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerUnreachableError(
+            f"no Dask scheduler answered at {scheduler} within {timeout:g} s ({type(exc).__name__}); "
+            "check the address, or leave --scheduler out to start a local cluster"
+        ) from None
+
+
+def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", workers: int | None = None,
                      scheduler: str | None = None, chunk_size: int = 1000, seed: int = 0, omega_max: float = 5.0,
                      t_final: float | None = None, progress: bool = True, tolerance: float = TOLERANCE,
-                     increase_tolerance: float = INCREASE_TOLERANCE, shell_fraction: float = SHELL_FRACTION) -> dict:
-    """Run (or resume) a verification; returns the summary (also ``OUT/summary.json``)."""
-    for name, v in (("samples", samples), ("chunk_size", chunk_size)):
-        if not isinstance(v, int) or v < 1:
-            raise ValueError(f"{name} must be an integer >= 1")
-    if not (omega_max > 0 and math.isfinite(omega_max)):
-        raise ValueError("omega_max must be a finite number > 0")
-    if t_final is not None and not t_final > 0:
-        raise ValueError("t_final must be > 0")
-    if workers is not None and workers < 1:
-        raise ValueError("workers must be >= 1")
+                     increase_tolerance: float = INCREASE_TOLERANCE, shell_fraction: float = SHELL_FRACTION,
+                     overwrite: bool = False, scheduler_timeout: float = 10.0) -> dict:
+    """Run (or resume) a verification; returns the summary (also ``OUT/summary.json``).
+
+    ``out`` (default :func:`default_out` of the arguments): a folder holding a run with the same
+    arguments is resumed -- finished chunks are kept, a chunk whose checksum does not match is
+    reported and recomputed; one with other arguments is refused unless ``overwrite`` (which
+    deletes its chunks).  A second run started on a folder in use is refused (a lock file).
+    ``scheduler``: address of an existing Dask scheduler, reached within ``scheduler_timeout``
+    seconds; else an embedded ``LocalCluster`` of ``workers`` single-threaded processes.
+    """
+    samples = _check_positive(samples, "samples", integer=True)
+    chunk_size = _check_positive(chunk_size, "chunk_size", integer=True)
+    omega_max = _check_positive(omega_max, "omega_max")
+    if t_final is not None:
+        t_final = _check_positive(t_final, "t_final")
+    if workers is not None:
+        workers = _check_positive(workers, "workers", integer=True)
+    tolerance = _check_positive(tolerance, "tolerance")
+    increase_tolerance = _check_positive(increase_tolerance, "increase_tolerance")
+    shell_fraction = _check_fraction(shell_fraction, "shell_fraction")
+    scheduler_timeout = _check_positive(scheduler_timeout, "scheduler_timeout")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+        raise ValueError(f"scheduler must be an address such as tcp://host:8786, got {scheduler!r}")
     _setup(controller)  # validates the name
     _require("pandas")
     _require("pyarrow")
     distributed = _require("distributed")
+    from .files import RunLock, atomic_write_text, output_dir, read_json
 
-    out = Path(out)
-    (out / "chunks").mkdir(parents=True, exist_ok=True)
     settings = VerificationSettings(
-        samples=samples, controller=controller, chunk_size=chunk_size, seed=seed, omega_max=float(omega_max),
-        t_final=None if t_final is None else float(t_final), tolerance=tolerance,
-        increase_tolerance=increase_tolerance, shell_fraction=shell_fraction, dt=1e-3, control_period=1e-3,
+        samples=samples, controller=controller, chunk_size=chunk_size, seed=int(seed), omega_max=float(omega_max),
+        t_final=None if t_final is None else float(t_final), tolerance=float(tolerance),
+        increase_tolerance=float(increase_tolerance), shell_fraction=shell_fraction, dt=1e-3, control_period=1e-3,
     )
-    settings_path = out / "settings.json"
-    if settings_path.exists():
-        previous = json.loads(settings_path.read_text())
-        if previous != dict(settings):
-            raise ValueError(f"{out} holds a run with other arguments ({previous}); use another --out")
-    else:
-        settings_path.write_text(json.dumps(settings, indent=2))
-    for stale in (out / "chunks").glob("*.tmp-*"):  # a killed run's half-written chunk
-        stale.unlink()
-    n_chunks = (samples + chunk_size - 1) // chunk_size
-    todo = [c for c in range(n_chunks) if not (out / "chunks" / f"chunk-{c:06d}.parquet").exists()]
-    bar = _Bar(n_chunks, progress)
-    t0 = time.perf_counter()
-    if todo:
-        if scheduler:
-            client = distributed.Client(scheduler)
-            cluster = None
-        else:
-            n = workers or os.cpu_count() or 1
-            cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=40)
-            client = distributed.Client(cluster)
+    out = output_dir(default_out(settings) if out is None else out, "verification folder")
+    with RunLock(out):
+        settings_path = out / "settings.json"
+        if settings_path.exists():
+            previous = read_json(settings_path, "verification settings")
+            if previous != dict(settings):
+                if not overwrite:
+                    changed = sorted(k for k in set(previous) | set(settings) if previous.get(k) != settings.get(k))
+                    raise ValueError(
+                        f"{out} holds a verification with other arguments (differing: {', '.join(changed)}); "
+                        "give another --out, or --overwrite to replace it"
+                    )
+                for old in (out / "chunks").glob("chunk-*"):
+                    old.unlink()
+        atomic_write_text(settings_path, json.dumps(settings, indent=2))
+        (out / "chunks").mkdir(exist_ok=True)
+        for stale in (out / "chunks").glob(".*.tmp-*"):  # a killed run's half-written chunk
+            stale.unlink()
+        n_chunks = (samples + chunk_size - 1) // chunk_size
+        todo = []
+        for c in range(n_chunks):
+            problem = _chunk_problem(out, settings, c)
+            if problem is not None:
+                if problem != "missing" and progress:
+                    print(f"homatt verify: chunk {c} of {out} is unusable ({problem}); recomputing it", file=sys.stderr)
+                todo.append(c)
+        resumed = n_chunks - len(todo)
+        if progress and resumed:
+            print(f"homatt verify: resuming {out}: {resumed} of {n_chunks} chunks already done", file=sys.stderr)
+        bar = progress_bar(n_chunks, "homatt verify", "chunks", enabled=progress, initial=resumed)
+        t0 = time.perf_counter()
         try:
-            futures = [client.submit(_write_chunk, out, dict(settings), c, key=f"homatt-verify-{seed}-{c}", pure=False)
-                       for c in todo]
-            done = n_chunks - len(todo)
-            bar(done, min(done * chunk_size, samples))
-            for fut in distributed.as_completed(futures):
-                fut.result()
-                done += 1
-                bar(done, min(done * chunk_size, samples))
+            if todo:
+                if scheduler:
+                    client, cluster = _connect(scheduler, scheduler_timeout), None
+                else:
+                    n = workers or os.cpu_count() or 1
+                    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                       dashboard_address=None, silence_logs=40)
+                    client = distributed.Client(cluster)
+                try:
+                    futures = [client.submit(_write_chunk, out, dict(settings), c, key=f"homatt-verify-{seed}-{c}",
+                                             pure=False) for c in todo]
+                    for fut in distributed.as_completed(futures):
+                        fut.result()
+                        bar.update(1)
+                finally:
+                    client.close()
+                    if cluster is not None:
+                        cluster.close()
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    wall = time.perf_counter() - t0
-    return _summarise(out, settings, n_chunks, wall)
+            bar.close()
+        wall = time.perf_counter() - t0
+        return _summarise(out, settings, n_chunks, wall)
 
 
 def _summarise(out: Path, settings: dict, n_chunks: int, wall: float) -> dict:
     import pandas as pd
+
+    from .files import atomic_write_text, strict_json
 
     df = pd.concat([pd.read_parquet(out / "chunks" / f"chunk-{c:06d}.parquet") for c in range(n_chunks)],
                    ignore_index=True)
@@ -293,9 +376,20 @@ def _summarise(out: Path, settings: dict, n_chunks: int, wall: float) -> dict:
         "violating_samples": [int(s) for s in bad["sample"].head(100)],
         "replay": "homatt.verify.replay_sample(OUT, sample) re-runs a sample with full recording",
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", strict_json(summary))
     _histogram(out, df)
     return summary
+
+
+def summary_lines(summary: dict, out) -> list:
+    """What a finished (or resumed) run says at its end."""
+    return [
+        f"homatt verify: {summary['samples']} samples ({summary['converged']} converged, "
+        f"{summary['samples_with_jumps']} with jumps) in {summary['wall_time_s']:.1f} s -> {out}",
+        f"  violations: {summary['violations_time']} of the time bound, {summary['violations_norm_increase']} "
+        f"of the norm's decrease; worst convergence time / bound {summary['worst_ratio_time_over_bound']:.4g} "
+        f"(median {summary['median_ratio']:.4g}); worst jump ratio {summary['worst_jump_ratio']:.4g}",
+    ]
 
 
 def _histogram(out: Path, df) -> None:

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import csv
 import json
+import math
+import numbers
 import sys
 import time
 from pathlib import Path
@@ -23,6 +25,7 @@ import numpy as np
 from ..controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
 from ..design import design_attitude, design_fixed_time
 from ..disturbances import MeasurementNoise, RatePerturbation
+from ..files import atomic_write_text, output_dir, strict_json
 from ..simulate import simulate_batch
 from ..trajectories import paper_reference
 from . import constants as C
@@ -46,34 +49,6 @@ def paper_controllers(jacobian: str = "inv_transpose") -> dict:
     }, d, fx
 
 
-class _Progress:
-    """Progress bar with ETA on stderr (redrawn in place on a terminal, every 10% otherwise)."""
-
-    def __init__(self, enabled: bool, label: str):
-        self.enabled = enabled and sys.stderr is not None
-        self.tty = self.enabled and sys.stderr.isatty()
-        self.label = label
-        self.start = time.perf_counter()
-        self.last_decile = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled:
-            return
-        frac = done / max(total, 1)
-        decile = int(10 * frac)
-        if not self.tty and decile == self.last_decile:
-            return
-        self.last_decile = decile
-        el = time.perf_counter() - self.start
-        eta = f"{el / frac - el:4.1f}s" if frac > 0 else "  ? "
-        bar = "#" * int(30 * frac)
-        line = f"{self.label} [{bar:<30s}] {100 * frac:5.1f}%  {el:5.1f}s elapsed, ETA {eta}"
-        sys.stderr.write(("\r" + line) if self.tty else (line + "\n"))
-        if self.tty and done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
 def _mean_over(res, t0: float, t1: float) -> float:
     sel = (res.time >= t0) & (res.time <= t1)
     return float(res.xi_norm[sel].mean())
@@ -86,12 +61,12 @@ def _verdict(ok: bool) -> str:
 def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress: bool = True,
               sampling: str = "zoh", jacobian: str = "inv_transpose") -> dict:
     """Run Section 5 and write every artefact to ``out_dir``; returns the summary dict."""
-    if not isinstance(seeds, int) or seeds < 1:
-        raise ValueError("seeds must be an integer >= 1")
-    if t_final < 6.0:
-        raise ValueError("t_final must be >= 6 s (Case 2 accuracy is measured over [6, t_final])")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if isinstance(seeds, bool) or not isinstance(seeds, numbers.Integral) or seeds < 1:
+        raise ValueError(f"seeds must be an integer >= 1, got {seeds!r}")
+    if isinstance(t_final, bool) or not isinstance(t_final, numbers.Real) or not (6.0 <= t_final < math.inf):
+        raise ValueError(f"t_final must be a number >= 6 s (Case 2 accuracy is measured over [6, t_final]), "
+                         f"got {t_final!r}")
+    out = output_dir(out_dir, "reproduction folder")
     wall0 = time.perf_counter()
     ctrls, design, fx = paper_controllers(jacobian)
     reference = paper_reference(horizon=t_final + 1.0)
@@ -112,7 +87,7 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
     batch = simulate_batch(
         controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)),
         t_final, dt=1e-3, control_period=1e-3, sampling=sampling, noise=noises, perturbation=perts,
-        seeds=seed_list, norm=design.norm, progress=_Progress(progress, f"homatt reproduce: {N} closed loops"),
+        seeds=seed_list, norm=design.norm, progress=progress,
     )
     runs: dict = {}
     for (name, case, seed), res in zip(layout, batch.trajectories):
@@ -210,7 +185,7 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
     _write_claims(out, claims)
     _write_figures(out, case1, runs, seeds)
     summary["runtime_s"] = time.perf_counter() - wall0
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    atomic_write_text(out / "summary.json", strict_json(summary))
     if progress:
         print(f"homatt reproduce: {N} closed loops, wrote {out}/ in {summary['runtime_s']:.1f} s", file=sys.stderr)
         print((out / "table1.md").read_text())
@@ -221,13 +196,17 @@ def _rel(a: float, b: float) -> str:
     return f"{100 * (a - b) / b:+.1f}%"
 
 
+def _of_seeds(seeds: int) -> str:
+    return "one seed" if seeds == 1 else f"mean of {seeds} seeds"
+
+
 def _write_table(out: Path, energy, energy_std, rho, settling, seeds):
     P = C.PRINTED_ENERGY
     rows = []
     for case, paper_case, label in (
         ("case1", "case1", "Case 1"),
-        ("case2_acceleration", "case2", f"Case 2, delta_2 as acceleration (mean of {seeds} seeds)"),
-        ("case2_torque", "case2", f"Case 2, delta_2 as torque (mean of {seeds} seeds)"),
+        ("case2_acceleration", "case2", f"Case 2, delta_2 as acceleration ({_of_seeds(seeds)})"),
+        ("case2_torque", "case2", f"Case 2, delta_2 as torque ({_of_seeds(seeds)})"),
     ):
         for n in CONTROLLERS:
             paper = P[paper_case].get(n)
@@ -264,10 +243,25 @@ def _write_table(out: Path, energy, energy_std, rho, settling, seeds):
     (out / "table1.md").write_text("\n".join(lines) + "\n")
 
 
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "never" if v == float("inf") else f"{v:.4g}"
+    return str(v)
+
+
+def _measured(m) -> str:
+    """A claim's measurements in words: ``u_hom 1.914, u_1 2.247`` (``never``: not reached)."""
+    if isinstance(m, dict):
+        return ", ".join(f"{k} {_fmt(v)}" for k, v in m.items())
+    if isinstance(m, list):
+        return "; ".join(_measured(v) for v in m)
+    return _fmt(m)
+
+
 def _write_claims(out: Path, claims):
     lines = ["# The paper's Section 5 claims, checked", ""]
     for c in claims:
-        lines.append(f"- **{_verdict(c['holds'])}** — {c['claim']}. Measured: `{json.dumps(c['measured'], default=float)}`")
+        lines.append(f"- **{_verdict(c['holds'])}** — {c['claim']}. Measured: {_measured(c['measured'])}")
     (out / "claims.md").write_text("\n".join(lines) + "\n")
 
 
