@@ -100,3 +100,87 @@ def test_verify_argument_validation(tmp_path):
         run_verification(samples=0, out=tmp_path)
     with pytest.raises(ValueError, match="controller"):
         run_verification(samples=10, out=tmp_path, controller="u_3")
+
+
+def _copy_run(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "delete_checksum"])
+def test_damaged_chunk_is_reported_and_recomputed_bit_identically(full_run, tmp_path, damage):
+    out_full, _ = full_run
+    out = _copy_run(out_full, tmp_path / "damaged")
+    chunk = out / "chunks" / "chunk-000003.parquet"
+    raw = chunk.read_bytes()
+    if damage == "truncate":
+        chunk.write_bytes(raw[: len(raw) // 2])
+    elif damage == "flip":
+        chunk.write_bytes(raw[:100] + bytes([raw[100] ^ 0xFF]) + raw[101:])
+    else:
+        chunk.with_suffix(".sha256").unlink()
+    summary = run_verification(out=out, workers=1, progress=False, **ARGS)
+    assert [r["chunk"] for r in summary["chunks_recomputed"]] == [3]
+    assert summary["chunks_reused"] == 11
+    a, _ = read_chunks(out)
+    b, _ = read_chunks(out_full)
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert chunk.read_bytes() == raw
+
+
+def test_a_second_run_on_a_folder_in_use_is_refused(full_run, tmp_path):
+    import json
+    import socket
+
+    from homatt.errors import RunLockedError
+
+    out = _copy_run(full_run[0], tmp_path / "busy")
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / ".homatt.lock").write_text(json.dumps({"host": socket.gethostname(), "pid": holder.pid}))
+        before = sorted(p.name for p in (out / "chunks").iterdir())
+        with pytest.raises(RunLockedError, match="in use by another run"):
+            run_verification(out=out, workers=1, progress=False, **ARGS)
+        assert sorted(p.name for p in (out / "chunks").iterdir()) == before  # nothing touched
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is gone: its lock is stale and the next run takes it over
+    summary = run_verification(out=out, workers=1, progress=False, **ARGS)
+    assert summary["chunks_reused"] == 12 and not (out / ".homatt.lock").exists()
+
+
+def test_concurrent_cli_runs_one_refused_with_one_line(tmp_path):
+    out = tmp_path / "race"
+    cmd = [sys.executable, "-m", "homatt.cli", "verify", "--samples", "2000", "--chunk-size", "250", "--workers", "1",
+           "--out", str(out), "--quiet"]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (out / ".homatt.lock").exists() and time.time() < deadline:
+            time.sleep(0.02)
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    finally:
+        out1, err1 = first.communicate(timeout=300)
+    assert second.returncode == 2
+    lines = [ln for ln in second.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "in use by another run" in lines[0] and "Traceback" not in second.stderr
+    assert first.returncode == 0, err1
+    assert "2000 samples" in out1
+
+
+def test_unreachable_scheduler_fails_within_its_timeout(tmp_path):
+    from homatt.errors import SchedulerUnreachableError
+
+    t0 = time.perf_counter()
+    with pytest.raises(SchedulerUnreachableError, match="scheduler"):
+        run_verification(samples=10, out=tmp_path / "v", progress=False, scheduler="tcp://127.0.0.1:9",
+                         scheduler_timeout=2.0)
+    assert time.perf_counter() - t0 < 30  # 2 s asked; generous for a loaded machine, far below dask's 30 s
+    proc = subprocess.run([sys.executable, "-m", "homatt.cli", "verify", "--samples", "10", "--out", str(tmp_path / "w"),
+                           "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "2", "--quiet"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len([ln for ln in proc.stderr.splitlines() if ln.strip()]) == 1

@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from fractions import Fraction
 
 import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from ._checks import as_float_array, parse_number
 from .homogeneous import HomogeneousNorm, SwitchedNorm, validate_spd
-from .so3 import as_float_array, right_jacobian_inv
+from .so3 import right_jacobian_inv
 
 __all__ = [
     "AttitudeDesign",
@@ -40,24 +40,6 @@ __all__ = [
     "parse_number",
     "gain_matrix",
 ]
-
-
-def parse_number(value, name: str) -> float:
-    """A real number from a float, int or a string such as ``"-1/3"`` (finite; else ValueError)."""
-    if isinstance(value, bool):
-        raise TypeError(f"{name} must be a number, not a bool")
-    if isinstance(value, str):
-        try:
-            value = float(Fraction(value.strip()))
-        except (ValueError, ZeroDivisionError):
-            raise ValueError(f"{name} must be a number such as 0.5 or -1/3, got {value!r}") from None
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {out}")
-    return out
 
 
 def gain_matrix(k, name: str = "K1") -> np.ndarray:

@@ -19,7 +19,6 @@ The measurement noise model lives in :mod:`homatt.sensors`.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Any, Callable, NamedTuple
 
@@ -27,6 +26,7 @@ import numpy as np
 from numba import objmode
 from numba.core.registry import CPUDispatcher
 
+from ._checks import as_float_array, real_number
 from ._jit import LawRegistry, call_python, jit, python_callback
 from .sensors import MeasurementNoise
 
@@ -77,7 +77,7 @@ class ConstantTorque:
     torque: Any = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        t = np.array(self.torque, dtype=np.float64)
+        t = as_float_array(self.torque, "ConstantTorque.torque", copy=True)
         if t.shape != (3,) or not np.isfinite(t).all():
             raise ValueError(f"ConstantTorque.torque must be 3 finite numbers, got {self.torque!r}")
         object.__setattr__(self, "torque", t)
@@ -94,9 +94,9 @@ class RandomTorque:
     amplitude: float = 0.0
 
     def __post_init__(self):
-        a = self.amplitude
-        if isinstance(a, bool) or not isinstance(a, numbers.Real) or not math.isfinite(a) or a < 0:
-            raise ValueError(f"RandomTorque.amplitude must be a finite number >= 0, got {a!r}")
+        a = real_number(self.amplitude, "RandomTorque.amplitude")
+        if a < 0:
+            raise ValueError(f"RandomTorque.amplitude must be a finite number >= 0, got {a:g}")
         object.__setattr__(self, "amplitude", float(a))
 
     def describe(self) -> str:

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._checks import positive_number, real_number
+
 __all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary", "jumps_from_samples"]
 
 
@@ -102,15 +104,14 @@ class SimulationResult:
         ``|M_k|^2 dt``), with the RK4 weights over the stages when the controller is evaluated at
         every stage; between samples it is interpolated linearly.
         """
-        t_final = float(t_final)
+        t_final = real_number(t_final, "t_final")
         if not (self.time[0] <= t_final <= self.time[-1] + 1e-12):
             raise ValueError(f"t_final = {t_final} is outside the simulated span [{self.time[0]}, {self.time[-1]}]")
         return float(np.sqrt(np.interp(t_final, self.time, self.energy_sq)))
 
     def settling_time(self, threshold: float) -> float:
         """First recorded time after which ``|xi| < threshold`` holds to the end (inf if never)."""
-        if not threshold > 0:
-            raise ValueError("threshold must be > 0")
+        threshold = positive_number(threshold, "threshold")
         above = np.flatnonzero(self.xi_norm >= threshold)
         if above.size == 0:
             return float(self.time[0])
@@ -119,6 +120,8 @@ class SimulationResult:
         return float(self.time[above[-1] + 1])
 
     def first_time_below(self, threshold: float) -> float:
+        """First recorded time with ``|xi| < threshold`` (inf if never)."""
+        threshold = positive_number(threshold, "threshold")
         below = np.flatnonzero(self.xi_norm < threshold)
         return float(self.time[below[0]]) if below.size else float("inf")
 

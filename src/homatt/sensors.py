@@ -18,11 +18,11 @@ number of threads and in any chunk.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import nonnegative_integer, real_number
 from ._jit import jit
 from .so3 import exp_into
 
@@ -40,11 +40,9 @@ _ONE = np.uint64(1)
 
 
 def _amplitude(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"noise amplitude {name} must be a real number, got {type(value).__name__}")
-    v = float(value)
-    if not math.isfinite(v) or v < 0.0:
-        raise ValueError(f"noise amplitude {name} must be a finite number >= 0, got {value!r}")
+    v = real_number(value, f"noise amplitude {name}")
+    if v < 0.0:
+        raise ValueError(f"noise amplitude {name} must be a finite number >= 0, got {v:g}")
     return v
 
 
@@ -63,7 +61,7 @@ class MeasurementNoise:
         """The first ``count`` draws ``[n_R, n_w]`` ``(count, 6)`` of the stream of ``seed``
         (what the engine uses at control instants ``0 .. count-1``)."""
         state = pcg64_state(seed)
-        out = np.empty((count, 6))
+        out = np.empty((nonnegative_integer(count, "count"), 6))
         _draw_rows(state, np.array([self.attitude, self.rate]), out)
         return out
 
@@ -73,8 +71,8 @@ def pcg64_state(seed, stream: int = 0) -> np.ndarray:
 
     ``stream > 0`` gives an independent stream of the same seed (``SeedSequence([seed, stream])``),
     for randomness other than the measurement noise."""
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0):
-        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+    if seed is not None:
+        seed = nonnegative_integer(seed, "seed")
     if stream and seed is not None:
         seed = np.random.SeedSequence([int(seed), int(stream)])
     st = np.random.PCG64(seed).state["state"]

@@ -34,6 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ._checks import positive_integer, positive_number
 from ._jit import get_num_threads, run_chunked
 from .controllers.base import MEMORY, Controller
 from .disturbances import (NO_DISTURBANCE, ConstantTorque, RandomTorque, RatePerturbation,
@@ -49,6 +50,7 @@ from .results import BatchResult, BatchSummary, Jump, SimulationResult
 from .sensors import MeasurementNoise, pcg64_state
 from .so3 import validate_rotation, validate_vectors
 from .tracker import AttitudeTracker
+from .trajectories import sample_reference
 
 __all__ = ["solve", "simulate", "simulate_batch", "SaveAt", "SimulationDivergedError", "SAMPLING_MODES"]
 
@@ -87,18 +89,6 @@ class SaveAt:
 
 
 _HIST_LO, _HIST_PER_DECADE, _HIST_BINS = -16.0, 20.0, 400
-
-
-def _positive(value, name: str) -> float:
-    if isinstance(value, bool):
-        raise TypeError(f"{name} must be a number, not a bool")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return v
 
 
 def _per_trajectory(value, n: int, allowed: tuple, name: str, combine: bool = False) -> list:
@@ -202,17 +192,18 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     n = R.shape[0]
     if n == 0:
         raise ValueError("R0 holds no trajectory")
-    dt = _positive(dt, "dt")
-    t_final = _positive(t_final, "t_final")
-    period = dt if control_period is None else _positive(control_period, "control_period")
+    dt = positive_number(dt, "dt")
+    t_final = positive_number(t_final, "t_final")
+    period = dt if control_period is None else positive_number(control_period, "control_period")
     per_control = int(round(period / dt))
     if per_control < 1 or abs(per_control * dt - period) > 1e-9 * period:
         raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
     n_steps = int(round(t_final / dt))
     if n_steps < 1 or abs(n_steps * dt - t_final) > 1e-9 * t_final:
         raise ValueError(f"t_final = {t_final} must be a whole multiple of dt = {dt}")
-    max_step_angle = _positive(max_step_angle, "max_step_angle")
-    stop = -1.0 if stop_tolerance is None else _positive(stop_tolerance, "stop_tolerance")
+    max_step_angle = positive_number(max_step_angle, "max_step_angle")
+    threads = None if threads is None else positive_integer(threads, "threads")
+    stop = -1.0 if stop_tolerance is None else positive_number(stop_tolerance, "stop_tolerance")
     trackers = _per_trajectory(tracker, n, (AttitudeTracker,), "tracker")
     if any(t is None for t in trackers):
         raise TypeError("tracker must be an AttitudeTracker or a list of them (one per trajectory)")
@@ -233,7 +224,7 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     grid = integrator.grid(n_steps, dt)
     if hasattr(reference, "horizon") and grid[-1] > reference.horizon * (1 + 1e-12):
         raise ValueError(f"t_final = {t_final:g} s exceeds the reference's horizon ({reference.horizon:g} s)")
-    R_d, w_d, dw_d = reference.tabulate(grid)
+    R_d, w_d, dw_d = sample_reference(reference, grid)
 
     params = np.zeros((n, E.P_COLUMNS))
     params[:, E.P_LIMIT:E.P_LIMIT + 3] = np.stack([t._limit for t in trackers])
@@ -445,6 +436,7 @@ def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *
         if key not in cache:
             cache[key] = AttitudeTracker(c, Ji, reference, torque_limit)
         trackers.append(cache[key])
+    noise = _per_trajectory(noise, n, (MeasurementNoise,), "noise")
     perturbations = _per_trajectory(perturbation, n, (RatePerturbation, ConstantTorque, RandomTorque), "perturbation",
                                     combine=True)
     if disturbance is not None:

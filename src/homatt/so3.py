@@ -42,6 +42,7 @@ import math
 
 import numpy as np
 
+from ._checks import as_float_array
 from ._jit import jit, run_chunked
 
 __all__ = [
@@ -379,18 +380,6 @@ def _rows(kernel, inputs, out_shape, *extra):
 
 
 # ============================================================================ validation
-def as_float_array(x, name: str, copy: bool = False) -> np.ndarray:
-    """``x`` as a float64 array, or ``TypeError`` naming ``name`` (strings, objects, complex...)."""
-    if isinstance(x, (str, bytes)):
-        raise TypeError(f"{name} must be an array of numbers, got {type(x).__name__}")
-    if np.iscomplexobj(x):
-        raise TypeError(f"{name} must be real, got a complex array")
-    try:
-        return np.array(x, dtype=np.float64) if copy else np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
-
-
 def validate_vectors(x, name: str = "x", size: int = 3) -> np.ndarray:
     """Return ``x`` as a float64 array of shape ``(..., size)``; raise on bad shape or NaN/inf."""
     arr = as_float_array(x, name)

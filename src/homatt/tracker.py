@@ -15,12 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import as_float_array
 from ._jit import jit
 from .controllers.base import MEMORY, Controller, control_law
 from .plant import validate_inertia
 from .so3 import EXACT_ROTATION_DEFECT, ROTATION_TOLERANCE, rotation_defect, validate_rotation, validate_vectors
 from .tracking_error import tracking_error_into
-from .trajectories import Reference, reference_at
+from .trajectories import Reference, reference_at, sample_reference
 
 __all__ = ["torque_law", "torque_law_into", "tracker_step", "control_torque", "AttitudeTracker", "TrackerOutput",
            "validate_torque_limit"]
@@ -124,7 +125,8 @@ def torque_law(u, R_d, omega, omega_d, domega_d, inertia, torque_limit=None) -> 
     if J.shape != (3, 3):
         raise ValueError("torque_law takes one 3x3 inertia")
     limit = validate_torque_limit(torque_limit)
-    arrays = [np.asarray(a, dtype=np.float64) for a in (u, R_d, omega, omega_d, domega_d)]
+    arrays = [validate_vectors(u, "u"), validate_rotation(R_d, "R_d"), validate_vectors(omega, "omega"),
+              validate_vectors(omega_d, "omega_d"), validate_vectors(domega_d, "domega_d")]
     shape = np.broadcast_shapes(arrays[0].shape[:-1], arrays[1].shape[:-2], *(a.shape[:-1] for a in arrays[2:]))
     u, Rd, w, wd, dwd = (np.ascontiguousarray(np.broadcast_to(a, shape + a.shape[-(2 if i == 1 else 1):]).reshape(
         (-1,) + a.shape[-(2 if i == 1 else 1):])) for i, a in enumerate(arrays))
@@ -244,12 +246,12 @@ class AttitudeTracker:
         omega = validate_vectors(omega, "omega")
         if R.shape[:-2] != omega.shape[:-1]:
             raise ValueError(f"R {R.shape} and omega {omega.shape} have different batch shapes")
-        t = np.asarray(t, dtype=np.float64)
+        t = as_float_array(t, "t")
         if not np.isfinite(t).all():
-            raise ValueError("t must be finite")
+            raise ValueError("t must be finite, got NaN or inf")
         if t.shape not in ((), R.shape[:-2]):
-            raise ValueError(f"t has shape {t.shape}, expected () or {R.shape[:-2]}")
-        R_d, omega_d, domega_d = self.reference.evaluate(t)
+            raise ValueError(f"t has shape {t.shape}, expected () or R's batch shape {R.shape[:-2]}")
+        R_d, omega_d, domega_d = sample_reference(self.reference, t)
         shape = R.shape[:-2]
         flat = [np.ascontiguousarray(np.broadcast_to(a, shape + a.shape[a.ndim - k:]).reshape((-1,) + a.shape[a.ndim - k:]))
                 for a, k in ((R, 2), (omega, 1), (R_d, 2), (omega_d, 1), (domega_d, 1))]

@@ -25,11 +25,13 @@ from typing import Callable, NamedTuple
 import numpy as np
 import scipy.integrate
 
+from ._checks import as_float_array, positive_number
 from ._jit import LawRegistry, jit, run_chunked
-from .so3 import as_float_array, matrix_of_quaternion, matrix_to_quaternion, validate_rotation
+from .so3 import matrix_of_quaternion, matrix_to_quaternion, validate_rotation
 
 __all__ = [
     "Reference",
+    "sample_reference",
     "ConstantAttitude",
     "IntegratedReference",
     "PolynomialRate",
@@ -70,6 +72,30 @@ def _checked(value, shape, name: str) -> np.ndarray:
     return arr
 
 
+def sample_reference(reference, t):
+    """``reference.evaluate(t)`` as C-contiguous float64 ``(R_d, omega_d, domega_d)`` of shapes
+    ``t.shape + (3, 3)``, ``t.shape + (3,)``, ``t.shape + (3,)``.
+
+    What a reference returns is checked here, once per call of a run or of a batched tracker step
+    (a tuple of three arrays of those shapes, finite, R_d rotations), so a user's reference that
+    returns NaN, a non-rotation or a wrong shape is named, not used.  References with a compiled
+    record (homatt's own) produce checked values and are not checked again.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    out = reference.evaluate(t)
+    name = type(reference).__name__
+    if isinstance(reference, Reference) and reference.record() is not None:
+        return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in out)
+    if not isinstance(out, (tuple, list)) or len(out) != 3:
+        raise TypeError(f"reference {name}.evaluate(t) must return (R_d, omega_d, domega_d), got "
+                        f"{type(out).__name__}")
+    R = _checked(out[0], t.shape + (3, 3), f"reference {name}: R_d")
+    R = validate_rotation(R, f"reference {name}: R_d(t)")
+    w = _checked(out[1], t.shape + (3,), f"reference {name}: omega_d")
+    dw = _checked(out[2], t.shape + (3,), f"reference {name}: domega_d")
+    return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (R, w, dw))
+
+
 class Reference:
     """Base class of references (see module doc)."""
 
@@ -77,9 +103,9 @@ class Reference:
         raise NotImplementedError
 
     def tabulate(self, times: np.ndarray):
-        """``(R_d, omega_d, domega_d)`` on a time grid, as C-contiguous float64 arrays."""
-        Rd, wd, dwd = self.evaluate(np.asarray(times, dtype=np.float64))
-        return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (Rd, wd, dwd))
+        """``(R_d, omega_d, domega_d)`` on a time grid, as C-contiguous float64 arrays (checked:
+        see :func:`sample_reference`)."""
+        return sample_reference(self, times)
 
     def record(self):
         """A compiled-evaluation record (see :func:`reference_at`), or None."""
@@ -266,8 +292,8 @@ class IntegratedReference(Reference):
             domega_d = omega_d.derivative
         if not callable(domega_d):
             raise TypeError("domega_d must be a callable of t")
-        horizon = _positive_finite(horizon, "horizon")
-        table_step = _positive_finite(table_step, "table_step")
+        horizon = positive_number(horizon, "horizon")
+        table_step = positive_number(table_step, "table_step")
         R0 = np.eye(3) if R_d0 is None else validate_rotation(R_d0, "R_d0")
         if R0.shape != (3, 3):
             raise ValueError("R_d0 must be one rotation matrix (3, 3)")
@@ -345,18 +371,6 @@ class FunctionReference(Reference):
         w = _checked(self._w(t), t.shape + (3,), "omega_d(t)")
         dw = _checked(self._dw(t), t.shape + (3,), "domega_d(t)")
         return R, w, dw
-
-
-def _positive_finite(value, name: str) -> float:
-    if isinstance(value, bool):
-        raise TypeError(f"{name} must be a number, not a bool")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return v
 
 
 def paper_reference(horizon: float = 30.0) -> IntegratedReference:

@@ -26,7 +26,6 @@ import functools
 import hashlib
 import json
 import math
-import numbers
 import os
 import sys
 import time
@@ -34,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._checks import nonnegative_integer, number_in, positive_integer, positive_number
 from .progress import progress_bar
 
 __all__ = ["run_verification", "verify_chunk", "sample_initial_errors", "replay_sample", "VerificationSettings"]
@@ -219,20 +219,6 @@ def replay_sample(out_dir, sample: int):
     return simulate(controller, C.INERTIA, reference, R0[0], w0[0], float(t_final), norm=norm)
 
 
-def _check_fraction(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (0.0 <= float(value) <= 1.0):
-        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
-    return float(value)
-
-
-def _check_positive(value, name: str, integer: bool = False):
-    kind = numbers.Integral if integer else numbers.Real
-    if isinstance(value, bool) or not isinstance(value, kind) or not (math.isfinite(value) and value > 0):
-        what = "an integer >= 1" if integer else "a finite number > 0"
-        raise ValueError(f"{name} must be {what}, got {value!r}")
-    return int(value) if integer else float(value)
-
-
 def default_out(settings: dict) -> str:
     """The default output folder of a run: named by its controller, size and a short hash of all
     its arguments, so runs with other arguments never meet in one folder."""
@@ -267,19 +253,18 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
     ``scheduler``: address of an existing Dask scheduler, reached within ``scheduler_timeout``
     seconds; else an embedded ``LocalCluster`` of ``workers`` single-threaded processes.
     """
-    samples = _check_positive(samples, "samples", integer=True)
-    chunk_size = _check_positive(chunk_size, "chunk_size", integer=True)
-    omega_max = _check_positive(omega_max, "omega_max")
+    samples = positive_integer(samples, "samples")
+    chunk_size = positive_integer(chunk_size, "chunk_size")
+    omega_max = positive_number(omega_max, "omega_max")
     if t_final is not None:
-        t_final = _check_positive(t_final, "t_final")
+        t_final = positive_number(t_final, "t_final")
     if workers is not None:
-        workers = _check_positive(workers, "workers", integer=True)
-    tolerance = _check_positive(tolerance, "tolerance")
-    increase_tolerance = _check_positive(increase_tolerance, "increase_tolerance")
-    shell_fraction = _check_fraction(shell_fraction, "shell_fraction")
-    scheduler_timeout = _check_positive(scheduler_timeout, "scheduler_timeout")
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        workers = positive_integer(workers, "workers")
+    tolerance = positive_number(tolerance, "tolerance")
+    increase_tolerance = positive_number(increase_tolerance, "increase_tolerance")
+    shell_fraction = number_in(shell_fraction, "shell_fraction", 0.0, 1.0)
+    scheduler_timeout = positive_number(scheduler_timeout, "scheduler_timeout")
+    seed = nonnegative_integer(seed, "seed")
     if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
         raise ValueError(f"scheduler must be an address such as tcp://host:8786, got {scheduler!r}")
     _setup(controller)  # validates the name
@@ -312,12 +297,15 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
         for stale in (out / "chunks").glob(".*.tmp-*"):  # a killed run's half-written chunk
             stale.unlink()
         n_chunks = (samples + chunk_size - 1) // chunk_size
-        todo = []
+        todo, recomputed = [], []
         for c in range(n_chunks):
             problem = _chunk_problem(out, settings, c)
             if problem is not None:
-                if problem != "missing" and progress:
-                    print(f"homatt verify: chunk {c} of {out} is unusable ({problem}); recomputing it", file=sys.stderr)
+                if problem != "missing":
+                    recomputed.append({"chunk": c, "problem": problem})
+                    if progress:
+                        print(f"homatt verify: chunk {c} of {out} is unusable ({problem}); recomputing it",
+                              file=sys.stderr)
                 todo.append(c)
         resumed = n_chunks - len(todo)
         if progress and resumed:
@@ -346,10 +334,10 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
         finally:
             bar.close()
         wall = time.perf_counter() - t0
-        return _summarise(out, settings, n_chunks, wall)
+        return _summarise(out, settings, n_chunks, wall, resumed, recomputed)
 
 
-def _summarise(out: Path, settings: dict, n_chunks: int, wall: float) -> dict:
+def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: int, recomputed: list) -> dict:
     import pandas as pd
 
     from .files import atomic_write_text, strict_json
@@ -373,6 +361,9 @@ def _summarise(out: Path, settings: dict, n_chunks: int, wall: float) -> dict:
         "worst_jump_ratio": float(df["max_jump_ratio"].max()),
         "engine": sorted(set(df["engine"])),
         "wall_time_s": wall,
+        "chunks": n_chunks,
+        "chunks_reused": resumed,
+        "chunks_recomputed": recomputed,
         "violating_samples": [int(s) for s in bad["sample"].head(100)],
         "replay": "homatt.verify.replay_sample(OUT, sample) re-runs a sample with full recording",
     }
@@ -389,6 +380,9 @@ def summary_lines(summary: dict, out) -> list:
         f"  violations: {summary['violations_time']} of the time bound, {summary['violations_norm_increase']} "
         f"of the norm's decrease; worst convergence time / bound {summary['worst_ratio_time_over_bound']:.4g} "
         f"(median {summary['median_ratio']:.4g}); worst jump ratio {summary['worst_jump_ratio']:.4g}",
+    ] + ([f"  {summary['chunks_reused']} of {summary['chunks']} chunks reused from an earlier run"]
+         if summary.get("chunks_reused") else []) + [
+        f"  chunk {r['chunk']} was unusable ({r['problem']}) and was recomputed" for r in summary.get("chunks_recomputed", [])
     ]
 
 
@@ -398,13 +392,18 @@ def _histogram(out: Path, df) -> None:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
     r = df["ratio"][np.isfinite(df["ratio"])]
-    ax.hist(r, bins=60, color="C3", alpha=0.8)
-    ax.axvline(1.0, color="k", lw=1, label="bound")
-    ax.set_xlabel("convergence time / bound")
+    # the axis spans the data (the ratios sit far below the bound 1): the bound is drawn only
+    # when a ratio comes near it, else named in the title
+    hi = float(r.max()) if len(r) else 1.0
+    ax.hist(r, bins=np.linspace(0.0, hi * 1.02 if hi > 0 else 1.0, 61), color="C3", alpha=0.8)
+    if hi > 0.8:
+        ax.axvline(1.0, color="k", lw=1, label="Theorem 3 bound")
+        ax.legend()
+    ax.set_xlabel("convergence time / Theorem 3 bound")
     ax.set_ylabel("samples")
-    ax.set_title(f"{df.shape[0]} initial errors, worst ratio {r.max():.3f}")
-    ax.legend()
-    fig.savefig(out / "ratio_histogram.png", dpi=130, bbox_inches="tight")
+    ax.set_yscale("log")
+    ax.set_title(f"{df.shape[0]} initial errors: worst ratio {hi:.3f} (bound = 1)")
+    fig.savefig(out / "ratio_histogram.png", dpi=130)
     plt.close(fig)
