@@ -67,14 +67,14 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     res = compare(args.t_final)
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, layout="constrained")
     for name, color in (("u_hom", "C3"), ("u_1", "C0"), ("u_2", "C2")):
         r = res[name]
         ax.semilogy(r["homatt"].time, r["homatt"].xi_norm, color=color, lw=2.2, alpha=0.5, label=f"{name}, homatt")
         ax.semilogy(r["mujoco"].time, r["mujoco"].xi_norm, color=color, lw=0.9, ls="--", label=f"{name}, MuJoCo")
         ax2.semilogy(r["homatt"].time, np.abs(r["mujoco"].xi_norm - r["homatt"].xi_norm) + 1e-18, color=color, label=name)
     ax.set_ylabel(r"$|\xi|$")
-    ax.set_title("Case 1: MuJoCo (RK4, 1 ms) vs homatt (RKMK4, 1 ms), same tracker")
+    fig.suptitle("Case 1, same tracker: MuJoCo (RK4, 1 ms) vs homatt (RKMK4, 1 ms)", fontsize=10)
     ax.legend(fontsize=7, ncol=3)
     ax2.set_ylabel(r"$|\,|\xi|_{MuJoCo} - |\xi|_{homatt}\,|$")
     ax2.set_xlabel("t [s]")

@@ -8,12 +8,27 @@ import numpy as np
 
 __all__ = ["figure_xi_norm", "figure_jump", "figure_case2", "save_figure"]
 
+# Colours and dash patterns that keep curves apart where they overlap (at the sampling floor
+# u_hom, u_1 and u_fxt sit on one line): u_hom wide and solid underneath, the others dashed or
+# dotted on top of it, so each stays visible.
 _STYLE = {
-    "u_hom": {"color": "C3", "lw": 1.8},
-    "u_1": {"color": "C0", "lw": 1.4},
-    "u_2": {"color": "C2", "lw": 1.4},
-    "u_fxt": {"color": "C7", "lw": 1.2, "ls": "--"},
+    "u_hom": {"color": "C3", "lw": 3.0, "alpha": 0.85, "zorder": 2},
+    "u_1": {"color": "C0", "lw": 1.4, "ls": (0, (5, 2)), "zorder": 3},
+    "u_2": {"color": "C2", "lw": 1.4, "ls": "-.", "zorder": 3},
+    "u_fxt": {"color": "k", "lw": 1.6, "ls": ":", "zorder": 4},
 }
+_MARKERS = {"u_hom": "o", "u_1": "s", "u_2": "^", "u_fxt": "D"}
+
+
+def _log_limits(*arrays, floor: float = 1e-300):
+    """y-limits of a log axis from the data: a quarter decade beyond the smallest and largest
+    positive values, so a panel uses its whole height."""
+    values = np.concatenate([np.ravel(a) for a in arrays])
+    values = values[np.isfinite(values) & (values > floor)]
+    if values.size == 0:
+        return None
+    lo, hi = np.log10(values.min()), np.log10(values.max())
+    return 10 ** (lo - 0.25), 10 ** (hi + 0.25)
 
 
 def _plt():
@@ -38,14 +53,28 @@ def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
 def figure_xi_norm(results: dict, title: str):
     """|xi(t)| on a log scale for each controller (Fig. 1)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    fig, ax = plt.subplots(figsize=(6.4, 3.8), layout="constrained")
+    level = 1e-6
     for name, res in results.items():
-        ax.semilogy(res.time, np.maximum(res.xi_norm, 1e-300), label=name, **_STYLE.get(name, {}))
+        y = np.maximum(res.xi_norm, 1e-300)
+        below = np.flatnonzero(y < level)
+        label = name
+        if below.size:
+            # mark the first time each controller reaches 1e-6: the curves separate there even
+            # where they later share the sampling floor
+            t_hit = res.time[below[0]]
+            ax.plot(t_hit, y[below[0]], _MARKERS.get(name, "o"), color=_STYLE.get(name, {}).get("color"),
+                    ms=6, zorder=5)
+            label = f"{name} (|xi| < 1e-6 at {t_hit:.2f} s)"
+        ax.semilogy(res.time, y, label=label, **_STYLE.get(name, {}))
+    limits = _log_limits(*[r.xi_norm for r in results.values()])
+    if limits:
+        ax.set_ylim(*limits)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$|\xi|$")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     return fig
 
 
@@ -54,7 +83,7 @@ def figure_jump(res, window: float = 0.15):
     plt = _plt()
     t_jump = res.jumps[0].time if res.jumps else 0.0
     sel = (res.time >= max(0.0, t_jump - window)) & (res.time <= t_jump + window)
-    fig, axes = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True, layout="constrained")
     for i, ax_name in enumerate("xyz"):
         axes[0].plot(res.time[sel], res.theta_e[sel, i], label=rf"$\theta_{{e,{ax_name}}}$")
     axes[0].plot(res.time[sel], np.linalg.norm(res.theta_e[sel], axis=1), "k--", lw=1, label=r"$|\theta_e|$")
@@ -83,16 +112,26 @@ def figure_case2(per_mode: dict, seed_index: int = 0):
     """|xi(t)| in Case 2 for each delta_2 reading: one seed drawn, and the mean over seeds."""
     plt = _plt()
     modes = list(per_mode)
-    fig, axes = plt.subplots(1, len(modes), figsize=(6.0 * len(modes), 3.8), sharey=True, squeeze=False)
+    # each panel has its own y-range from its data: the two readings of delta_2 leave errors two
+    # decades apart, and a shared axis would squeeze one of them into a third of its height
+    fig, axes = plt.subplots(1, len(modes), figsize=(6.0 * len(modes), 3.8), squeeze=False, layout="constrained")
     for ax, mode in zip(axes[0], modes):
+        drawn = []
         for name, runs in per_mode[mode].items():
             xs = np.stack([r.xi_norm for r in runs])
-            style = _STYLE.get(name, {})
-            ax.semilogy(runs[seed_index].time, xs[seed_index], alpha=0.35, color=style.get("color"), lw=0.8)
-            ax.semilogy(runs[0].time, xs.mean(axis=0), label=f"{name} (mean of {len(runs)} seeds)", **style)
+            style = dict(_STYLE.get(name, {}))
+            style["lw"] = min(style.get("lw", 1.4), 1.8)
+            mean = xs.mean(axis=0)
+            ax.semilogy(runs[seed_index].time, xs[seed_index], alpha=0.3, color=style.get("color"), lw=0.7)
+            seeds = "1 seed" if len(runs) == 1 else f"mean of {len(runs)} seeds"
+            ax.semilogy(runs[0].time, mean, label=f"{name} ({seeds})", **style)
+            drawn += [xs[seed_index], mean]
+        limits = _log_limits(*drawn)
+        if limits:
+            ax.set_ylim(*limits)
         ax.set_title(rf"Case 2, $\delta_2$ as {mode}")
+        ax.set_ylabel(r"$|\xi|$")
         ax.set_xlabel("t [s]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    axes[0][0].set_ylabel(r"$|\xi|$")
     return fig

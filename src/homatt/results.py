@@ -195,7 +195,7 @@ class SimulationResult:
         import matplotlib.pyplot as plt
 
         if ax is None:
-            _, ax = plt.subplots(figsize=(6, 3.5))
+            _, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
         y = self.xi_norm if quantity == "xi_norm" else getattr(self, quantity)
         ax.semilogy(self.time, y, label=label or self.settings.get("controller"))
         ax.set_xlabel("t [s]")

@@ -270,5 +270,5 @@ def _write_figures(out: Path, case1, runs, seeds):
 
     save_figure(figure_xi_norm(case1, "Case 1: norm of the tracking error"), out, "fig1")
     save_figure(figure_jump(case1["u_hom"]), out, "fig2")
-    per_mode = {mode: {n: runs[f"case2_{mode}"][n] for n in ("u_hom", "u_1", "u_2")} for mode in MODES}
+    per_mode = {mode: {n: runs[f"case2_{mode}"][n] for n in ("u_hom", "u_1", "u_2", "u_fxt")} for mode in MODES}
     save_figure(figure_case2(per_mode), out, "fig3")
