@@ -5,11 +5,14 @@ API and the command line, each in a worker process with a timeout.  None may ret
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).parent))
 
 import boundary_probe  # noqa: E402
 
 
+@pytest.mark.slow
 def test_probe_finds_no_silent_result_no_obscure_error_and_no_hang():
     report = boundary_probe.probe(timeout=120.0)
     counts = report["counts"]

@@ -112,6 +112,7 @@ def test_divergence_status_time_and_trajectory(reference):
     assert b.summary.final_time[0] == pytest.approx(0.1)
 
 
+@pytest.mark.slow
 def test_jitted_and_python_torque_disturbances_agree(design, reference):
     """A user torque as a Python function (object mode) and as a numba function (compiled in)."""
     gain = 0.01 * np.diag([2.0, 2.0, 1.0])

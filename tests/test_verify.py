@@ -63,6 +63,7 @@ def test_replay_reproduces_a_sample(full_run):
     assert abs(res.first_time_below(1e-5) - df.loc[k, "converged_time"]) < 1.5e-3
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_bit_identically(full_run, tmp_path):
     out_full, _ = full_run
     out = tmp_path / "verify-killed"
@@ -152,6 +153,7 @@ def test_a_second_run_on_a_folder_in_use_is_refused(full_run, tmp_path):
     assert summary["chunks_reused"] == 12 and not (out / ".homatt.lock").exists()
 
 
+@pytest.mark.slow
 def test_concurrent_cli_runs_one_refused_with_one_line(tmp_path):
     out = tmp_path / "race"
     cmd = [sys.executable, "-m", "homatt.cli", "verify", "--samples", "2000", "--chunk-size", "250", "--workers", "1",
@@ -171,6 +173,7 @@ def test_concurrent_cli_runs_one_refused_with_one_line(tmp_path):
     assert "2000 samples" in out1
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_fails_within_its_timeout(tmp_path):
     from homatt.errors import SchedulerUnreachableError
 

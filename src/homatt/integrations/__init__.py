@@ -1,1 +1,2 @@
-"""Hosts for homatt's tracker outside its own simulator (``homatt.integrations.mujoco``)."""
+"""Hosts for homatt's tracker outside its own simulator: ``homatt.integrations.mujoco`` (MuJoCo
+stepping the rigid body) and ``homatt.integrations.control`` (python-control systems)."""
