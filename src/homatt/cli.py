@@ -153,16 +153,24 @@ def _cmd_verify(args) -> int:
     return 0
 
 
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, unless its help already says what the default is."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        return text if "default" in text else super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
     parser = argparse.ArgumentParser(
         prog="homatt", description="Generalized homogeneous rigid-body attitude control (Zhou, Polyakov, Zheng).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsFormatter,
     )
     parser.add_argument("--version", action="version", version=f"homatt {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    fmt = {"formatter_class": argparse.ArgumentDefaultsHelpFormatter}
+    fmt = {"formatter_class": _DefaultsFormatter}
 
     p = sub.add_parser("design", help="Theorem 3 / Corollary 2 design: G_d, P, eps bounds, rho, bounds", **fmt)
     p.add_argument("--mu", default="-1/3", help="homogeneity degree in [-1, 1); with --fixed-time, mu2 in [-1, 0)")
