@@ -23,18 +23,14 @@ is an embedded ``dask.distributed.LocalCluster`` with one single-threaded proces
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import math
-import os
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from ._checks import nonnegative_integer, number_in, positive_integer, positive_number
-from .progress import progress_bar
+from .chunked import default_folder, read_chunks, require, run_chunks
 
 __all__ = ["run_verification", "verify_chunk", "sample_initial_errors", "replay_sample", "VerificationSettings"]
 
@@ -42,15 +38,6 @@ TOLERANCE = 1e-5
 INCREASE_TOLERANCE = 1e-6
 SHELL_FRACTION = 0.1
 SHELL_WIDTH = 1e-3
-
-
-def _require(module: str):
-    try:
-        return __import__(module)
-    except ImportError as exc:
-        raise ImportError(
-            f"homatt verify needs {module}: pip install 'homatt[dask]' (dask[distributed], pandas, pyarrow)"
-        ) from exc
 
 
 def sample_initial_errors(rng: np.random.Generator, n: int, omega_max: float,
@@ -159,51 +146,6 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
     return cols
 
 
-def _chunk_path(out: Path, chunk: int) -> Path:
-    return out / "chunks" / f"chunk-{chunk:06d}.parquet"
-
-
-def _write_chunk(out: Path, settings: dict, chunk: int) -> str:
-    """Compute a chunk and write it with its checksum: the Parquet file through a temporary name
-    and a rename, its SHA-256 beside it first, so a killed run leaves either both or a chunk that
-    the next run recomputes."""
-    import pandas as pd
-
-    from .files import atomic_write_text, sha256_of
-
-    path = _chunk_path(out, chunk)
-    cols = verify_chunk(settings, chunk)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pd.DataFrame(cols).to_parquet(tmp, index=False)
-    atomic_write_text(path.with_suffix(".sha256"), sha256_of(tmp) + "\n")
-    os.replace(tmp, path)
-    return str(path)
-
-
-def _chunk_problem(out: Path, settings: dict, chunk: int):
-    """Why chunk ``chunk`` on disk cannot be used (None: it is complete and intact)."""
-    import pyarrow.parquet as pq
-
-    from .files import sha256_of
-
-    path = _chunk_path(out, chunk)
-    if not path.exists():
-        return "missing"
-    digest = path.with_suffix(".sha256")
-    if not digest.exists():
-        return "its checksum file is missing"
-    try:
-        if sha256_of(path) != digest.read_text().strip():
-            return "its checksum does not match (corrupt or truncated)"
-        rows = pq.ParquetFile(path).metadata.num_rows
-    except Exception as exc:  # pyarrow raises several kinds for a damaged file
-        return f"it cannot be read ({type(exc).__name__}: {exc})"
-    expected = min(settings["chunk_size"], settings["samples"] - chunk * settings["chunk_size"])
-    if rows != expected:
-        return f"it holds {rows} rows, expected {expected}"
-    return None
-
-
 def replay_sample(out_dir, sample: int):
     """Re-run one sample of a finished (or partial) run with full recording: a SimulationResult."""
     from .simulate import simulate
@@ -222,21 +164,7 @@ def replay_sample(out_dir, sample: int):
 def default_out(settings: dict) -> str:
     """The default output folder of a run: named by its controller, size and a short hash of all
     its arguments, so runs with other arguments never meet in one folder."""
-    key = json.dumps(settings, sort_keys=True).encode()
-    return f"verify-{settings['controller']}-{settings['samples']}-{hashlib.sha256(key).hexdigest()[:8]}"
-
-
-def _connect(scheduler: str, timeout: float):
-    distributed = _require("distributed")
-    from .errors import SchedulerUnreachableError
-
-    try:
-        return distributed.Client(scheduler, timeout=timeout)
-    except (OSError, TimeoutError) as exc:
-        raise SchedulerUnreachableError(
-            f"no Dask scheduler answered at {scheduler} within {timeout:g} s ({type(exc).__name__}); "
-            "check the address, or leave --scheduler out to start a local cluster"
-        ) from None
+    return default_folder(f"verify-{settings['controller']}-{settings['samples']}", settings)
 
 
 def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", workers: int | None = None,
@@ -268,10 +196,9 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
     if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
         raise ValueError(f"scheduler must be an address such as tcp://host:8786, got {scheduler!r}")
     _setup(controller)  # validates the name
-    _require("pandas")
-    _require("pyarrow")
-    distributed = _require("distributed")
-    from .files import RunLock, atomic_write_text, output_dir, read_json
+    for module in ("pandas", "pyarrow", "distributed"):
+        require(module, "verify")
+    from .files import output_dir
 
     settings = VerificationSettings(
         samples=samples, controller=controller, chunk_size=chunk_size, seed=int(seed), omega_max=float(omega_max),
@@ -279,71 +206,18 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
         increase_tolerance=float(increase_tolerance), shell_fraction=shell_fraction, dt=1e-3, control_period=1e-3,
     )
     out = output_dir(default_out(settings) if out is None else out, "verification folder")
-    with RunLock(out):
-        settings_path = out / "settings.json"
-        if settings_path.exists():
-            previous = read_json(settings_path, "verification settings")
-            if previous != dict(settings):
-                if not overwrite:
-                    changed = sorted(k for k in set(previous) | set(settings) if previous.get(k) != settings.get(k))
-                    raise ValueError(
-                        f"{out} holds a verification with other arguments (differing: {', '.join(changed)}); "
-                        "give another --out, or --overwrite to replace it"
-                    )
-                for old in (out / "chunks").glob("chunk-*"):
-                    old.unlink()
-        atomic_write_text(settings_path, json.dumps(settings, indent=2))
-        (out / "chunks").mkdir(exist_ok=True)
-        for stale in (out / "chunks").glob(".*.tmp-*"):  # a killed run's half-written chunk
-            stale.unlink()
-        n_chunks = (samples + chunk_size - 1) // chunk_size
-        todo, recomputed = [], []
-        for c in range(n_chunks):
-            problem = _chunk_problem(out, settings, c)
-            if problem is not None:
-                if problem != "missing":
-                    recomputed.append({"chunk": c, "problem": problem})
-                    if progress:
-                        print(f"homatt verify: chunk {c} of {out} is unusable ({problem}); recomputing it",
-                              file=sys.stderr)
-                todo.append(c)
-        resumed = n_chunks - len(todo)
-        if progress and resumed:
-            print(f"homatt verify: resuming {out}: {resumed} of {n_chunks} chunks already done", file=sys.stderr)
-        bar = progress_bar(n_chunks, "homatt verify", "chunks", enabled=progress, initial=resumed)
-        t0 = time.perf_counter()
-        try:
-            if todo:
-                if scheduler:
-                    client, cluster = _connect(scheduler, scheduler_timeout), None
-                else:
-                    n = workers or os.cpu_count() or 1
-                    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                       dashboard_address=None, silence_logs=40)
-                    client = distributed.Client(cluster)
-                try:
-                    futures = [client.submit(_write_chunk, out, dict(settings), c, key=f"homatt-verify-{seed}-{c}",
-                                             pure=False) for c in todo]
-                    for fut in distributed.as_completed(futures):
-                        fut.result()
-                        bar.update(1)
-                finally:
-                    client.close()
-                    if cluster is not None:
-                        cluster.close()
-        finally:
-            bar.close()
-        wall = time.perf_counter() - t0
-        return _summarise(out, settings, n_chunks, wall, resumed, recomputed)
+    n_chunks = (samples + chunk_size - 1) // chunk_size
+    run = run_chunks("verify", out, dict(settings), n_chunks,
+                     lambda c: min(chunk_size, samples - c * chunk_size), verify_chunk, what="verification",
+                     workers=workers, scheduler=scheduler, scheduler_timeout=scheduler_timeout, progress=progress,
+                     overwrite=overwrite)
+    return _summarise(out, settings, n_chunks, run["wall_time_s"], run["chunks_reused"], run["chunks_recomputed"])
 
 
 def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: int, recomputed: list) -> dict:
-    import pandas as pd
-
     from .files import atomic_write_text, strict_json
 
-    df = pd.concat([pd.read_parquet(out / "chunks" / f"chunk-{c:06d}.parquet") for c in range(n_chunks)],
-                   ignore_index=True)
+    df = read_chunks(out, n_chunks)
     bad = df[~(df["ok_time"] & df["ok_norm"])]
     bad.to_csv(out / "violations.csv", index=False)
     finite = df["ratio"][np.isfinite(df["ratio"])]
