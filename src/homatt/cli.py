@@ -153,6 +153,29 @@ def _cmd_verify(args) -> int:
     return 0
 
 
+def _cmd_robustness(args) -> int:
+    from .chunked import default_folder
+    from .robustness import robustness_settings, run_robustness
+
+    degrees = None if args.degrees is None else [d.strip() for d in args.degrees.split(",") if d.strip()]
+    summary = run_robustness(
+        out=args.out, quick=args.quick, seeds=args.seeds, points=args.points, t_final=args.t_final,
+        window_start=args.window_start, degrees=degrees, workers=args.workers, scheduler=args.scheduler,
+        scheduler_timeout=args.scheduler_timeout, chunk_size=args.chunk_size, progress=not args.quiet,
+        overwrite=args.overwrite,
+    )
+    out = args.out or default_folder("robustness", robustness_settings(
+        args.quick, args.seeds, args.points, args.t_final, args.window_start, degrees, args.chunk_size))
+    print(f"homatt robustness: {summary['closed_loops']} closed loops in {summary['wall_time_s']:.1f} s "
+          f"({summary['diverged']} diverged) -> {out}")
+    for r in summary["slopes"]:
+        if r["quantity"] == "xi" and r["kind"] in ("torque_random", "noise"):
+            fitted = f"{r['slope']:.3f} +- {r['ci95']:.3f}" if r["slope"] == r["slope"] else "too few points"
+            print(f"  {r['controller']:>15} {r['kind']:<16} slope {fitted} (predicted {r['predicted']:.3f})")
+    print(f"  all slopes: {out}/summary.md, {out}/slopes.csv; figure {out}/robustness.png")
+    return 0
+
+
 class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Shows each option's default, unless its help already says what the default is."""
 
@@ -193,6 +216,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller: zero-order hold each 1 ms, or evaluated at every RK4 stage")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("robustness", help="steady error vs perturbation size per controller, slopes vs "
+                       "homogeneity's prediction (Dask)", **fmt)
+    p.add_argument("--out", default=None,
+                   help="output folder (default: robustness-HASH of the arguments); a folder with the same "
+                        "arguments is resumed, one with other arguments refused")
+    p.add_argument("--overwrite", action="store_true", help="replace a sweep with other arguments in --out")
+    p.add_argument("--quick", action="store_true",
+                   help="a small sweep (13 amplitudes over 3 decades, 2 seeds, 8 s runs): for CI and a first look")
+    p.add_argument("--seeds", type=int, default=None, help="seeds for the random kinds (default 8; 2 with --quick)")
+    p.add_argument("--points", type=int, default=None, help="amplitudes per kind (default 25; 13 with --quick)")
+    p.add_argument("--t-final", type=float, default=None, help="run length [s] (default 10; 8 with --quick)")
+    p.add_argument("--window-start", type=float, default=None,
+                   help="steady error measured from this time [s] (default 6; 5 with --quick)")
+    p.add_argument("--degrees", default=None, help="u_hom degrees, e.g. '-1/2,-1/3,-1/5,0' (the default)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--scheduler-timeout", type=float, default=10.0, help="seconds to wait for --scheduler")
+    p.add_argument("--chunk-size", type=int, default=96, help="closed loops per task and Parquet file")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_robustness)
 
     p = sub.add_parser("verify", help="check Theorem 3 / Corollary 2 on many initial errors (Dask)", **fmt)
     p.add_argument("--samples", type=int, default=10000, help="initial errors to simulate")
