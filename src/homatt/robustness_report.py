@@ -194,4 +194,16 @@ def summary_markdown(df, slopes, summary) -> str:
             p = case2_position(df, name, mode)
             lines.append(f"| {name} | {mode} | {_g(p['noise_alone'])} | {_g(p['delta2_alone'])} | {_g(p['case2'])} |")
     lines.append("")
+    for mode in ("acceleration", "torque"):
+        parts = []
+        for name in s["controllers"]:
+            p = case2_position(df, name, mode)
+            if not (np.isfinite(p["noise_alone"]) and np.isfinite(p["delta2_alone"])):
+                continue
+            which = "the noise" if p["noise_alone"] >= p["delta2_alone"] else "delta_2"
+            parts.append(f"{name}: {which}")
+        if parts:
+            lines.append(f"- Case 2 with delta_2 read as {mode}: the larger share of the steady error comes from "
+                         + "; ".join(parts) + ".")
+    lines.append("")
     return "\n".join(lines)
