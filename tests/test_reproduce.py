@@ -42,3 +42,19 @@ def test_summary_content(outdir):
 def test_reproduce_rejects_bad_arguments(capsys):
     assert main(["reproduce", "--seeds", "0", "--quiet"]) == 2
     assert "seeds" in capsys.readouterr().err
+
+
+def test_saturation_block(outdir):
+    s = json.loads((outdir / "summary.json").read_text())["saturation"]
+    assert s["bound"] == 0.5
+    peak = s["max_abs_torque"]["case1"]
+    # u_hom, u_1 and u_2 respect the paper's bound; u_fxt's outer degree does not
+    for n in ("u_hom", "u_1", "u_2"):
+        assert max(peak[n]) < 0.5 and not s["exceeds_bound"]["case1"][n]
+    assert max(peak["u_fxt"]) > 0.5 and s["exceeds_bound"]["case1"]["u_fxt"]
+    # where the bound never acts, the saturated rerun is the same run
+    e = json.loads((outdir / "summary.json").read_text())["energy"]["case1"]
+    assert abs(s["energy_saturated"]["case1"]["u_hom"] - e["u_hom"]) < 1e-12
+    assert s["finite_time_survives"]["u_fxt"] and s["finite_time_survives"]["u_hom"]
+    table = (outdir / "table1.md").read_text()
+    assert "Torque: the paper's bound" in table and "u_fxt in Case 1" in table

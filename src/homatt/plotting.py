@@ -44,7 +44,8 @@ def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
     paths = []
     for ext in ("png", "pdf"):
         p = Path(out_dir) / f"{stem}.{ext}"
-        fig.savefig(p, dpi=150, bbox_inches="tight")
+        # every figure uses constrained layout, which already keeps labels inside the canvas
+        fig.savefig(p, dpi=150)
         paths.append(p)
     _plt().close(fig)
     return paths

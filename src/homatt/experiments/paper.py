@@ -13,7 +13,6 @@ PDF), ``claims.md`` (the paper's qualitative claims, each checked with a measure
 from __future__ import annotations
 
 import csv
-import json
 import math
 import numbers
 import sys
@@ -35,6 +34,8 @@ __all__ = ["reproduce", "paper_controllers", "CONTROLLERS", "MODES"]
 CONTROLLERS = ("u_hom", "u_1", "u_2", "u_fxt")
 MODES = ("acceleration", "torque")
 ENERGY_HORIZON = 4.0
+#: the paper chooses its gains so that every torque component stays in [-0.5, 0.5] N m
+TORQUE_BOUND = 0.5
 
 
 def paper_controllers(jacobian: str = "inv_transpose") -> dict:
@@ -84,14 +85,21 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
                 perts.append(RatePerturbation(mode=mode))
                 seed_list.append(s)
     N = len(layout)
-    batch = simulate_batch(
-        controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)),
-        t_final, dt=1e-3, control_period=1e-3, sampling=sampling, noise=noises, perturbation=perts,
-        seeds=seed_list, norm=design.norm, progress=progress,
-    )
-    runs: dict = {}
-    for (name, case, seed), res in zip(layout, batch.trajectories):
-        runs.setdefault(case, {}).setdefault(name, []).append(res)
+
+    def run_all(limit):
+        batch = simulate_batch(
+            controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)),
+            t_final, dt=1e-3, control_period=1e-3, sampling=sampling, noise=noises, perturbation=perts,
+            seeds=seed_list, norm=design.norm, progress=progress, torque_limit=limit,
+        )
+        grouped: dict = {}
+        for (name, case, seed), res in zip(layout, batch.trajectories):
+            grouped.setdefault(case, {}).setdefault(name, []).append(res)
+        return batch, grouped
+
+    batch, runs = run_all(None)
+    # Table 1 again with the paper's torque bound enforced (per-axis saturation at 0.5 N m)
+    _, saturated_runs = run_all(TORQUE_BOUND)
     case1 = {name: runs["case1"][name][0] for name in CONTROLLERS}
 
     # ---- energies (Table 1)
@@ -143,6 +151,8 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
               f"Case 2 (delta_2 as {mode}): u_hom needs the least energy of u_hom, u_1, u_2",
               en["u_hom"] < min(en["u_1"], en["u_2"]), {n: en[n] for n in ("u_hom", "u_1", "u_2")})
 
+    saturation = _saturation(runs, saturated_runs, t_final)
+
     wall = time.perf_counter() - wall0
     settings = {
         "integrator": batch.settings["integrator"],
@@ -177,11 +187,12 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
         "jump_details_case1": {n: [j.as_dict() for j in case1[n].jumps] for n in CONTROLLERS},
         "time_below": {f"{thr:g}": t_below[thr] for thr in t_below},
         "case2_mean_xi_6_to_end": accuracy,
+        "saturation": saturation,
         "claims": claims,
         "settings": settings,
         "runtime_s": wall,
     }
-    _write_table(out, energy, energy_std, rho, settling, seeds)
+    _write_table(out, energy, energy_std, rho, settling, seeds, saturation)
     _write_claims(out, claims)
     _write_figures(out, case1, runs, seeds)
     summary["runtime_s"] = time.perf_counter() - wall0
@@ -200,7 +211,31 @@ def _of_seeds(seeds: int) -> str:
     return "one seed" if seeds == 1 else f"mean of {seeds} seeds"
 
 
-def _write_table(out: Path, energy, energy_std, rho, settling, seeds):
+def _max_abs_torque(results) -> list:
+    """Largest |M_i| per axis over time and over the runs given (N m)."""
+    return np.max([np.abs(r.torque).max(axis=0) for r in results], axis=0).tolist()
+
+
+def _saturation(runs, saturated_runs, t_final) -> dict:
+    """max |M_i| per controller and case (unsaturated), and the saturated rerun's energy, times to
+    1e-3 and 1e-6 (Case 1) and Case 2 accuracy."""
+    cases = ("case1",) + tuple(f"case2_{m}" for m in MODES)
+    peak = {case: {n: _max_abs_torque(runs[case][n]) for n in CONTROLLERS} for case in cases}
+    exceeds = {case: {n: max(peak[case][n]) > TORQUE_BOUND for n in CONTROLLERS} for case in cases}
+    sat_energy = {case: {n: float(np.mean([r.control_energy(ENERGY_HORIZON) for r in saturated_runs[case][n]]))
+                         for n in CONTROLLERS} for case in cases}
+    sat1 = {n: saturated_runs["case1"][n][0] for n in CONTROLLERS}
+    below = {f"{thr:g}": {n: sat1[n].first_time_below(thr) for n in CONTROLLERS} for thr in (1e-3, 1e-6)}
+    floor = {n: float(np.min(sat1[n].xi_norm[sat1[n].time >= t_final - 4.0])) for n in CONTROLLERS}
+    accuracy = {m: {n: float(np.mean([_mean_over(r, 6.0, t_final) for r in saturated_runs[f"case2_{m}"][n]]))
+                    for n in CONTROLLERS} for m in MODES}
+    return {"bound": TORQUE_BOUND, "max_abs_torque": peak, "exceeds_bound": exceeds, "energy_saturated": sat_energy,
+            "time_below_saturated": below, "min_xi_last_4s_saturated": floor,
+            "case2_mean_xi_6_to_end_saturated": accuracy,
+            "finite_time_survives": {n: math.isfinite(below["1e-06"][n]) for n in CONTROLLERS}}
+
+
+def _write_table(out: Path, energy, energy_std, rho, settling, seeds, saturation=None):
     P = C.PRINTED_ENERGY
     rows = []
     for case, paper_case, label in (
@@ -240,7 +275,39 @@ def _write_table(out: Path, energy, energy_std, rho, settling, seeds):
         "u_fxt is homatt's extra column (Corollary 2, mu1 = 1/3, mu2 = -1/3); ± is the sample",
         "standard deviation over seeds.",
     ]
+    if saturation is not None:
+        lines += _saturation_lines(saturation, seeds)
     (out / "table1.md").write_text("\n".join(lines) + "\n")
+
+
+def _saturation_lines(sat: dict, seeds: int) -> list:
+    b = sat["bound"]
+    labels = {"case1": "Case 1", "case2_acceleration": "Case 2, acceleration", "case2_torque": "Case 2, torque"}
+    lines = ["", f"## Torque: the paper's bound |M_i| <= {b:g} N m", "",
+             f"Largest |M_i| over the run (N m; Case 2: over all {seeds} seeds), without saturation:", "",
+             "| controller | " + " | ".join(labels.values()) + " |", "| --- | --- | --- | --- |"]
+    for n in CONTROLLERS:
+        cells = [f"{max(sat['max_abs_torque'][c][n]):.3f}" + (" (exceeds)" if sat["exceeds_bound"][c][n] else "")
+                 for c in labels]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    over = [f"{n} in {labels[c]} ({max(sat['max_abs_torque'][c][n]):.3f} N m)"
+            for c in labels for n in CONTROLLERS if sat["exceeds_bound"][c][n]]
+    lines += ["", ("Exceeding the paper's bound: " + "; ".join(over) + ".") if over
+              else "Every controller stays within the paper's bound in every case."]
+    lines += ["", f"Table 1 rerun with per-axis saturation at {b:g} N m (`torque_limit={b:g}`):", "",
+              "| controller | E Case 1 | E Case 2 acc. | E Case 2 torque | Case 1 time to 1e-3 | time to 1e-6 | "
+              "finite-time convergence | Case 2 acc. mean abs(xi) [6 s, end] |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for n in CONTROLLERS:
+        e = sat["energy_saturated"]
+        t3, t6 = sat["time_below_saturated"]["0.001"][n], sat["time_below_saturated"]["1e-06"][n]
+        survives = "kept" if sat["finite_time_survives"][n] else "lost"
+        if n == "u_2":
+            survives = "n/a (linear)"
+        lines.append(f"| {n} | {e['case1'][n]:.4f} | {e['case2_acceleration'][n]:.4f} | {e['case2_torque'][n]:.4f} | "
+                     f"{_fmt(t3)} s | {_fmt(t6)}{' s' if math.isfinite(t6) else ''} | {survives} | "
+                     f"{sat['case2_mean_xi_6_to_end_saturated']['acceleration'][n]:.4g} |")
+    return lines
 
 
 def _fmt(v) -> str:
