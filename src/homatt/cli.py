@@ -153,6 +153,20 @@ def _cmd_verify(args) -> int:
     return 0
 
 
+def _cmd_simulate(args) -> int:
+    from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
+
+    if args.template:
+        print(TEMPLATE, end="")
+        return 0
+    if args.scenario is None:
+        raise ValueError("give a scenario file (homatt simulate SCENARIO.toml), or --template to print one")
+    summary = run_scenario(args.scenario, out=args.out, progress=not args.quiet)
+    for line in scenario_summary_lines(summary, args.out):
+        print(line)
+    return 0
+
+
 def _cmd_robustness(args) -> int:
     from .chunked import default_folder
     from .robustness import robustness_settings, run_robustness
@@ -216,6 +230,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller: zero-order hold each 1 ms, or evaluated at every RK4 stage")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("simulate", help="run one's own closed loop from a TOML scenario", **fmt)
+    p.add_argument("scenario", nargs="?", default=None, help="scenario file (.toml); see --template")
+    p.add_argument("--template", action="store_true", help="print a commented scenario and exit")
+    p.add_argument("--out", default="scenario-out", help="output folder (created; files in it are replaced)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("robustness", help="steady error vs perturbation size per controller, slopes vs "
                        "homogeneity's prediction (Dask)", **fmt)

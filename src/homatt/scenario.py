@@ -1,0 +1,421 @@
+"""``homatt simulate SCENARIO.toml``: one's own closed loop without writing Python.
+
+A scenario is a TOML file (:data:`TEMPLATE`, printed by ``homatt simulate --template``): the
+plant's inertia, the initial attitude (rotation vector, quaternion w-x-y-z or matrix) and body
+rate, the reference (a constant attitude, or ``omega_d(t)`` as a polynomial in t from an initial
+attitude), the controller (u_hom / u_fxt designed from mu, K1, k2, epsilon; u_1; u_2),
+measurement noise, the paper's ``delta_2`` perturbation, torque disturbances, saturation,
+sampling, ``t_final`` and seeds.  :func:`load_scenario` checks every key and value and names the
+offending key in its error; :func:`run_scenario` runs one closed loop per seed and writes, per
+seed, the result (``.npz``, and ``.csv``, plus ``.parquet`` when pyarrow is installed), a figure
+(|xi| on a log scale, theta_e, omega_e, the torque with its limits) and a summary (energy, time to
+1e-3 and 1e-6, jumps, max |M_i|, the Theorem 3 / Corollary 2 bound) as ``summary.json``.
+Conventions as everywhere in homatt: R maps body to inertial frame, omega in the body frame, SI.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["TEMPLATE", "load_scenario", "run_scenario", "ScenarioError", "scenario_summary_lines"]
+
+TEMPLATE = """\
+# homatt scenario: `homatt simulate THIS.toml --out DIR`.  SI units; R maps body to inertial
+# frame, omega is the body rate.  Every key is optional unless marked; defaults are shown.
+
+t_final = 10.0            # simulated time [s] (required)
+dt = 0.001                # integrator step [s] (RKMK4)
+control_period = 0.001    # controller period [s], a whole multiple of dt
+sampling = "zoh"          # "zoh" (held each period) or "stage" (every RK stage)
+seeds = [0]               # one run per seed (noise and random torque streams)
+torque_limit = 0.5        # per-axis saturation |M_i| <= limit [N m]; remove for none
+
+[plant]
+inertia = [0.01, 0.0082, 0.0148]     # principal moments [kg m^2], or a full 3x3 matrix
+
+[initial]
+rotation_vector = [0.0, 0.0, 0.0]    # or: quaternion = [w, x, y, z]   or: matrix = [[...], [...], [...]]
+omega = [0.0, -1.0, 0.0]             # body rate [rad/s]
+
+[reference]
+type = "polynomial_rate"             # "constant" (R_d fixed, omega_d = 0) or "polynomial_rate"
+rotation_vector = [-0.3141592653589793, 2.9845130209103035, 0.0]   # R_d(0) (or quaternion / matrix)
+omega_coefficients = [[0.0, 3.0, 0.0], [-0.2, -0.2, 1.0]]         # omega_d(t) = c0 + c1 t + c2 t^2 ...
+
+[controller]
+type = "u_hom"                       # "u_hom", "u_fxt" (Corollary 2), "u_1" (Shi et al.), "u_2" (PD)
+mu = "-1/3"                          # u_hom: degree in [-1, 1); u_fxt: mu2 in [-1, 0)
+K1 = 12.0                            # a number, 3 numbers (diagonal) or a 3x3 matrix
+k2 = 6.0
+epsilon = 0.05                       # remove to let homatt choose the one maximising rho
+# mu1 = "1/3"                        # u_fxt: outer degree in (0, 1) (default -mu2)
+# kp = 12.0, kd = 6.0, alpha = 0.5   # u_1 / u_2 gains (u_2: kp, kd)
+
+[noise]                              # uniform measurement noise, redrawn every control period
+attitude = 0.0                       # amplitude of each component of the attitude noise [rad]
+rate = 0.0                           # amplitude of each component of the rate noise [rad/s]
+
+[perturbation]                       # the paper's delta_2 = [0; G omega]
+factor = 0.0                         # G = factor * 0.01 diag(2, 2, 1)
+mode = "acceleration"                # "acceleration" or "torque" (docs/interpretation.md item 10)
+
+[disturbance]
+constant_torque = [0.0, 0.0, 0.0]    # body torque [N m]
+random_torque = 0.0                  # norm of a body torque redrawn every control period [N m]
+"""
+
+_SCHEMA = {
+    "": {"t_final", "dt", "control_period", "sampling", "seeds", "torque_limit", "plant", "initial", "reference",
+         "controller", "noise", "perturbation", "disturbance"},
+    "plant": {"inertia"},
+    "initial": {"rotation_vector", "quaternion", "matrix", "omega"},
+    "reference": {"type", "rotation_vector", "quaternion", "matrix", "omega_coefficients"},
+    "controller": {"type", "mu", "mu1", "K1", "k2", "epsilon", "kp", "kd", "alpha"},
+    "noise": {"attitude", "rate"},
+    "perturbation": {"factor", "mode"},
+    "disturbance": {"constant_torque", "random_torque"},
+}
+_CONTROLLER_KEYS = {"u_hom": {"mu", "K1", "k2", "epsilon"}, "u_fxt": {"mu", "mu1", "K1", "k2", "epsilon"},
+                    "u_1": {"kp", "kd", "alpha"}, "u_2": {"kp", "kd"}}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message names the key."""
+
+
+def _number(value, key: str) -> float:
+    if isinstance(value, bool):
+        raise ScenarioError(f"scenario key {key}: expected a number, got {value!r}")
+    if isinstance(value, str):
+        try:
+            value = float(Fraction(value.strip()))
+        except (ValueError, ZeroDivisionError):
+            raise ScenarioError(f"scenario key {key}: expected a number (or a fraction such as \"-1/3\"), "
+                                f"got {value!r}") from None
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScenarioError(f"scenario key {key}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _array(value, key: str, shapes: tuple) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"scenario key {key}: expected numbers, got {value!r}") from None
+    if arr.shape not in shapes:
+        raise ScenarioError(f"scenario key {key}: expected shape {' or '.join(map(str, shapes))}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ScenarioError(f"scenario key {key}: contains NaN or inf")
+    return arr
+
+
+def _attitude(section: dict, where: str) -> np.ndarray:
+    from .so3 import exp, quaternion_to_matrix, validate_rotation
+
+    given = [k for k in ("rotation_vector", "quaternion", "matrix") if k in section]
+    if len(given) > 1:
+        raise ScenarioError(f"scenario section [{where}]: give one of rotation_vector, quaternion, matrix, "
+                            f"not {', '.join(given)}")
+    if not given or given[0] == "rotation_vector":
+        return exp(_array(section.get("rotation_vector", [0.0, 0.0, 0.0]), f"{where}.rotation_vector", ((3,),)))
+    if given[0] == "quaternion":
+        q = _array(section["quaternion"], f"{where}.quaternion", ((4,),))
+        n = np.linalg.norm(q)
+        if abs(n - 1.0) > 1e-6:
+            raise ScenarioError(f"scenario key {where}.quaternion: must have norm 1 (w, x, y, z), got norm {n:.6g}")
+        return quaternion_to_matrix(q / n, scalar_first=True)
+    try:
+        return validate_rotation(_array(section["matrix"], f"{where}.matrix", ((3, 3),)), f"{where}.matrix")
+    except ValueError as exc:
+        raise ScenarioError(f"scenario key {where}.matrix: {exc}") from None
+
+
+def _check_keys(data: dict, section: str = ""):
+    for key, value in data.items():
+        name = f"{section}.{key}" if section else key
+        if key not in _SCHEMA[section]:
+            allowed = ", ".join(sorted(_SCHEMA[section]))
+            raise ScenarioError(f"scenario: unknown key {name!r} (allowed{' in [' + section + ']' if section else ''}: "
+                                f"{allowed})")
+        if not section and key in _SCHEMA and key != "":
+            if not isinstance(value, dict):
+                raise ScenarioError(f"scenario key {key}: must be a [{key}] table")
+            _check_keys(value, key)
+
+
+def load_scenario(source) -> dict:
+    """Parse and check a scenario (a path, or TOML text); returns the objects :func:`run_scenario`
+    runs: ``controller, inertia, reference, R0, omega0, t_final, options, seeds, description``."""
+    from .controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
+    from .design import design_attitude, design_fixed_time
+    from .disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation
+    from .plant import validate_inertia
+    from .trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
+
+    if isinstance(source, (str, Path)) and Path(source).suffix == ".toml":
+        path = Path(source)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ScenarioError(f"cannot read scenario {path}: {exc.strerror or exc}") from None
+    else:
+        text = str(source)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario is not valid TOML: {exc}") from None
+    _check_keys(data)
+    if "t_final" not in data:
+        raise ScenarioError("scenario key t_final: required (simulated time in s)")
+    t_final = _number(data["t_final"], "t_final")
+    dt = _number(data.get("dt", 1e-3), "dt")
+    period = _number(data.get("control_period", dt), "control_period")
+    for key, v in (("t_final", t_final), ("dt", dt), ("control_period", period)):
+        if v <= 0:
+            raise ScenarioError(f"scenario key {key}: must be > 0, got {v:g}")
+    sampling = data.get("sampling", "zoh")
+    if sampling not in ("zoh", "stage"):
+        raise ScenarioError(f"scenario key sampling: 'zoh' or 'stage', got {sampling!r}")
+    seeds = data.get("seeds", [0])
+    if isinstance(seeds, int) and not isinstance(seeds, bool):
+        seeds = [seeds]
+    if (not isinstance(seeds, list) or not seeds
+            or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)):
+        raise ScenarioError(f"scenario key seeds: a list of integers >= 0, got {seeds!r}")
+    limit = data.get("torque_limit")
+    if limit is not None:
+        limit = _array(limit, "torque_limit", ((), (3,)))
+        if not (limit > 0).all():
+            raise ScenarioError(f"scenario key torque_limit: must be > 0, got {limit.tolist()}")
+
+    plant = data.get("plant", {})
+    inertia = _array(plant.get("inertia", [0.01, 0.0082, 0.0148]), "plant.inertia", ((3,), (3, 3)))
+    if inertia.shape == (3,):
+        inertia = np.diag(inertia)
+    try:
+        inertia = validate_inertia(inertia, "plant.inertia")
+    except ValueError as exc:
+        raise ScenarioError(f"scenario key plant.inertia: {exc}") from None
+
+    initial = data.get("initial", {})
+    R0 = _attitude(initial, "initial")
+    omega0 = _array(initial.get("omega", [0.0, 0.0, 0.0]), "initial.omega", ((3,),))
+
+    ref = data.get("reference", {})
+    kind = ref.get("type", "constant")
+    Rd0 = _attitude(ref, "reference")
+    if kind == "constant":
+        if "omega_coefficients" in ref:
+            raise ScenarioError("scenario key reference.omega_coefficients: only for type = \"polynomial_rate\"")
+        reference = ConstantAttitude(Rd0)
+    elif kind == "polynomial_rate":
+        coeffs = ref.get("omega_coefficients")
+        if coeffs is None:
+            raise ScenarioError("scenario key reference.omega_coefficients: required for type = \"polynomial_rate\"")
+        try:
+            c = np.array(coeffs, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"scenario key reference.omega_coefficients: expected rows of 3 numbers, "
+                                f"got {coeffs!r}") from None
+        if c.ndim != 2 or c.shape[1] != 3 or not np.isfinite(c).all():
+            raise ScenarioError(f"scenario key reference.omega_coefficients: expected finite rows of 3 numbers "
+                                f"(c0, c1, ...), got shape {c.shape}")
+        reference = IntegratedReference(PolynomialRate(c), None, Rd0, t_final + 1.0)
+    else:
+        raise ScenarioError(f"scenario key reference.type: 'constant' or 'polynomial_rate', got {kind!r}")
+
+    ctl = data.get("controller", {})
+    ctype = ctl.get("type", "u_hom")
+    if ctype not in _CONTROLLER_KEYS:
+        raise ScenarioError(f"scenario key controller.type: one of {', '.join(_CONTROLLER_KEYS)}, got {ctype!r}")
+    extra = set(ctl) - _CONTROLLER_KEYS[ctype] - {"type"}
+    if extra:
+        raise ScenarioError(f"scenario key controller.{sorted(extra)[0]}: not a parameter of {ctype} "
+                            f"(allowed: {', '.join(sorted(_CONTROLLER_KEYS[ctype]))})")
+
+    def gain(key, default):
+        v = ctl.get(key, default)
+        return _number(v, f"controller.{key}") if not isinstance(v, list) else _array(v, f"controller.{key}",
+                                                                                       ((3,), (3, 3)))
+
+    try:
+        if ctype == "u_hom":
+            eps = ctl.get("epsilon")
+            design = design_attitude(_number(ctl.get("mu", "-1/3"), "controller.mu"), gain("K1", 12.0),
+                                     gain("k2", 6.0), None if eps is None else _number(eps, "controller.epsilon"))
+            controller = HomogeneousController(design)
+        elif ctype == "u_fxt":
+            eps = ctl.get("epsilon")
+            mu1 = ctl.get("mu1")
+            design = design_fixed_time(None if mu1 is None else _number(mu1, "controller.mu1"),
+                                       _number(ctl.get("mu", "-1/3"), "controller.mu"), gain("K1", 12.0),
+                                       gain("k2", 6.0), None if eps is None else _number(eps, "controller.epsilon"))
+            controller = FixedTimeController(design)
+        elif ctype == "u_1":
+            design = None
+            controller = ShiFiniteTime(gain("kp", 12.0), gain("kd", 6.0), _number(ctl.get("alpha", 0.5),
+                                                                                 "controller.alpha"))
+        else:
+            design = None
+            controller = LinearPD(gain("kp", 12.0), gain("kd", 6.0))
+    except ScenarioError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f"scenario section [controller]: {exc}") from None
+
+    noise_t = data.get("noise", {})
+    na, nr = (_number(noise_t.get(k, 0.0), f"noise.{k}") for k in ("attitude", "rate"))
+    if na < 0 or nr < 0:
+        raise ScenarioError("scenario keys noise.attitude / noise.rate: amplitudes must be >= 0")
+    noise = MeasurementNoise(na, nr) if (na > 0 or nr > 0) else None
+    parts = []
+    pert = data.get("perturbation", {})
+    factor = _number(pert.get("factor", 0.0), "perturbation.factor")
+    mode = pert.get("mode", "acceleration")
+    if mode not in ("acceleration", "torque"):
+        raise ScenarioError(f"scenario key perturbation.mode: 'acceleration' or 'torque', got {mode!r}")
+    if factor != 0.0:
+        parts.append(RatePerturbation(factor * 0.01 * np.diag([2.0, 2.0, 1.0]), mode=mode))
+    dist = data.get("disturbance", {})
+    ct = _array(dist.get("constant_torque", [0.0, 0.0, 0.0]), "disturbance.constant_torque", ((3,),))
+    if np.any(ct != 0.0):
+        parts.append(ConstantTorque(ct))
+    rt = _number(dist.get("random_torque", 0.0), "disturbance.random_torque")
+    if rt < 0:
+        raise ScenarioError(f"scenario key disturbance.random_torque: must be >= 0, got {rt:g}")
+    if rt > 0:
+        parts.append(RandomTorque(rt))
+    options = {"dt": dt, "control_period": period, "sampling": sampling,
+               "torque_limit": None if limit is None else limit.tolist(), "noise": noise,
+               "perturbation": tuple(parts) if parts else None}
+    return {"controller": controller, "design": design, "inertia": inertia, "reference": reference, "R0": R0,
+            "omega0": omega0, "t_final": t_final, "options": options, "seeds": seeds, "data": data}
+
+
+def _bound(scn: dict, xi0) -> float | None:
+    design = scn["design"]
+    if design is None:
+        return None
+    if hasattr(design, "fixed_time_bound"):
+        return float(design.fixed_time_bound)
+    try:
+        return float(design.settling_time_bound(xi0))
+    except (ValueError, TypeError):
+        return None
+
+
+def _figure(res, limit, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 1, figsize=(7.0, 9.0), sharex=True, layout="constrained")
+    axes[0].semilogy(res.time, np.maximum(res.xi_norm, 1e-300), "C3")
+    axes[0].set_ylabel(r"$|\xi|$")
+    for i, ax_name in enumerate("xyz"):
+        axes[1].plot(res.time, res.theta_e[:, i], label=ax_name)
+        axes[2].plot(res.time, res.omega_e[:, i], label=ax_name)
+        axes[3].plot(res.time, res.torque[:, i], label=ax_name)
+    axes[1].set_ylabel(r"$\theta_e$ [rad]")
+    axes[2].set_ylabel(r"$\omega_e$ [rad/s]")
+    axes[3].set_ylabel("M [N m]")
+    if limit is not None:
+        lim = np.broadcast_to(np.asarray(limit, dtype=float), (3,))
+        for v in np.unique(lim):
+            axes[3].axhline(v, color="k", lw=0.8, ls="--")
+            axes[3].axhline(-v, color="k", lw=0.8, ls="--")
+    axes[3].set_xlabel("t [s]")
+    axes[1].legend(ncol=3, fontsize=8)
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def run_scenario(source, out="scenario-out", progress: bool = False) -> dict:
+    """Run a scenario (path or TOML text), one closed loop per seed; write results, figures and
+    ``summary.json`` to ``out``; returns the summary."""
+    from .files import atomic_write_text, output_dir, strict_json
+    from .simulate import simulate
+
+    scn = load_scenario(source)
+    out = output_dir(out, "scenario output folder")
+    if isinstance(source, (str, Path)) and Path(str(source)).suffix == ".toml":
+        atomic_write_text(out / "scenario.toml", Path(source).read_text())
+    runs = []
+    opts = scn["options"]
+    for seed in scn["seeds"]:
+        res = simulate(scn["controller"], scn["inertia"], scn["reference"], scn["R0"], scn["omega0"],
+                       scn["t_final"], dt=opts["dt"], control_period=opts["control_period"],
+                       sampling=opts["sampling"], torque_limit=opts["torque_limit"], noise=opts["noise"],
+                       perturbation=opts["perturbation"], seed=seed, progress=progress)
+        stem = f"seed{seed}"
+        res.save(out / f"{stem}.npz")
+        _write_table(res, out / stem)
+        bound = _bound(scn, res.xi[0])
+        below = {f"{thr:g}": res.first_time_below(thr) for thr in (1e-3, 1e-6)}
+        runs.append({
+            "seed": seed,
+            "energy_0_to_end": res.control_energy(scn["t_final"]),
+            "energy_0_to_4": res.control_energy(min(4.0, scn["t_final"])),
+            "time_below": {k: (None if not math.isfinite(v) else v) for k, v in below.items()},
+            "jumps": [j.time for j in res.jumps],
+            "max_abs_torque": np.abs(res.torque).max(axis=0).tolist(),
+            "final_xi_norm": float(res.xi_norm[-1]),
+            "convergence_bound_s": bound,
+            # reached |xi| < 1e-6 (above the sampling floor) before the Theorem 3 / Corollary 2 bound
+            "bound_respected": None if bound is None else bool(below["1e-06"] <= bound),
+            "files": [f"{stem}.npz", f"{stem}.csv"] + ([f"{stem}.parquet"] if (out / f"{stem}.parquet").exists() else [])
+            + [f"{stem}.png"],
+        })
+        _figure(res, opts["torque_limit"], out / f"{stem}.png",
+                f"{scn['controller'].name}, seed {seed}: |xi| < 1e-3 at {_t(below['0.001'])}, "
+                f"energy over [0, {scn['t_final']:g}] s {runs[-1]['energy_0_to_end']:.4g}")
+    summary = {"controller": scn["controller"].name, "t_final": scn["t_final"], "runs": runs,
+               "scenario": scn["data"]}
+    atomic_write_text(out / "summary.json", strict_json(summary))
+    return summary
+
+
+def _t(v) -> str:
+    return "never" if not math.isfinite(v) else f"{v:.3f} s"
+
+
+def _write_table(res, stem: Path) -> None:
+    cols = {"time": res.time}
+    for name in ("theta_e", "omega_e", "omega", "torque"):
+        arr = getattr(res, name)
+        for i, ax in enumerate("xyz"):
+            cols[f"{name}_{ax}"] = arr[:, i]
+    cols["xi_norm"] = res.xi_norm
+    cols["energy_sq"] = res.energy_sq
+    header = ",".join(cols)
+    np.savetxt(stem.with_suffix(".csv"), np.column_stack(list(cols.values())), delimiter=",", header=header,
+               comments="", fmt="%.17g")
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:  # Parquet only with the dask extra; CSV always
+        return
+    pq.write_table(pa.table(cols), stem.with_suffix(".parquet"))
+
+
+def scenario_summary_lines(summary: dict, out) -> list:
+    lines = [f"homatt simulate: {summary['controller']}, {summary['t_final']:g} s, "
+             f"{len(summary['runs'])} run(s) -> {out}"]
+    for r in summary["runs"]:
+        tb = r["time_below"]
+        bound = "" if r["convergence_bound_s"] is None else f"; bound {r['convergence_bound_s']:.3f} s"
+        lines.append(
+            f"  seed {r['seed']}: |xi| < 1e-3 at {_t(tb['0.001'] if tb['0.001'] is not None else math.inf)}, "
+            f"< 1e-6 at {_t(tb['1e-06'] if tb['1e-06'] is not None else math.inf)}{bound}; energy "
+            f"{r['energy_0_to_end']:.4g} (0-4 s {r['energy_0_to_4']:.4g}); jumps {len(r['jumps'])}; "
+            f"max |M_i| {max(r['max_abs_torque']):.3g} N m; final |xi| {r['final_xi_norm']:.3g}")
+    return lines

@@ -1,0 +1,94 @@
+"""``homatt simulate SCENARIO.toml``: the template is the paper's Case 1, every way of giving an
+attitude agrees, and a bad key or value gets one line naming it."""
+
+import json
+
+import numpy as np
+import pytest
+
+import homatt
+from homatt.cli import main
+from homatt.experiments import constants as C
+from homatt.scenario import TEMPLATE, ScenarioError, load_scenario, run_scenario
+
+
+def _short(text: str, t_final: float = 3.0) -> str:
+    return text.replace("t_final = 10.0", f"t_final = {t_final}")
+
+
+def test_template_is_the_papers_case1(tmp_path):
+    summary = run_scenario(_short(TEMPLATE), out=tmp_path)
+    ref = homatt.simulate(homatt.HomogeneousController(homatt.design_attitude(C.MU, C.K1, C.K2, C.EPSILON)),
+                          C.INERTIA, homatt.paper_reference(horizon=4.0), C.R0, C.OMEGA0, 3.0, torque_limit=0.5)
+    run = summary["runs"][0]
+    assert run["energy_0_to_4"] == pytest.approx(ref.control_energy(3.0), rel=1e-9)
+    assert run["time_below"]["0.001"] == pytest.approx(1.914, abs=1e-9)
+    assert run["jumps"] == pytest.approx([j.time for j in ref.jumps]) == [0.044]
+    assert run["bound_respected"] is True and run["convergence_bound_s"] == pytest.approx(9.8244, abs=1e-3)
+    for name in ("seed0.npz", "seed0.csv", "seed0.png", "summary.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    loaded = homatt.SimulationResult.load(tmp_path / "seed0.npz")
+    # the template prints the inertia's moments as decimals (0.0082 is not 1e-2 * 0.82 in binary),
+    # so the two runs part at rounding level, which the 1e-7 sampling floor amplifies to 1e-7 relative
+    assert np.allclose(loaded.xi_norm, ref.xi_norm, rtol=1e-6)
+    csv = np.loadtxt(tmp_path / "seed0.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(csv[:, -2], loaded.xi_norm)
+    assert json.loads((tmp_path / "summary.json").read_text())["controller"] == "u_hom"
+
+
+def test_attitude_forms_agree():
+    R = homatt.so3.exp([0.3, -0.2, 0.9])
+    q = homatt.so3.matrix_to_quaternion(R, scalar_first=True)
+    base = "t_final = 1.0\n[initial]\n"
+    forms = [f"rotation_vector = {[0.3, -0.2, 0.9]}", f"quaternion = {q.tolist()}", f"matrix = {R.tolist()}"]
+    for form in forms:
+        assert np.allclose(load_scenario(base + form)["R0"], R, atol=1e-12)
+
+
+def test_every_controller_and_perturbation_loads(tmp_path):
+    text = _short(TEMPLATE, 0.5).replace("factor = 0.0", "factor = 1.0").replace("random_torque = 0.0",
+                                                                              "random_torque = 0.01")
+    text = text.replace("attitude = 0.0", "attitude = 0.01").replace("rate = 0.0 ", "rate = 0.01 ")
+    scn = load_scenario(text)
+    assert scn["options"]["noise"] is not None and len(scn["options"]["perturbation"]) == 2
+    for ctl in ('type = "u_2"\nkp = 12.0\nkd = 6.0', 'type = "u_1"\nalpha = 0.5', 'type = "u_fxt"\nmu = "-1/3"'):
+        s = "t_final = 0.5\n[controller]\n" + ctl
+        summary = run_scenario(s, out=tmp_path / ctl.split('"')[1])
+        assert np.isfinite(summary["runs"][0]["final_xi_norm"])
+
+
+@pytest.mark.parametrize("text, key", [
+    ("t_final = 1\nt_finl = 2", "t_finl"),
+    ("t_final = 1\n[plant]\ninertai = [1, 1, 1]", "plant.inertai"),
+    ("t_final = 1\n[plant]\ninertia = [1, -1, 1]", "plant.inertia"),
+    ("t_final = -1", "t_final"),
+    ("dt = 0.001", "t_final"),
+    ("t_final = 1\n[controller]\ntype = \"u_9\"", "controller.type"),
+    ("t_final = 1\n[controller]\ntype = \"u_2\"\nmu = 0", "controller.mu"),
+    ("t_final = 1\n[controller]\nmu = \"one third\"", "controller.mu"),
+    ("t_final = 1\n[initial]\nquaternion = [1, 1, 0, 0]", "initial.quaternion"),
+    ("t_final = 1\n[initial]\nmatrix = [[2, 0, 0], [0, 1, 0], [0, 0, 1]]", "initial.matrix"),
+    ("t_final = 1\n[reference]\ntype = \"polynomial_rate\"", "reference.omega_coefficients"),
+    ("t_final = 1\nseeds = [-1]", "seeds"),
+    ("t_final = 1\n[noise]\nrate = -0.1", "noise"),
+    ("t_final = 1\n[perturbation]\nmode = \"jerk\"", "perturbation.mode"),
+    ("t_final = 1\nplant = 3", "plant"),
+    ("t_final = [", "TOML"),
+])
+def test_bad_scenarios_name_the_key(text, key):
+    with pytest.raises(ScenarioError, match=key.replace(".", r"\.").replace("[", r"\[")):
+        load_scenario(text)
+
+
+def test_cli(tmp_path, capsys):
+    assert main(["simulate", "--template"]) == 0
+    assert capsys.readouterr().out == TEMPLATE
+    path = tmp_path / "s.toml"
+    path.write_text("t_final = 1\n[plant]\ninertai = [1, 1, 1]\n")
+    assert main(["simulate", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "plant.inertai" in err[0]
+    path.write_text(_short(TEMPLATE, 2.5))
+    assert main(["simulate", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "|xi| < 1e-3 at 1.914 s" in out and (tmp_path / "o" / "scenario.toml").exists()
