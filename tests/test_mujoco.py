@@ -53,3 +53,25 @@ def test_mjcf_validation():
     with pytest.raises(ValueError, match="timestep"):
         rigid_body_mjcf(C.INERTIA, timestep=0.01)
     assert 'gear="0 0 0 1 0 0"' in rigid_body_mjcf(C.INERTIA)
+
+
+@pytest.mark.parametrize("h", [1e-3, 5e-3])
+def test_implicit_tracker_closes_the_loop_in_mujoco(h):
+    """The implicit u_hom in MuJoCo: the same run as homatt's simulator (regulation, 1 and 5 ms),
+    converging far below the explicit law's limit cycle."""
+    from homatt import ConstantAttitude, design_attitude, so3
+    from homatt.controllers import ImplicitHomogeneousController
+
+    ctrl = ImplicitHomogeneousController(design_attitude(C.MU, C.K1, C.K2, C.EPSILON), h)
+    ref = ConstantAttitude(so3.exp([0.5, -0.3, 0.2]))
+    w0 = np.array([0.2, -0.5, 0.1])
+    mj = MujocoRigidBody(C.INERTIA).run(AttitudeTracker(ctrl, C.INERTIA, ref), np.eye(3), w0, 4.0, control_period=h)
+    hm = simulate(ctrl, C.INERTIA, ref, np.eye(3), w0, 4.0, control_period=h)
+    every = int(round(h / 1e-3))
+    n_h = hm.xi_norm[::every]
+    until = np.flatnonzero(n_h < 1e-3)[0]
+    assert np.abs(mj.xi_norm - n_h)[:until].max() < 1e-9
+    assert mj.xi_norm[-1] < 1e-11 and n_h[-1] < 1e-11
+    with pytest.raises(ValueError, match="designed for control_period"):
+        MujocoRigidBody(C.INERTIA).run(AttitudeTracker(ctrl, C.INERTIA, ref), np.eye(3), w0, 0.1,
+                                       control_period=2 * h)

@@ -16,8 +16,8 @@ from importlib.metadata import PackageNotFoundError, version
 
 from . import so3
 from ._jit import get_num_threads, jit, set_num_threads
-from .controllers import (Controller, FixedTimeController, HomogeneousController, LinearPD, PythonController,
-                          ShiFiniteTime)
+from .controllers import (Controller, FixedTimeController, HomogeneousController, ImplicitFixedTimeController,
+                          ImplicitHomogeneousController, LinearPD, PythonController, ShiFiniteTime)
 from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
 from .errors import FileFormatError, HomattError, OutputError, RunLockedError, SimulationDivergedError
 from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
@@ -51,6 +51,8 @@ __all__ = [
     "Controller",
     "HomogeneousController",
     "FixedTimeController",
+    "ImplicitHomogeneousController",
+    "ImplicitFixedTimeController",
     "ShiFiniteTime",
     "LinearPD",
     "PythonController",

@@ -167,6 +167,23 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_sampling(args) -> int:
+    from .chunked import default_folder
+    from .sampling_study import run_sampling_study, sampling_settings
+
+    summary = run_sampling_study(out=args.out, quick=args.quick, seeds=args.seeds, workers=args.workers,
+                                 scheduler=args.scheduler, scheduler_timeout=args.scheduler_timeout,
+                                 progress=not args.quiet, overwrite=args.overwrite)
+    out = args.out or default_folder("sampling", sampling_settings(args.quick, args.seeds))
+    print(f"homatt sampling: {summary['closed_loops']} closed loops in {summary['wall_time_s']:.1f} s -> {out}")
+    for r in summary["slopes"]:
+        if r["scenario"] == "constant":
+            fitted = "no floor law" if r["slope"] != r["slope"] else f"floor ~ h^{r['slope']:.2f} +- {r['ci95']:.2f}"
+            print(f"  {r['controller']:>16}: floor at 1 ms {r['floor_at_1ms']:.2g}, {fitted}")
+    print(f"  table of floors vs h: {out}/floors.md; figure {out}/sampling.png")
+    return 0
+
+
 def _cmd_robustness(args) -> int:
     from .chunked import default_folder
     from .robustness import robustness_settings, run_robustness
@@ -237,6 +254,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="scenario-out", help="output folder (created; files in it are replaced)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("sampling", help="floors, chattering and energy against the control period, explicit vs "
+                       "implicit digital laws (Dask)", **fmt)
+    p.add_argument("--out", default=None,
+                   help="output folder (default: sampling-HASH of the arguments); same arguments resume")
+    p.add_argument("--overwrite", action="store_true", help="replace a study with other arguments in --out")
+    p.add_argument("--quick", action="store_true", help="7 periods, shorter runs, 2 seeds: for CI and a first look")
+    p.add_argument("--seeds", type=int, default=None, help="Case 2 noise seeds (default 4; 2 with --quick)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--scheduler-timeout", type=float, default=10.0, help="seconds to wait for --scheduler")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_sampling)
 
     p = sub.add_parser("robustness", help="steady error vs perturbation size per controller, slopes vs "
                        "homogeneity's prediction (Dask)", **fmt)

@@ -207,6 +207,14 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     trackers = _per_trajectory(tracker, n, (AttitudeTracker,), "tracker")
     if any(t is None for t in trackers):
         raise TypeError("tracker must be an AttitudeTracker or a list of them (one per trajectory)")
+    for t in trackers:
+        # a digital law designed for one control period (homatt.controllers.implicit) runs only
+        # as a zero-order hold with that period
+        designed = getattr(t.controller, "control_period", None)
+        if designed is not None and (sampling != "zoh" or abs(designed - period) > 1e-9 * period):
+            raise ValueError(
+                f"{t.controller.name} is designed for a zero-order hold with control_period = {designed:g} s; "
+                f"this run has sampling = {sampling!r}, control_period = {period:g} s")
     reference = trackers[0].reference
     if any(t.reference is not reference for t in trackers):
         raise ValueError("all trackers of a batch must share one reference")

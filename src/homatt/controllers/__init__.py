@@ -9,6 +9,8 @@ Every controller maps ``xi = [theta_e; omega_e]`` of shape ``(..., 6)`` to ``u``
 * :class:`FixedTimeController` -- ``u_fxt`` of Corollary 2, eq. (fxt);
 * :class:`ShiFiniteTime` -- ``u_1`` of Shi et al. (Section 5), interpretation items 1-2;
 * :class:`LinearPD` -- ``u_2`` (Section 5), the mu = 0 member of the homogeneous family;
+* :class:`ImplicitHomogeneousController`, :class:`ImplicitFixedTimeController` -- the implicit
+  (consistent) digital u_hom and u_fxt for a given control period (``docs/discretization.md``);
 * :class:`PythonController` -- any Python function of xi (object mode; for prototypes).
 """
 
@@ -16,6 +18,7 @@ from ..design import gain_matrix
 from .base import CONTROL_LAWS, MEMORY, Controller, control_law
 from .fixed_time import FixedTimeController
 from .homogeneous import HomogeneousController
+from .implicit import ImplicitFixedTimeController, ImplicitHomogeneousController
 from .linear import LinearPD
 from .python import PythonController
 from .shi import ShiFiniteTime
@@ -24,6 +27,8 @@ __all__ = [
     "Controller",
     "HomogeneousController",
     "FixedTimeController",
+    "ImplicitHomogeneousController",
+    "ImplicitFixedTimeController",
     "ShiFiniteTime",
     "LinearPD",
     "PythonController",

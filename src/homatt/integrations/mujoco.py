@@ -98,6 +98,10 @@ class MujocoRigidBody:
         per = int(round(control_period / self.timestep))
         if per < 1 or abs(per * self.timestep - control_period) > 1e-9 * control_period:
             raise ValueError("control_period must be a whole multiple of the MuJoCo timestep")
+        designed = getattr(tracker.controller, "control_period", None)
+        if designed is not None and abs(designed - control_period) > 1e-9 * control_period:
+            raise ValueError(f"{tracker.controller.name} is designed for control_period = {designed:g} s, "
+                             f"this run has {control_period:g} s")
         n = int(round(t_final / control_period))
         if n < 1:
             raise ValueError("t_final must be at least one control period")
