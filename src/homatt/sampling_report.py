@@ -103,18 +103,24 @@ def floors_markdown(df, slopes, summary) -> str:
     const = [r for r in slopes if r["scenario"] == "constant"]
     if const:
         exp_r = by.get(("constant", "u_hom"))
-        imp = df[(df["scenario"] == "constant") & (df["controller"] == "u_hom(implicit)")]["floor_mean"]
+        imp = df[(df["scenario"] == "constant") & (df["controller"] == "u_hom(implicit)")
+                 & (df["period"] <= 0.02 * (1 + 1e-9))]["floor_mean"]
         if exp_r is not None and len(imp):
             lines.append(f"- Disturbance-free (constant attitude): the explicit u_hom keeps a limit cycle whose size "
                          f"grows as h^{exp_r['slope']:.2f} (homogeneity predicts h^3): {_g(exp_r['floor_at_1ms'])} at 1 ms. "
-                         f"The implicit u_hom has no cycle: its floor stays at {_g(float(imp.min()))}-"
-                         f"{_g(float(imp.max()))} (rounding) for every h.")
+                         f"The implicit u_hom has no cycle: up to 20 ms its floor stays between {_g(float(imp.min()))} and "
+                         f"{_g(float(imp.max()))} (rounding), and it still converges at "
+                         f"{_g(by[('constant', 'u_hom(implicit)')]['largest_converging_period'] * 1e3)} ms, "
+                         f"where the explicit law stops converging beyond "
+                         f"{_g(exp_r['largest_converging_period'] * 1e3)} ms.")
     pap = by.get(("paper", "u_hom")), by.get(("paper", "u_hom(implicit)"))
     if all(p is not None for p in pap):
         lines.append(f"- On the paper's trajectory the held feed-forward of the torque law dominates: floors grow as "
                      f"h^{pap[0]['slope']:.2f} (explicit) and h^{pap[1]['slope']:.2f} (implicit), and the implicit law "
                      "does not remove them (it solves for the error system, not for the feed-forward's change over "
                      "the period).")
+    lines.append("- 'Converging' means reaching |xi| < 1e-3 and staying below 1e-2 over the late window; "
+                 "under the Case 2 noise no controller reaches 1e-3 (the noise floor is ~0.01), so the column is n/a.")
     c2 = [n for n in names if (("case2", n) in by)]
     if c2:
         ratio = []

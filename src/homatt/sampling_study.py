@@ -1,7 +1,7 @@
 """``homatt sampling``: what a control rate costs, explicit (zero-order hold) against the implicit
 (consistent) digital laws of :mod:`homatt.controllers.implicit`.
 
-For control periods h from 0.1 ms to 20 ms (plant integrated with RKMK4 at dt = 0.1 ms, so h is a
+For control periods h from 0.1 ms to 20 ms, and on to 200 ms to find where each loop stops converging (plant integrated with RKMK4 at dt = 0.1 ms, so h is a
 whole number of steps) and each controller -- u_hom and u_fxt explicit and implicit, u_1 and u_2
 explicit -- three scenarios:
 
@@ -34,8 +34,9 @@ __all__ = ["run_sampling_study", "sampling_chunk", "sampling_settings", "predict
 
 CONTROLLERS = ("u_hom", "u_hom(implicit)", "u_fxt", "u_fxt(implicit)", "u_1", "u_2")
 SCENARIOS = ("constant", "paper", "case2")
-#: control periods as multiples of the 0.1 ms integrator step: 0.1 ms .. 20 ms, log-spaced
-STEPS = (1, 2, 3, 5, 8, 13, 20, 32, 50, 80, 126, 200)
+#: control periods as multiples of the 0.1 ms integrator step: 0.1 ms .. 20 ms, log-spaced, then on
+#: to 200 ms to find the largest period at which each loop still converges
+STEPS = (1, 2, 3, 5, 8, 13, 20, 32, 50, 80, 126, 200, 320, 500, 800, 1260, 2000)
 QUICK_STEPS = (1, 3, 8, 20, 50, 126, 200)
 DT = 1e-4
 CONSTANT_TARGET = (0.5, -0.3, 0.2)      # R_d = Exp of this rotation vector
