@@ -10,7 +10,7 @@ from homatt import so3
 import numba
 from homatt.controllers.base import CONTROL_LAWS, Controller
 from homatt.experiments import constants as C
-from homatt.plant import RigidBody, validate_inertia
+from homatt.plant import validate_inertia
 from homatt.simulate import simulate
 from homatt.trajectories import ConstantAttitude, FunctionReference, IntegratedReference, paper_reference
 

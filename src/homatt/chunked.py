@@ -24,7 +24,8 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["require", "chunk_path", "chunk_problem", "connect", "run_chunks", "default_folder", "read_chunks"]
+__all__ = ["require", "chunk_path", "chunk_problem", "connect", "run_chunks", "default_folder", "read_chunks",
+           "cluster_arguments"]
 
 
 def require(module: str, command: str):
@@ -35,6 +36,21 @@ def require(module: str, command: str):
         raise ImportError(
             f"homatt {command} needs {module}: pip install 'homatt[dask]' (dask[distributed], pandas, pyarrow)"
         ) from exc
+
+
+def cluster_arguments(command: str, workers, scheduler, scheduler_timeout):
+    """Check a study's cluster arguments and that its optional modules are installed, before
+    anything is written; returns ``(workers, scheduler_timeout)``."""
+    from ._checks import positive_integer, positive_number
+
+    if workers is not None:
+        workers = positive_integer(workers, "workers")
+    scheduler_timeout = positive_number(scheduler_timeout, "scheduler_timeout")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+        raise ValueError(f"scheduler must be an address such as tcp://host:8786, got {scheduler!r}")
+    for module in ("pandas", "pyarrow", "distributed"):
+        require(module, command)
+    return workers, scheduler_timeout
 
 
 def default_folder(prefix: str, settings: dict) -> str:

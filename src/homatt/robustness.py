@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ._checks import positive_integer, positive_number
-from .chunked import default_folder, read_chunks, require, run_chunks
+from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
 
 __all__ = ["KINDS", "run_robustness", "robustness_chunk", "sweep_rows", "robustness_settings", "predicted_slopes",
            "fit_slopes", "controller_degree"]
@@ -289,11 +289,7 @@ def run_robustness(out=None, quick: bool = False, seeds: int | None = None, poin
     from .files import atomic_write_text, output_dir, strict_json
 
     settings = robustness_settings(quick, seeds, points, t_final, window_start, degrees, chunk_size)
-    scheduler_timeout = positive_number(scheduler_timeout, "scheduler_timeout")
-    if workers is not None:
-        workers = positive_integer(workers, "workers")
-    for module in ("pandas", "pyarrow", "distributed"):
-        require(module, "robustness")
+    workers, scheduler_timeout = cluster_arguments("robustness", workers, scheduler, scheduler_timeout)
     out = output_dir(default_folder("robustness", settings) if out is None else out, "robustness folder")
     n_rows = len(sweep_rows(settings))
     size = settings["chunk_size"]

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checks import positive_integer, positive_number
-from .chunked import default_folder, read_chunks, require, run_chunks
+from ._checks import positive_integer
+from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
 
 __all__ = ["run_sampling_study", "sampling_chunk", "sampling_settings", "predicted_floor_slope", "fit_floor_slopes",
            "CONTROLLERS", "SCENARIOS"]
@@ -179,11 +179,7 @@ def run_sampling_study(out=None, quick: bool = False, seeds: int | None = None, 
     from .files import atomic_write_text, output_dir, strict_json
 
     settings = sampling_settings(quick, seeds)
-    scheduler_timeout = positive_number(scheduler_timeout, "scheduler_timeout")
-    if workers is not None:
-        workers = positive_integer(workers, "workers")
-    for module in ("pandas", "pyarrow", "distributed"):
-        require(module, "sampling")
+    workers, scheduler_timeout = cluster_arguments("sampling", workers, scheduler, scheduler_timeout)
     out = output_dir(default_folder("sampling", settings) if out is None else out, "sampling study folder")
     tasks = _tasks(settings)
     run = run_chunks("sampling", out, settings, len(tasks), lambda c: len(_rows(settings, tasks[c][0])),

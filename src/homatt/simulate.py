@@ -40,7 +40,7 @@ from .controllers.base import MEMORY, Controller
 from .disturbances import (NO_DISTURBANCE, ConstantTorque, RandomTorque, RatePerturbation,
                            TorqueDisturbance)
 from . import engine as E
-from .engine import STATUS, Problem, State, advance, scratch
+from .engine import Problem, State, advance, scratch
 from .errors import SimulationDivergedError
 from .homogeneous import HomogeneousNorm, LyapunovRecord, SwitchedNorm, norm_work_size
 from .integrators import RKMK4, ExplicitRKMK

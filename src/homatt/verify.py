@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ._checks import nonnegative_integer, number_in, positive_integer, positive_number
-from .chunked import default_folder, read_chunks, require, run_chunks
+from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
 
 __all__ = ["run_verification", "verify_chunk", "sample_initial_errors", "replay_sample", "VerificationSettings"]
 
@@ -186,18 +186,12 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
     omega_max = positive_number(omega_max, "omega_max")
     if t_final is not None:
         t_final = positive_number(t_final, "t_final")
-    if workers is not None:
-        workers = positive_integer(workers, "workers")
     tolerance = positive_number(tolerance, "tolerance")
     increase_tolerance = positive_number(increase_tolerance, "increase_tolerance")
     shell_fraction = number_in(shell_fraction, "shell_fraction", 0.0, 1.0)
-    scheduler_timeout = positive_number(scheduler_timeout, "scheduler_timeout")
     seed = nonnegative_integer(seed, "seed")
-    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
-        raise ValueError(f"scheduler must be an address such as tcp://host:8786, got {scheduler!r}")
     _setup(controller)  # validates the name
-    for module in ("pandas", "pyarrow", "distributed"):
-        require(module, "verify")
+    workers, scheduler_timeout = cluster_arguments("verify", workers, scheduler, scheduler_timeout)
     from .files import output_dir
 
     settings = VerificationSettings(
