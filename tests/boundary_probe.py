@@ -405,6 +405,63 @@ def _build():
         bad("run_verification(unreachable scheduler)", lambda: run_verification(samples=10, out=vout, progress=False, scheduler="tcp://127.0.0.1:9",
                                                                                   scheduler_timeout=2.0), "scheduler")
 
+    # ---- the implicit digital laws, scenarios, the studies' settings, python-control
+    from homatt.controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
+
+    fxd = homatt.design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
+    bad("ImplicitHomogeneousController(h 0)", lambda: ImplicitHomogeneousController(d, 0.0), "control_period")
+    bad("ImplicitHomogeneousController(h nan)", lambda: ImplicitHomogeneousController(d, np.nan), "control_period")
+    bad("ImplicitHomogeneousController(h text)", lambda: ImplicitHomogeneousController(d, "1ms"), "control_period")
+    bad("ImplicitHomogeneousController(design)", lambda: ImplicitHomogeneousController(fxd, 1e-3), "AttitudeDesign")
+    bad("ImplicitFixedTimeController(design)", lambda: ImplicitFixedTimeController(d, 1e-3), "FixedTimeDesign")
+    imp = ImplicitHomogeneousController(d, 1e-3)
+    bad("implicit(xi nan)", lambda: imp(np.full(6, np.nan)), "NaN")
+    bad("implicit(xi shape 5)", lambda: imp(np.zeros(5)), "shape")
+    edge("implicit(xi 1e-200)", lambda: imp(np.full(6, 1e-200)), lambda u: np.all(np.isfinite(u)))
+    edge("implicit(xi 1e3)", lambda: imp(np.full(6, 1e3)), lambda u: np.all(np.isfinite(u)))
+    edge("implicit(0)", lambda: imp(np.zeros(6)), lambda u: np.all(u == 0))
+    bad("simulate(implicit, other period)", lambda: homatt.simulate(imp, C.INERTIA, homatt.ConstantAttitude(), np.eye(3),
+                                                                    np.zeros(3), 0.01, control_period=2e-3), "control_period")
+    from homatt.scenario import load_scenario
+
+    for label, text, word in [("no t_final", "dt = 0.001", "t_final"), ("unknown key", "t_final = 1\nspeed = 2", "speed"),
+                              ("bad inertia", "t_final = 1\n[plant]\ninertia = [1, 2]", "plant.inertia"),
+                              ("nan omega", "t_final = 1\n[initial]\nomega = [nan, 0, 0]", "initial.omega"),
+                              ("controller key", "t_final = 1\n[controller]\ntype = \"u_2\"\nalpha = 1", "controller.alpha"),
+                              ("bad mu", "t_final = 1\n[controller]\nmu = 3", "controller"),
+                              ("bad toml", "t_final = = 1", "TOML")]:
+        bad(f"load_scenario({label})", lambda text=text: load_scenario(text), word)
+    from homatt.robustness import predicted_slopes, robustness_settings
+
+    bad("robustness_settings(points 1)", lambda: robustness_settings(points=1), "points")
+    bad("robustness_settings(seeds 0)", lambda: robustness_settings(seeds=0), "seeds")
+    bad("robustness_settings(degrees 1)", lambda: robustness_settings(degrees=["1"]), "degrees")
+    bad("robustness_settings(window)", lambda: robustness_settings(t_final=3.0, window_start=4.0), "window_start")
+    bad("predicted_slopes(kind)", lambda: predicted_slopes(-0.3, "storm"), "kind")
+    from homatt.sampling_study import sampling_settings
+
+    bad("sampling_settings(seeds -1)", lambda: sampling_settings(seeds=-1), "seeds")
+    for label, argv, word in [("simulate missing file", ("simulate", str(tmp / "none.toml"), "--quiet"), "scenario"),
+                              ("simulate no file", ("simulate",), "scenario"),
+                              ("robustness points 2", ("robustness", "--points", "2", "--quiet"), "points"),
+                              ("sampling seeds 0", ("sampling", "--seeds", "0", "--quiet"), "seeds"),
+                              ("sampling workers 0", ("sampling", "--workers", "0", "--quiet"), "workers")]:
+        bad(f"cli {label}", lambda argv=argv: cli(*argv), word)
+    try:
+        import control  # noqa: F401
+
+        from homatt.integrations.control import initial_state, linearized_error_system, tracking_system
+    except ImportError:
+        tracking_system = None
+    if tracking_system is not None:
+        bad("tracking_system(controller)", lambda: tracking_system(u2), "AttitudeTracker")
+        bad("initial_state(R bad)", lambda: initial_state(np.ones((3, 3)), np.zeros(3)), "rotation")
+        bad("initial_state(omega nan)", lambda: initial_state(np.eye(3), [np.nan, 0, 0]), "NaN")
+        bad("linearized_error_system(mu<0)", lambda: linearized_error_system(homatt.HomogeneousController(d), C.INERTIA),
+            "differentiable")
+        bad("linearized_error_system(J)", lambda: linearized_error_system(u2, -np.eye(3)), "positive definite")
+        edge("linearized_error_system(u_2)", lambda: linearized_error_system(u2, C.INERTIA).poles())
+
     # ---- MuJoCo (needs the mujoco extra)
     try:
         from homatt.integrations.mujoco import MujocoRigidBody, rigid_body_mjcf
