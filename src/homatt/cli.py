@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -161,7 +162,7 @@ def _cmd_simulate(args) -> int:
         return 0
     if args.scenario is None:
         raise ValueError("give a scenario file (homatt simulate SCENARIO.toml), or --template to print one")
-    summary = run_scenario(args.scenario, out=args.out, progress=not args.quiet)
+    summary = run_scenario(Path(args.scenario), out=args.out, progress=not args.quiet)
     for line in scenario_summary_lines(summary, args.out):
         print(line)
     return 0

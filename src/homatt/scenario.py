@@ -148,6 +148,16 @@ def _check_keys(data: dict, section: str = ""):
             _check_keys(value, key)
 
 
+def _scenario_path(source):
+    """A scenario given as a file: a Path, or a string naming an existing file or ending in .toml
+    (anything else is TOML text)."""
+    if isinstance(source, Path):
+        return source
+    if isinstance(source, str) and "\n" not in source and (source.endswith(".toml") or Path(source).is_file()):
+        return Path(source)
+    return None
+
+
 def load_scenario(source) -> dict:
     """Parse and check a scenario (a path, or TOML text); returns the objects :func:`run_scenario`
     runs: ``controller, inertia, reference, R0, omega0, t_final, options, seeds, description``."""
@@ -157,8 +167,8 @@ def load_scenario(source) -> dict:
     from .plant import validate_inertia
     from .trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
 
-    if isinstance(source, (str, Path)) and Path(source).suffix == ".toml":
-        path = Path(source)
+    path = _scenario_path(source)
+    if path is not None:
         try:
             text = path.read_text()
         except OSError as exc:
@@ -347,8 +357,8 @@ def run_scenario(source, out="scenario-out", progress: bool = False) -> dict:
 
     scn = load_scenario(source)
     out = output_dir(out, "scenario output folder")
-    if isinstance(source, (str, Path)) and Path(str(source)).suffix == ".toml":
-        atomic_write_text(out / "scenario.toml", Path(source).read_text())
+    path = _scenario_path(source)
+    atomic_write_text(out / "scenario.toml", path.read_text() if path is not None else str(source))
     runs = []
     opts = scn["options"]
     for seed in scn["seeds"]:
