@@ -188,8 +188,17 @@ def implicit_control(p, xi, u, memory):
         mu = p.mu_outer
         P = p.P_outer
         lam = _solve_level(mu, p.K1, p.k2, P, p.h, xi, z, guess)
-    memory[_WARM] = lam if math.isfinite(lam) else math.nan
-    scale = math.exp((1.0 + mu) * lam)
+    if math.isfinite(lam):
+        memory[_WARM] = lam
+        scale = math.exp((1.0 + mu) * lam)
+    else:
+        # no bracket found (an error far outside the scheme's range): the explicit law at xi,
+        # from the projection norm_solve left in y, rather than a NaN torque
+        memory[_WARM] = math.nan
+        mu = p.mu_outer if p.switched and value >= 1.0 else p.mu
+        for i in range(6):
+            z[i] = y[i]
+        scale = value ** (1.0 + mu)
     for a in range(3):
         acc = 0.0
         for j in range(3):
