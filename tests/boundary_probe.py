@@ -12,7 +12,8 @@ Outcomes:
 * ``obscure``  -- an exception of another type, or a message that does not name the problem;
 * ``hang``     -- no answer within the timeout (the worker process is killed and restarted).
 
-The cases run in a worker process, one after another; the parent enforces the timeout per case.
+The cases run in worker processes (one per core, each a contiguous share of the cases, one case
+after another); the parent enforces the timeout per case.
 """
 
 from __future__ import annotations
@@ -582,31 +583,61 @@ class _Worker:
         self.proc.wait()
 
 
-def probe(timeout: float = 60.0, verbose: bool = False) -> dict:
-    """Run every case; returns ``{"counts": {...}, "cases": [...]}``."""
-    worker = _Worker()
-    results = []
-    index = 0
-    while index < worker.count:
-        try:
-            msg = worker.run(index, timeout)
-        except RuntimeError as exc:
-            msg = {"outcome": "obscure", "detail": f"the worker died: {exc}", "index": index, "name": worker.names[index]}
-            worker.kill()
-            worker = _Worker()
-        if msg is None:
-            msg = {"outcome": "hang", "detail": f"no answer within {timeout:g} s", "index": index, "name": worker.names[index]}
-            worker.kill()
-            worker = _Worker()
-        results.append(msg)
-        if verbose and msg["outcome"] not in ("clear", "handled"):
-            print(f"{msg['outcome']:8s} {msg.get('name', index)}: {msg['detail']}", file=sys.stderr)
-        index += 1
-    worker.kill()
+def probe(timeout: float = 60.0, verbose: bool = False, workers: int | None = None) -> dict:
+    """Run every case; returns ``{"counts": {...}, "cases": [...]}``.
+
+    The cases are cut into contiguous shares, one per worker process (default: one per core),
+    run side by side: the shares touch different parts of homatt, so a cold run compiles them in
+    parallel.  Each case keeps its own timeout; a worker that hangs or dies is replaced."""
+    n = max(1, min(workers or os.cpu_count() or 1, 4))
+    pool = [_Worker() for _ in range(n)]
+    count, names = pool[0].count, pool[0].names
+    bounds = [round(k * count / n) for k in range(n + 1)]
+    queues = [list(range(bounds[k], bounds[k + 1])) for k in range(n)]
+    results: dict = {}
+    pending: dict = {}  # worker slot -> (index, deadline)
+
+    def start(slot):
+        if queues[slot]:
+            index = queues[slot].pop(0)
+            pool[slot].proc.stdin.write(f"{index}\n".encode())
+            pool[slot].proc.stdin.flush()
+            pending[slot] = (index, time.monotonic() + timeout)
+
+    def replace(slot, outcome, detail):
+        index = pending.pop(slot)[0]
+        results[index] = {"outcome": outcome, "detail": detail, "index": index, "name": names[index]}
+        pool[slot].kill()
+        pool[slot] = _Worker()
+        start(slot)
+
+    for slot in range(n):
+        start(slot)
+    while pending:
+        for slot in list(pending):
+            index, deadline = pending[slot]
+            try:
+                line = pool[slot]._readline(0.05)
+            except RuntimeError as exc:
+                replace(slot, "obscure", f"the worker died: {exc}")
+                continue
+            if line is not None:
+                pending.pop(slot)
+                results[index] = json.loads(line)
+                start(slot)
+            elif time.monotonic() > deadline:
+                replace(slot, "hang", f"no answer within {timeout:g} s")
+    for w in pool:
+        w.kill()
+    ordered = [results[i] for i in range(count)]
+    if verbose:
+        for msg in ordered:
+            if msg["outcome"] not in ("clear", "handled"):
+                print(f"{msg['outcome']:8s} {msg.get('name', msg['index'])}: {msg['detail']}", file=sys.stderr)
     counts: dict = {}
-    for r in results:
+    for r in ordered:
         counts[r["outcome"]] = counts.get(r["outcome"], 0) + 1
-    return {"counts": counts, "cases": results}
+    return {"counts": counts, "cases": ordered}
 
 
 def main() -> None:
