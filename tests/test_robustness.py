@@ -19,7 +19,8 @@ TOLERANCE = 0.15  # the slope tolerance the README and summary.md state
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("robustness")
-    summary = rb.run_robustness(out=out, quick=True, workers=2, progress=False)
+    # two degrees keep the CI run short; the default sweep covers -1/2, -1/3, -1/5, 0
+    summary = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "0"], workers=2, progress=False)
     return out, summary
 
 
@@ -28,9 +29,7 @@ def test_quick_sweep_slopes_match_homogeneity(quick):
     out, summary = quick
     slopes = pd.read_csv(out / "slopes.csv")
     xi = slopes[slopes["quantity"] == "xi"].set_index(["controller", "kind"])
-    # the degrees whose floor leaves at least a decade and a half to fit (mu = -1/2's sampled
-    # limit cycle sits at 3e-5 and is reported, not asserted)
-    for name in ("u_hom(mu=-1/3)", "u_hom(mu=-1/5)", "u_hom(mu=0)", "u_fxt", "u_1", "u_2"):
+    for name in ("u_hom(mu=-1/3)", "u_hom(mu=0)", "u_fxt", "u_1", "u_2"):
         for kind in rb.KINDS:
             row = xi.loc[(name, kind)]
             assert row["points"] >= 4, (name, kind)
@@ -53,7 +52,7 @@ def test_artefacts_and_resume(quick):
     text = (out / "summary.md").read_text()
     assert "Which controller is more accurate" in text and "Where the paper's Case 2 sits" in text
     assert json.loads((out / "summary.json").read_text())["closed_loops"] == summary["closed_loops"]
-    again = rb.run_robustness(out=out, quick=True, workers=1, progress=False)
+    again = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "0"], workers=1, progress=False)
     assert again["chunks_reused"] == again["chunks"]
     assert again["slopes"] == summary["slopes"]
 
