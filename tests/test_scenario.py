@@ -31,8 +31,8 @@ def test_template_is_the_papers_case1(tmp_path):
     # the template prints the inertia's moments as decimals (0.0082 is not 1e-2 * 0.82 in binary),
     # so the two runs part at rounding level, which the 1e-7 sampling floor amplifies to 1e-7 relative
     assert np.allclose(loaded.xi_norm, ref.xi_norm, rtol=1e-6)
-    csv = np.loadtxt(tmp_path / "seed0.csv", delimiter=",", skiprows=1)
-    assert np.array_equal(csv[:, -2], loaded.xi_norm)
+    csv = np.genfromtxt(tmp_path / "seed0.csv", delimiter=",", names=True)
+    assert np.array_equal(csv["xi_norm"], loaded.xi_norm) and np.array_equal(csv["time"], loaded.time)
     assert json.loads((tmp_path / "summary.json").read_text())["controller"] == "u_hom"
 
 

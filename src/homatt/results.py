@@ -125,13 +125,11 @@ class SimulationResult:
         below = np.flatnonzero(self.xi_norm < threshold)
         return float(self.time[below[0]]) if below.size else float("inf")
 
-    def to_pandas(self):
-        """A ``pandas.DataFrame`` indexed by time (needs pandas: ``pip install homatt[pandas]``)."""
-        try:
-            import pandas as pd
-        except ImportError as exc:  # pragma: no cover - pandas is a test dependency
-            raise ImportError("to_pandas() needs pandas: pip install 'homatt[pandas]'") from exc
-        data = {}
+    def columns(self) -> dict:
+        """The run as flat named columns of length T: ``time``, ``theta_e_x`` .. ``torque_z``,
+        ``xi_norm``, ``homogeneous_norm``, ``energy_sq`` (what :meth:`to_pandas` and the CSV of
+        ``homatt simulate`` hold)."""
+        data = {"time": self.time}
         for name, arr in (("theta_e", self.theta_e), ("omega_e", self.omega_e), ("omega", self.omega),
                           ("omega_d", self.omega_d), ("torque", self.torque)):
             for i, ax in enumerate("xyz"):
@@ -139,7 +137,16 @@ class SimulationResult:
         data["xi_norm"] = self.xi_norm
         data["homogeneous_norm"] = self.homogeneous_norm
         data["energy_sq"] = self.energy_sq
-        return pd.DataFrame(data, index=pd.Index(self.time, name="time"))
+        return data
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` indexed by time (needs pandas: ``pip install homatt[pandas]``)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:  # pragma: no cover - pandas is a test dependency
+            raise ImportError("to_pandas() needs pandas: pip install 'homatt[pandas]'") from exc
+        data = self.columns()
+        return pd.DataFrame(data, index=pd.Index(data.pop("time"), name="time"))
 
     def save(self, path) -> None:
         """Save to ``.npz`` (arrays, jumps and settings), atomically."""

@@ -240,9 +240,10 @@ def predicted_slopes(mu: float, kind: str) -> dict:
     return {"xi": min(theta, omega), "theta": theta, "omega": omega}
 
 
-def _means(df, name: str, kind: str, quantity: str):
+def seed_means(df, name: str, kind: str, column: str = "mean_xi"):
+    """``(amplitudes, seed-mean of column)`` of one controller and kind, diverged runs left out."""
     sel = df[(df["controller"] == name) & (df["kind"] == kind) & (df["status"] == 0)]
-    g = sel.groupby("amplitude")[f"mean_{quantity}"].mean()
+    g = sel.groupby("amplitude")[column].mean()
     return g.index.to_numpy(dtype=float), g.to_numpy(dtype=float)
 
 
@@ -262,7 +263,7 @@ def fit_slopes(df, floor_margin: float = FLOOR_MARGIN, ceiling: float = FIT_CEIL
                 continue
             pred = predicted_slopes(mu, kind)
             for q in QUANTITIES:
-                a, e = _means(df, name, kind, q)
+                a, e = seed_means(df, name, kind, f"mean_{q}")
                 use = (e > floor_margin * floor[q]) & (e < ceiling) & np.isfinite(e)
                 row = {"controller": name, "mu": mu, "kind": kind, "quantity": q, "predicted": pred[q],
                        "floor": floor[q], "points": int(use.sum()), "slope": math.nan, "ci95": math.nan,

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .robustness import CASE2_NOISE, KINDS
+from .robustness import CASE2_NOISE, KINDS, seed_means
 
 __all__ = ["figure", "summary_markdown", "best_controller_ranges", "case2_position"]
 
@@ -43,12 +43,6 @@ def _style(name: str, index: int, n_hom: int) -> dict:
             "u_2": {"color": "C2", "lw": 1.4, "ls": "-.", "marker": "^", "ms": 3}}.get(name, {})
 
 
-def _curve(df, name: str, kind: str, column: str = "mean_xi"):
-    sel = df[(df["controller"] == name) & (df["kind"] == kind) & (df["status"] == 0)]
-    g = sel.groupby("amplitude")[column].mean()
-    return g.index.to_numpy(dtype=float), g.to_numpy(dtype=float)
-
-
 def _case2(df, name: str, mode: str) -> float:
     sel = df[(df["controller"] == name) & (df["kind"] == f"case2_{mode}") & (df["status"] == 0)]
     return float(sel["mean_xi"].mean()) if len(sel) else math.nan
@@ -67,7 +61,7 @@ def figure(df, slopes, path) -> None:
     for ax, kind in zip(axes.flat, KINDS):
         for i, name in enumerate(names):
             st = _style(name, i, n_hom)
-            a, e = _curve(df, name, kind)
+            a, e = seed_means(df, name, kind)
             if not len(a):
                 continue
             ax.loglog(a, e, label=name, **st)
@@ -117,7 +111,7 @@ def best_controller_ranges(df, kind: str) -> list:
     names = list(dict.fromkeys(df["controller"]))
     table = {}
     for name in names:
-        a, e = _curve(df, name, kind)
+        a, e = seed_means(df, name, kind)
         for ai, ei in zip(a, e):
             table.setdefault(float(ai), {})[name] = float(ei)
     out = []
@@ -138,7 +132,7 @@ def case2_position(df, name: str, mode: str) -> dict:
     """Case 2 for one controller next to the sweeps at its amplitudes: noise 0.05 alone, delta_2
     factor 1 alone, both (Case 2)."""
     def at(kind, x):
-        a, e = _curve(df, name, kind)
+        a, e = seed_means(df, name, kind)
         if not len(a):
             return math.nan
         return float(np.exp(np.interp(np.log(x), np.log(a), np.log(e))))

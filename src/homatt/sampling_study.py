@@ -65,16 +65,15 @@ def _rows(settings: dict, scenario: str) -> list:
     return [(name, s) for name in settings["controllers"] for s in seeds]
 
 
-def _controller(name: str, h: float):
+def _controllers(names, h: float) -> dict:
+    """The study's controllers for period ``h`` (the paper's gains; implicit ones designed for h)."""
     from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
     from .experiments.paper import paper_controllers
 
     ctrls, design, fx = paper_controllers()
-    if name == "u_hom(implicit)":
-        return ImplicitHomogeneousController(design, h)
-    if name == "u_fxt(implicit)":
-        return ImplicitFixedTimeController(fx, h)
-    return ctrls[name]
+    ctrls = dict(ctrls, **{"u_hom(implicit)": ImplicitHomogeneousController(design, h),
+                           "u_fxt(implicit)": ImplicitFixedTimeController(fx, h)})
+    return {name: ctrls[name] for name in names}
 
 
 def sampling_chunk(settings: dict, chunk: int) -> dict:
@@ -102,7 +101,7 @@ def sampling_chunk(settings: dict, chunk: int) -> dict:
         R0, w0 = C.R0, C.OMEGA0
     noise = MeasurementNoise(0.05, 0.05) if scenario == "case2" else None
     pert = RatePerturbation(mode="acceleration") if scenario == "case2" else None
-    controllers = {name: _controller(name, h) for name in settings["controllers"]}
+    controllers = _controllers(settings["controllers"], h)
     every = max(1, int(round(1e-3 / dt)))
     batch = simulate_batch(
         [controllers[r[0]] for r in rows], C.INERTIA, reference, np.broadcast_to(R0, (N, 3, 3)),

@@ -399,13 +399,7 @@ def _t(v) -> str:
 
 
 def _write_table(res, stem: Path) -> None:
-    cols = {"time": res.time}
-    for name in ("theta_e", "omega_e", "omega", "torque"):
-        arr = getattr(res, name)
-        for i, ax in enumerate("xyz"):
-            cols[f"{name}_{ax}"] = arr[:, i]
-    cols["xi_norm"] = res.xi_norm
-    cols["energy_sq"] = res.energy_sq
+    cols = res.columns()
     header = ",".join(cols)
     np.savetxt(stem.with_suffix(".csv"), np.column_stack(list(cols.values())), delimiter=",", header=header,
                comments="", fmt="%.17g")

@@ -256,7 +256,7 @@ def _hermite_rows(q, dq, step, horizon, t, out):
     return ok
 
 
-def _quat_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
+def quaternion_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``q * (0, w) / 2`` (Hamilton product, scalar first, body-frame rate), batched."""
     qw, qx, qy, qz = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     return 0.5 * np.stack([
@@ -303,7 +303,7 @@ class IntegratedReference(Reference):
 
         def rhs(t, q):
             w = _checked(omega_d(np.asarray(t)), (3,), "omega_d(t)").reshape(1, 3)
-            return _quat_rate(q.reshape(1, 4), w)[0]
+            return quaternion_rate(q.reshape(1, 4), w)[0]
 
         sol = scipy.integrate.solve_ivp(
             rhs, (0.0, horizon), q0, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True
@@ -317,7 +317,7 @@ class IntegratedReference(Reference):
         q /= np.linalg.norm(q, axis=1, keepdims=True)
         w = _checked(omega_d(grid), (n, 3), "omega_d(t)")
         self._q = np.ascontiguousarray(q)
-        self._dq = np.ascontiguousarray(_quat_rate(q, w))
+        self._dq = np.ascontiguousarray(quaternion_rate(q, w))
         self._record = None
         if isinstance(omega_d, PolynomialRate) and domega_d == omega_d.derivative:
             self._record = HermiteRecord(self._q, self._dq, float(self._step), float(horizon),

@@ -31,6 +31,7 @@ from ..controllers.base import Controller
 from ..plant import RigidBody, validate_inertia
 from ..so3 import matrix_to_quaternion, quaternion_to_matrix, validate_rotation, validate_vectors
 from ..tracker import AttitudeTracker
+from ..trajectories import quaternion_rate
 
 __all__ = ["tracking_system", "initial_state", "linearized_error_system", "STATE_NAMES", "OUTPUT_NAMES",
            "INPUT_NAMES"]
@@ -101,11 +102,7 @@ def tracking_system(tracker: AttitudeTracker, inertia=None, *, name: str = "homa
         torque, _ = torque_and_error(t, x)
         tau_ext = as_float_array(u, "tau_ext").reshape(3)
         dw = body.angular_acceleration(w, torque + tau_ext)
-        # q (x) [0, w] / 2 (body-frame rate: dR/dt = R hat(w))
-        dq = 0.5 * np.array([-q[1] * w[0] - q[2] * w[1] - q[3] * w[2],
-                             q[0] * w[0] + q[2] * w[2] - q[3] * w[1],
-                             q[0] * w[1] + q[3] * w[0] - q[1] * w[2],
-                             q[0] * w[2] + q[1] * w[1] - q[2] * w[0]])
+        dq = quaternion_rate(q.reshape(1, 4), w.reshape(1, 3))[0]  # dR/dt = R hat(w)
         dq += (1.0 - q @ q) * q
         return np.concatenate([dq, dw])
 
