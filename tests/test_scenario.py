@@ -2,6 +2,7 @@
 attitude agrees, and a bad key or value gets one line naming it."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ import pytest
 import homatt
 from homatt.cli import main
 from homatt.experiments import constants as C
-from homatt.scenario import TEMPLATE, ScenarioError, load_scenario, run_scenario
+from homatt.scenario import TEMPLATE, ScenarioError, load_scenario, run_scenario, scenario_summary_lines
 
 
 def _short(text: str, t_final: float = 3.0) -> str:
@@ -22,7 +23,9 @@ def test_template_is_the_papers_case1(tmp_path):
                           C.INERTIA, homatt.paper_reference(horizon=4.0), C.R0, C.OMEGA0, 3.0, torque_limit=0.5)
     run = summary["runs"][0]
     assert run["energy_0_to_4"] == pytest.approx(ref.control_energy(3.0), rel=1e-9)
-    assert run["time_below"]["0.001"] == pytest.approx(1.914, abs=1e-9)
+    assert run["settling_time"]["0.001"] == pytest.approx(1.914, abs=1e-9)
+    assert run["settling_time"]["0.001"] == ref.settling_time(1e-3)
+    assert run["saturation_active"] is False and run["bound_applies"] is True
     assert run["jumps"] == pytest.approx([j.time for j in ref.jumps]) == [0.044]
     assert run["bound_respected"] is True and run["convergence_bound_s"] == pytest.approx(9.8244, abs=1e-3)
     for name in ("seed0.npz", "seed0.csv", "seed0.png", "summary.json"):
@@ -91,4 +94,38 @@ def test_cli(tmp_path, capsys):
     path.write_text(_short(TEMPLATE, 2.5))
     assert main(["simulate", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "|xi| < 1e-3 at 1.914 s" in out and (tmp_path / "o" / "scenario.toml").exists()
+    assert "|xi| stays < 1e-3 from 1.914 s" in out and (tmp_path / "o" / "scenario.toml").exists()
+
+
+def test_design_from_specs_scenario_and_honest_bound(tmp_path):
+    """[controller] design = "specs": certified gains for the scenario's plant and limit; the loop
+    stays within the limit (no saturation), so the printed bound applies; a limit below what the
+    paper's gains need saturates and the summary says the bound does not apply."""
+    text = _short(TEMPLATE, 12.0).replace('type = "polynomial_rate"', 'type = "constant"')
+    text = text.replace('omega_coefficients = [[0.0, 3.0, 0.0], [-0.2, -0.2, 1.0]]', '')
+    specs = text.replace('type = "u_hom"', 'design = "specs"\nmax_angle = 180.0\nmax_rate = 1.0\ntype = "u_hom"')
+    for key in ("mu", "K1", "k2", "epsilon"):
+        specs = re.sub(rf"^{key} = ", f"# {key} = ", specs, flags=re.M)
+    summary = run_scenario(specs, out=tmp_path / "specs")
+    run = summary["runs"][0]
+    assert run["saturation_active"] is False and run["bound_applies"] is True
+    assert max(run["max_abs_torque"]) <= 0.5
+    assert run["settling_time"]["1e-06"] is not None and run["settling_time"]["1e-06"] <= run["convergence_bound_s"]
+    tight = text.replace("torque_limit = 0.5 ", "torque_limit = 0.05 ")
+    run = run_scenario(tight, out=tmp_path / "tight")["runs"][0]
+    assert run["saturation_active"] is True and run["bound_applies"] is False
+    lines = scenario_summary_lines(run_scenario(tight, out=tmp_path / "tight2"), tmp_path)
+    assert "not applicable: saturation was active" in lines[1]
+    with pytest.raises(ScenarioError, match="controller.kp: not a spec"):
+        load_scenario(specs.replace('\ndesign = "specs"', '\ndesign = "specs"\nkp = 1.0'))
+    with pytest.raises(ScenarioError, match="settling_time"):
+        load_scenario(specs.replace("\nmax_rate = 1.0\n", "\nmax_rate = 1.0\nsettling_time = 0.01\n"))
+
+
+def test_noisy_run_never_settles_and_says_so(tmp_path):
+    noisy = _short(TEMPLATE, 3.0).replace("attitude = 0.0 ", "attitude = 0.05 ").replace("rate = 0.0 ", "rate = 0.05 ")
+    summary = run_scenario(noisy, out=tmp_path)
+    run = summary["runs"][0]
+    assert run["settling_time"]["0.001"] is None and run["bound_applies"] is False
+    line = scenario_summary_lines(summary, tmp_path)[1]
+    assert "never (does not stay below)" in line and "at never" not in line and "measurement noise" in line

@@ -187,3 +187,30 @@ def test_unreachable_scheduler_fails_within_its_timeout(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len([ln for ln in proc.stderr.splitlines() if ln.strip()]) == 1
+
+
+@pytest.mark.slow
+def test_verify_checks_a_saved_vehicle_design(tmp_path):
+    """`homatt verify --design`: the design's body and set, its settling and torque bounds checked
+    on every sample (the set's corners first), replayable."""
+    import math
+
+    from homatt.vehicle_design import design_for_vehicle, set_samples
+
+    vd = design_for_vehicle([0.02, 0.025, 0.03], 0.01, math.radians(90), 0.05)
+    path = tmp_path / "sat.json"
+    vd.save(path)
+    s = run_verification(samples=400, chunk_size=200, out=tmp_path / "v", workers=2, progress=False, design=path)
+    assert s["samples"] == 400 and s["converged"] == 400
+    assert s["violations_time"] == 0 and s["violations_torque"] == 0 and s["violations_norm_increase"] == 0
+    assert all(p <= b for p, b in zip(s["peak_torque"], vd.guarantee.torque_bound))
+    assert 0 < s["worst_ratio_time_over_bound"] < 1
+    df, _ = read_chunks(tmp_path / "v")
+    corners = set_samples(vd.specs, 0)
+    first = df.sort_values("sample").iloc[:len(corners)]
+    np.testing.assert_array_equal(first[[f"xi0_{n}" for n in ("theta_x", "theta_y", "theta_z", "omega_x", "omega_y",
+                                                              "omega_z")]].to_numpy(), corners)
+    theta = np.linalg.norm(df[["xi0_theta_x", "xi0_theta_y", "xi0_theta_z"]].to_numpy(), axis=1)
+    assert theta.max() <= math.radians(90) * (1 + 1e-12)
+    res = replay_sample(tmp_path / "v", 0)
+    assert abs(res.first_time_below(1e-5) - df.sort_values("sample").iloc[0]["converged_time"]) < 1.5e-3

@@ -19,6 +19,8 @@ from ._jit import get_num_threads, jit, set_num_threads
 from .controllers import (Controller, FixedTimeController, HomogeneousController, ImplicitFixedTimeController,
                           ImplicitHomogeneousController, LinearPD, PythonController, ShiFiniteTime)
 from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
+from .set_bounds import VehicleSpecs
+from .vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle, design_from_pd
 from .errors import FileFormatError, HomattError, OutputError, RunLockedError, SimulationDivergedError
 from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
 from .homogeneous import Dilation, HomogeneousNorm, SwitchedNorm
@@ -47,6 +49,11 @@ __all__ = [
     "FixedTimeDesign",
     "design_attitude",
     "design_fixed_time",
+    "VehicleSpecs",
+    "VehicleDesign",
+    "DesignInfeasibleError",
+    "design_for_vehicle",
+    "design_from_pd",
     # controllers and tracker
     "Controller",
     "HomogeneousController",

@@ -18,6 +18,8 @@ from .files import strict_json
 
 # options that take a value which may look like a negative number ("-1/3")
 _VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level"}
+_SPEC_OPTIONS = ("inertia", "torque_limit", "max_angle", "max_rate", "settling_time", "reference_rate",
+                 "reference_acceleration", "from_pd", "control_period", "reference", "save", "torque_margin")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:
@@ -61,8 +63,134 @@ def _matrix_text(M: np.ndarray) -> str:
                      for row in np.asarray(M))
 
 
+def _one_number(text, name: str) -> float:
+    vals = _numbers(text, name)
+    if len(vals) != 1:
+        raise ValueError(f"{name} takes one number, got {text!r}")
+    return vals[0]
+
+
+def _inertia_text(text: str):
+    vals = _numbers(text, "--inertia")
+    if len(vals) not in (3, 9):
+        raise ValueError(f"--inertia takes 3 principal moments or 9 numbers (a 3x3, row-major), got {len(vals)}")
+    return np.array(vals)
+
+
+def _print_vehicle_design(vd) -> None:
+    d = vd.as_dict()
+    g = vd.guarantee
+    sp = vd.specs
+    kind = "u_fxt (Corollary 2)" if vd.fixed_time else "u_hom (Theorem 3)"
+    how = "from the PD's gains" if vd.method == "pd" else "from specs"
+    print(f"Design {how}: {kind}")
+    print(f"  initial set           |theta_e| <= {np.degrees(sp.max_angle):.6g} deg, |omega_e| <= {_num(sp.max_rate)} rad/s")
+    if sp.reference_windows is not None:
+        print(f"  reference             known over [0, {_num(sp.horizon)}] s ({len(sp.reference_windows)} windows), "
+              f"|omega_d| <= "
+              f"{_num(sp.reference_rate)} rad/s, |domega_d| <= {_num(sp.reference_acceleration)} rad/s^2")
+    else:
+        print(f"  reference bounds      |omega_d| <= {_num(sp.reference_rate)} rad/s, |domega_d| <= "
+              f"{_num(sp.reference_acceleration)} rad/s^2")
+    if vd.fixed_time:
+        print(f"  mu1, mu2              {_num(d['mu1'])}, {_num(d['mu'])}")
+    else:
+        print(f"  mu                    {_num(d['mu'])}")
+    print("  K1 =\n" + _matrix_text(np.asarray(d["K1"])))
+    print(f"  k2                    {_num(d['k2'])}")
+    print(f"  epsilon               {_num(d['epsilon'])}")
+    print(f"  rho_tilde             {_num(d['rho'])}" + (f" (mu2), {_num(d['rho1'])} (mu1)" if vd.fixed_time else ""))
+    print(f"  settling-time bound   {_num(g.settling_time_bound)} s for every initial error of the set")
+    print(f"  torque bound          [{', '.join(_num(v) for v in g.torque_bound)}] N m per axis; limit "
+          f"[{', '.join(_num(v) for v in sp.torque_limit)}] (continuous-time bound fits {1 - sp.torque_margin:g} x limit)")
+    if vd.certificate is not None:
+        state = "certified" if vd.certified else "NOT certified"
+        print(f"  {state:21s} {len(vd.certificate.conditions)} conditions in interval arithmetic "
+              f"(homatt certify FILE rechecks a saved design)")
+    else:
+        print("  not certified         (python-flint missing or certify=False)")
+    print(f"  applies to            {d['applies_to']}")
+    fastest = vd.notes.get("fastest_settling_time_bound")
+    if fastest is not None:
+        print(f"  fastest the limit allows: {_num(fastest)} s")
+
+
+def _cmd_design_specs(args) -> int:
+    from .vehicle_design import design_for_vehicle, design_from_pd
+
+    missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
+                              ("--max-angle", args.max_angle)) if v is None]
+    if missing:
+        raise ValueError(f"a design from specs needs {', '.join(missing)} (with --inertia, --torque-limit, --max-angle)")
+    limit = _numbers(args.torque_limit, "--torque-limit")
+    if len(limit) not in (1, 3):
+        raise ValueError("--torque-limit takes one number or 3 (per body axis) [N m]")
+    common = dict(
+        inertia=_inertia_text(args.inertia), torque_limit=limit if len(limit) == 3 else limit[0],
+        max_angle=np.radians(_one_number(args.max_angle, "--max-angle")),
+        max_rate=_one_number(args.max_rate or "0", "--max-rate"),
+        reference_rate=_one_number(args.reference_rate or "0", "--reference-rate"),
+        reference_acceleration=_one_number(args.reference_acceleration or "0", "--reference-acceleration"),
+        control_period=_one_number(args.control_period or "0.001", "--control-period"),
+        torque_margin=_one_number(args.torque_margin or "0.05", "--torque-margin"),
+    )
+    if not 0.0 <= np.degrees(common["max_angle"]) <= 180.0:
+        raise ValueError(f"--max-angle must lie in [0, 180] degrees, got {np.degrees(common['max_angle']):g}")
+    if args.reference is not None:
+        if args.reference != "paper":
+            raise ValueError(f"--reference takes 'paper' (Section 5's omega_d over [0, 10] s), got {args.reference!r}")
+        from .trajectories import paper_reference
+
+        common.update(reference=paper_reference(horizon=12.0), reference_horizon=10.0)
+    mu = None if args.mu is None else args.mu
+    if args.from_pd is not None:
+        gains = _numbers(args.from_pd, "--from-pd")
+        if len(gains) != 2:
+            raise ValueError(f"--from-pd takes KP,KD (u = -KP theta_e - KD omega_e), got {args.from_pd!r}")
+        if args.fixed_time or args.settling_time is not None:
+            raise ValueError("--from-pd keeps the PD's gains: it takes neither --fixed-time nor --settling-time")
+        vd = design_from_pd(gains[0], gains[1], mu=mu, **common)
+    else:
+        T = None if args.settling_time is None else _one_number(args.settling_time, "--settling-time")
+        vd = design_for_vehicle(settling_time=T, mu=mu, fixed_time=args.fixed_time, mu1=args.mu1, **common)
+    if args.reference is not None:
+        vd.notes["reference"] = args.reference  # homatt verify --design rebuilds it by this name
+    if args.save:
+        from .files import output_dir
+
+        output_dir(Path(args.save).parent if str(Path(args.save).parent) else ".", "--save folder")
+        vd.save(args.save)
+    if args.json:
+        print(strict_json(vd.as_dict()))
+    else:
+        _print_vehicle_design(vd)
+        if args.save:
+            print(f"  saved to              {args.save}")
+    return 0
+
+
+def _cmd_certify(args) -> int:
+    from .vehicle_design import VehicleDesign
+
+    vd = VehicleDesign.load(args.design, certify=True)
+    cert = vd.certificate
+    if args.json:
+        print(strict_json(cert.as_dict()))
+    else:
+        print(f"homatt certify {args.design}: {'certified' if cert.passed else 'NOT certified'} ({cert.method})")
+        for c in cert.conditions:
+            lo, hi = c["interval"]
+            print(f"  {'pass' if c['passed'] else 'FAIL'}  {c['name']:24s} [{lo:.10g}, {hi:.10g}]  {c['statement']}")
+    return 0 if cert.passed else 1
+
+
 def _cmd_design(args) -> int:
     from .experiments.constants import PRINTED_RHO, PRINTED_SETTLING_TIME, initial_error
+
+    if any(getattr(args, k) is not None for k in _SPEC_OPTIONS if k != "save") or args.save:
+        return _cmd_design_specs(args)
+    if args.mu is None:
+        args.mu = "-1/3"
 
     K1 = _gain_from_text(args.k1)
     xi0 = np.array(_numbers(args.xi0, "--xi0")) if args.xi0 else initial_error()
@@ -146,7 +274,7 @@ def _cmd_verify(args) -> int:
         samples=args.samples, out=args.out, controller=args.controller, workers=args.workers,
         scheduler=args.scheduler, chunk_size=args.chunk_size, seed=args.seed, omega_max=args.omega_max,
         t_final=args.t_final, progress=not args.quiet, overwrite=args.overwrite,
-        scheduler_timeout=args.scheduler_timeout,
+        scheduler_timeout=args.scheduler_timeout, design=args.design,
     )
     out = args.out or default_out(summary["settings"])
     for line in summary_lines(summary, out):
@@ -227,8 +355,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     fmt = {"formatter_class": _DefaultsFormatter}
 
-    p = sub.add_parser("design", help="Theorem 3 / Corollary 2 design: G_d, P, eps bounds, rho, bounds", **fmt)
-    p.add_argument("--mu", default="-1/3", help="homogeneity degree in [-1, 1); with --fixed-time, mu2 in [-1, 0)")
+    p = sub.add_parser("design", help="Theorem 3 / Corollary 2 design from gains, or a vehicle's certified design "
+                       "from its specs (--inertia, --torque-limit, --max-angle)", **fmt)
+    p.add_argument("--mu", default=None, help="homogeneity degree in [-1, 1) (default -1/3; from specs: searched); "
+                   "with --fixed-time, mu2 in [-1, 0)")
     p.add_argument("--k1", default="12", help="K1: k (k I_3), 'a,b,c' (diagonal) or 9 numbers (row-major)")
     p.add_argument("--k2", default="6", help="k2 > 0")
     p.add_argument("--epsilon", default=None, help="epsilon of P (default: the one maximising rho)")
@@ -237,7 +367,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fixed-time", action="store_true", help="Corollary 2 design (--mu is mu2)")
     p.add_argument("--mu1", default=None, help="Corollary 2 outer degree in (0, 1) (default -mu2)")
     p.add_argument("--json", action="store_true", help="print JSON (strict: no NaN or Infinity)")
+    g = p.add_argument_group("design from a vehicle's specs (certified in interval arithmetic)")
+    g.add_argument("--inertia", default=None, help="3 principal moments or 9 numbers (3x3, row-major) [kg m^2]")
+    g.add_argument("--torque-limit", default=None, help="per-axis torque limit: one number or 3 [N m]")
+    g.add_argument("--max-angle", default=None, help="initial set: largest |theta_e(0)| [deg], at most 180")
+    g.add_argument("--max-rate", default=None, help="(default 0) initial set: largest |omega_e(0)| [rad/s]")
+    g.add_argument("--settling-time", default=None, help="settling-time target [s] (default: the fastest the limit allows)")
+    g.add_argument("--reference-rate", default=None, help="(default 0) bound on |omega_d| [rad/s] (any direction)")
+    g.add_argument("--reference-acceleration", default=None, help="(default 0) bound on |d omega_d/dt| [rad/s^2]")
+    g.add_argument("--reference", default=None, help="'paper': use Section 5's reference itself over [0, 10] s")
+    g.add_argument("--from-pd", default=None, help="KP,KD of a tuned PD u = -KP theta_e - KD omega_e: its homogeneous "
+                   "version, equal on the unit level set")
+    g.add_argument("--control-period", default=None, help="(default 0.001) controller period [s]")
+    g.add_argument("--torque-margin", default=None, help="(default 0.05) share of the limit kept for the sampled loop")
+    g.add_argument("--save", default=None, help="write the design (JSON) for homatt certify / verify / simulate")
     p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("certify", help="recheck a saved design in interval arithmetic; exit 1 if a condition fails",
+                       **fmt)
+    p.add_argument("design", help="design file written by homatt design --save")
+    p.add_argument("--json", action="store_true", help="print the certificate as JSON")
+    p.set_defaults(func=_cmd_certify)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Section 5 (figures, Table 1, claims)", **fmt)
     p.add_argument("--out", default="results", help="output folder (created; files in it are replaced)")
@@ -298,6 +448,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace a run with other arguments in --out")
     p.add_argument("--controller", choices=["u_hom", "u_fxt"], default="u_hom",
                    help="u_hom: Theorem 3's bound; u_fxt: Corollary 2's fixed-time bound")
+    p.add_argument("--design", default=None, help="a saved vehicle design (homatt design --save): its body, set, "
+                   "settling-time and torque bounds are checked instead of the paper's")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:port)")
     p.add_argument("--scheduler-timeout", type=float, default=10.0, help="seconds to wait for --scheduler")

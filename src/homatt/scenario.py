@@ -48,6 +48,9 @@ rotation_vector = [-0.3141592653589793, 2.9845130209103035, 0.0]   # R_d(0) (or 
 omega_coefficients = [[0.0, 3.0, 0.0], [-0.2, -0.2, 1.0]]         # omega_d(t) = c0 + c1 t + c2 t^2 ...
 
 [controller]
+# design = "specs"                   # u_hom / u_fxt gains from specs (replaces mu, K1, k2, epsilon):
+# max_angle = 180.0                  #   with these: initial set |theta_e(0)| <= max_angle [deg]
+# max_rate = 1.0                     #   and |omega_e(0)| <= max_rate [rad/s]; optional settling_time [s]
 type = "u_hom"                       # "u_hom", "u_fxt" (Corollary 2), "u_1" (Shi et al.), "u_2" (PD)
 mu = "-1/3"                          # u_hom: degree in [-1, 1); u_fxt: mu2 in [-1, 0)
 K1 = 12.0                            # a number, 3 numbers (diagonal) or a 3x3 matrix
@@ -75,13 +78,17 @@ _SCHEMA = {
     "plant": {"inertia"},
     "initial": {"rotation_vector", "quaternion", "matrix", "omega"},
     "reference": {"type", "rotation_vector", "quaternion", "matrix", "omega_coefficients"},
-    "controller": {"type", "mu", "mu1", "K1", "k2", "epsilon", "kp", "kd", "alpha"},
+    "controller": {"type", "mu", "mu1", "K1", "k2", "epsilon", "kp", "kd", "alpha", "design", "max_angle", "max_rate",
+                   "settling_time", "torque_margin"},
     "noise": {"attitude", "rate"},
     "perturbation": {"factor", "mode"},
     "disturbance": {"constant_torque", "random_torque"},
 }
 _CONTROLLER_KEYS = {"u_hom": {"mu", "K1", "k2", "epsilon"}, "u_fxt": {"mu", "mu1", "K1", "k2", "epsilon"},
                     "u_1": {"kp", "kd", "alpha"}, "u_2": {"kp", "kd"}}
+# [controller] design = "specs": the gains come from homatt.design_for_vehicle (plant.inertia, the
+# top-level torque_limit and control_period, the reference itself when it moves)
+_SPEC_KEYS = {"design", "type", "mu", "mu1", "max_angle", "max_rate", "settling_time", "torque_margin"}
 
 
 class ScenarioError(ValueError):
@@ -241,9 +248,12 @@ def load_scenario(source) -> dict:
 
     ctl = data.get("controller", {})
     ctype = ctl.get("type", "u_hom")
-    if ctype not in _CONTROLLER_KEYS:
+    if "design" in ctl:
+        controller, design = _specs_controller(ctl, ctype, inertia, limit, period, reference, t_final)
+        ctype = None
+    elif ctype not in _CONTROLLER_KEYS:
         raise ScenarioError(f"scenario key controller.type: one of {', '.join(_CONTROLLER_KEYS)}, got {ctype!r}")
-    extra = set(ctl) - _CONTROLLER_KEYS[ctype] - {"type"}
+    extra = set() if ctype is None else set(ctl) - _CONTROLLER_KEYS[ctype] - {"type"}
     if extra:
         raise ScenarioError(f"scenario key controller.{sorted(extra)[0]}: not a parameter of {ctype} "
                             f"(allowed: {', '.join(sorted(_CONTROLLER_KEYS[ctype]))})")
@@ -254,7 +264,9 @@ def load_scenario(source) -> dict:
                                                                                        ((3,), (3, 3)))
 
     try:
-        if ctype == "u_hom":
+        if ctype is None:
+            pass
+        elif ctype == "u_hom":
             eps = ctl.get("epsilon")
             design = design_attitude(_number(ctl.get("mu", "-1/3"), "controller.mu"), gain("K1", 12.0),
                                      gain("k2", 6.0), None if eps is None else _number(eps, "controller.epsilon"))
@@ -307,10 +319,48 @@ def load_scenario(source) -> dict:
             "omega0": omega0, "t_final": t_final, "options": options, "seeds": seeds, "data": data}
 
 
+def _specs_controller(ctl: dict, ctype, inertia, limit, period, reference, t_final):
+    """``[controller] design = "specs"``: a certified design for this plant, limit and reference."""
+    from .trajectories import ConstantAttitude
+    from .vehicle_design import design_for_vehicle
+
+    if ctl["design"] != "specs":
+        raise ScenarioError(f"scenario key controller.design: only \"specs\" (remove it to give gains), "
+                            f"got {ctl['design']!r}")
+    if ctype not in ("u_hom", "u_fxt"):
+        raise ScenarioError(f"scenario key controller.type: a design from specs is u_hom or u_fxt, got {ctype!r}")
+    extra = set(ctl) - _SPEC_KEYS
+    if extra:
+        raise ScenarioError(f"scenario key controller.{sorted(extra)[0]}: not a spec of a design from specs "
+                            f"(allowed: {', '.join(sorted(_SPEC_KEYS - {'design', 'type'}))})")
+    if limit is None:
+        raise ScenarioError("scenario key torque_limit: a design from specs needs the torque limit")
+    if "max_angle" not in ctl:
+        raise ScenarioError("scenario key controller.max_angle: a design from specs needs the initial set's "
+                            "largest |theta_e(0)| [deg]")
+    specs = {"max_angle": math.radians(_number(ctl["max_angle"], "controller.max_angle")),
+             "max_rate": _number(ctl.get("max_rate", 0.0), "controller.max_rate")}
+    for key in ("settling_time", "mu", "mu1"):
+        if key in ctl:
+            specs[key] = _number(ctl[key], f"controller.{key}")
+    if "torque_margin" in ctl:
+        specs["torque_margin"] = _number(ctl["torque_margin"], "controller.torque_margin")
+    moving = not isinstance(reference, ConstantAttitude)
+    try:
+        vd = design_for_vehicle(inertia, limit, control_period=period, fixed_time=ctype == "u_fxt",
+                                reference=reference if moving else None,
+                                reference_horizon=t_final if moving else None, **specs)
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f"scenario section [controller] (design from specs): {exc}") from None
+    return vd.controller(), vd
+
+
 def _bound(scn: dict, xi0) -> float | None:
     design = scn["design"]
     if design is None:
         return None
+    if hasattr(design, "guarantee"):  # a design from specs: its bound holds over its initial set
+        return float(design.guarantee.settling_time_bound)
     if hasattr(design, "fixed_time_bound"):
         return float(design.fixed_time_bound)
     try:
@@ -370,23 +420,33 @@ def run_scenario(source, out="scenario-out", progress: bool = False) -> dict:
         res.save(out / f"{stem}.npz")
         _write_table(res, out / stem)
         bound = _bound(scn, res.xi[0])
-        below = {f"{thr:g}": res.first_time_below(thr) for thr in (1e-3, 1e-6)}
+        below = {f"{thr:g}": res.settling_time(thr) for thr in (1e-3, 1e-6)}
+        peak = np.abs(res.torque).max(axis=0)
+        saturated = opts["torque_limit"] is not None and bool(
+            (peak >= np.broadcast_to(np.asarray(opts["torque_limit"], float), (3,)) * (1 - 1e-12)).any())
+        why_not = [w for w, on in (("saturation was active", saturated), ("measurement noise", opts["noise"]),
+                                   ("perturbations act", opts["perturbation"])) if on]
         runs.append({
             "seed": seed,
             "energy_0_to_end": res.control_energy(scn["t_final"]),
             "energy_0_to_4": res.control_energy(min(4.0, scn["t_final"])),
-            "time_below": {k: (None if not math.isfinite(v) else v) for k, v in below.items()},
+            # the time after which |xi| stays below the level (None: it never settles there)
+            "settling_time": {k: (None if not math.isfinite(v) else v) for k, v in below.items()},
             "jumps": [j.time for j in res.jumps],
-            "max_abs_torque": np.abs(res.torque).max(axis=0).tolist(),
+            "max_abs_torque": peak.tolist(),
+            "saturation_active": saturated,
+            "bound_applies": bound is not None and not why_not,
+            "bound_note": None if bound is None else ("; ".join(why_not) + ": the bound does not apply"
+                                                      if why_not else "no saturation, noise or perturbation"),
             "final_xi_norm": float(res.xi_norm[-1]),
             "convergence_bound_s": bound,
-            # reached |xi| < 1e-6 (above the sampling floor) before the Theorem 3 / Corollary 2 bound
+            # settled below 1e-6 (above the sampling floor) before the Theorem 3 / Corollary 2 bound
             "bound_respected": None if bound is None else bool(below["1e-06"] <= bound),
             "files": [f"{stem}.npz", f"{stem}.csv"] + ([f"{stem}.parquet"] if (out / f"{stem}.parquet").exists() else [])
             + [f"{stem}.png"],
         })
         _figure(res, opts["torque_limit"], out / f"{stem}.png",
-                f"{scn['controller'].name}, seed {seed}: |xi| < 1e-3 at {_t(below['0.001'])}, "
+                f"{scn['controller'].name}, seed {seed}: |xi| < 1e-3 {_settle(below['0.001'])}, "
                 f"energy over [0, {scn['t_final']:g}] s {runs[-1]['energy_0_to_end']:.4g}")
     summary = {"controller": scn["controller"].name, "t_final": scn["t_final"], "runs": runs,
                "scenario": scn["data"]}
@@ -394,8 +454,9 @@ def run_scenario(source, out="scenario-out", progress: bool = False) -> dict:
     return summary
 
 
-def _t(v) -> str:
-    return "never" if not math.isfinite(v) else f"{v:.3f} s"
+def _settle(v) -> str:
+    """How the summary says a settling time: 'from 1.914 s' (stays below from then on) or 'never'."""
+    return "never (does not stay below)" if v is None or not math.isfinite(v) else f"from {v:.3f} s"
 
 
 def _write_table(res, stem: Path) -> None:
@@ -415,11 +476,15 @@ def scenario_summary_lines(summary: dict, out) -> list:
     lines = [f"homatt simulate: {summary['controller']}, {summary['t_final']:g} s, "
              f"{len(summary['runs'])} run(s) -> {out}"]
     for r in summary["runs"]:
-        tb = r["time_below"]
-        bound = "" if r["convergence_bound_s"] is None else f"; bound {r['convergence_bound_s']:.3f} s"
+        tb = r["settling_time"]
+        bound = ""
+        if r["convergence_bound_s"] is not None:
+            bound = f"; bound {r['convergence_bound_s']:.3f} s"
+            if not r["bound_applies"]:
+                bound += f" (not applicable: {r['bound_note'].split(':')[0]})"
         lines.append(
-            f"  seed {r['seed']}: |xi| < 1e-3 at {_t(tb['0.001'] if tb['0.001'] is not None else math.inf)}, "
-            f"< 1e-6 at {_t(tb['1e-06'] if tb['1e-06'] is not None else math.inf)}{bound}; energy "
+            f"  seed {r['seed']}: |xi| stays < 1e-3 {_settle(tb['0.001'])}, "
+            f"< 1e-6 {_settle(tb['1e-06'])}{bound}; energy "
             f"{r['energy_0_to_end']:.4g} (0-4 s {r['energy_0_to_4']:.4g}); jumps {len(r['jumps'])}; "
             f"max |M_i| {max(r['max_abs_torque']):.3g} N m; final |xi| {r['final_xi_norm']:.3g}")
     return lines

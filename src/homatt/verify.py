@@ -59,17 +59,33 @@ class VerificationSettings(dict):
     """The arguments that determine a run's results (written to OUT/settings.json)."""
 
 
-def _setup(controller: str):
+class _Setup(tuple):
+    """(controller, monitored norm, bound of each xi0, inertia, reference of a horizon, design)."""
+
+
+def _setup(controller: str, design: dict | None = None):
     from .controllers import FixedTimeController, HomogeneousController
     from .design import design_attitude, design_fixed_time
     from .experiments import constants as C
 
+    if design is not None:
+        from .vehicle_design import VehicleDesign
+
+        vd = VehicleDesign.from_dict(design, "--design")
+        d = vd.design
+        norm = d.lyapunov_function if vd.fixed_time else d.norm
+        T = vd.guarantee.settling_time_bound
+        moving = vd.notes.get("reference") == "paper"
+        return _Setup((vd.controller(), norm, (lambda xi0: np.full(len(xi0), T)), vd.specs.inertia,
+                       _reference if moving else _pointing, vd))
     if controller == "u_hom":
         d = design_attitude(C.MU, C.K1, C.K2, C.EPSILON)
-        return HomogeneousController(d), d.norm, (lambda xi0: np.asarray(d.settling_time_bound(xi0))), C
+        return _Setup((HomogeneousController(d), d.norm, (lambda xi0: np.asarray(d.settling_time_bound(xi0))),
+                       C.INERTIA, _reference, None))
     if controller == "u_fxt":
         fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
-        return FixedTimeController(fx), fx.lyapunov_function, (lambda xi0: np.full(len(xi0), fx.fixed_time_bound)), C
+        return _Setup((FixedTimeController(fx), fx.lyapunov_function,
+                       (lambda xi0: np.full(len(xi0), fx.fixed_time_bound)), C.INERTIA, _reference, None))
     raise ValueError(f"controller must be 'u_hom' or 'u_fxt', got {controller!r}")
 
 
@@ -81,15 +97,38 @@ def _reference(horizon: float):
     return paper_reference(horizon=horizon)
 
 
+def _pointing(horizon: float):
+    from .trajectories import ConstantAttitude
+
+    return ConstantAttitude(np.eye(3))
+
+
 def _horizon(t_final: float) -> float:
     return 5.0 * math.ceil((t_final + 0.01) / 5.0)
 
 
-def _chunk_samples(settings: dict, chunk: int):
+def _chunk_samples(settings: dict, chunk: int, vd=None):
+    """A chunk's initial errors; with a vehicle design (``vd``) over its own set: |theta_e| <= its
+    max_angle (the shell near pi when the set reaches it), |omega_e| <= its max_rate, and chunk 0
+    starting with the set's corners (:func:`homatt.vehicle_design.set_samples`)."""
     start = chunk * settings["chunk_size"]
     n = min(settings["chunk_size"], settings["samples"] - start)
     rng = np.random.default_rng(np.random.SeedSequence([settings["seed"], chunk]))
-    xi0, shell = sample_initial_errors(rng, n, settings["omega_max"], settings["shell_fraction"], SHELL_WIDTH)
+    if vd is None:
+        xi0, shell = sample_initial_errors(rng, n, settings["omega_max"], settings["shell_fraction"], SHELL_WIDTH)
+        return start, xi0, shell
+    from .vehicle_design import set_samples
+
+    a, b = vd.specs.max_angle, vd.specs.max_rate
+    xi0, shell = sample_initial_errors(rng, n, max(b, 1e-300), settings["shell_fraction"] if a > math.pi - SHELL_WIDTH
+                                       else 0.0, SHELL_WIDTH)
+    xi0[:, :3] *= np.where(shell, 1.0, a / math.pi)[:, None]  # the ball of radius pi scaled to max_angle
+    if b == 0.0:
+        xi0[:, 3:] = 0.0
+    if chunk == 0:
+        corners = set_samples(vd.specs, 0)
+        k = min(len(corners), n)
+        xi0[:k], shell[:k] = corners[:k], np.linalg.norm(corners[:k, :3], axis=1) > math.pi - SHELL_WIDTH
     return start, xi0, shell
 
 
@@ -111,20 +150,23 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
 
     set_num_threads(1)  # one thread per worker process: the cluster provides the parallelism
 
-    controller, norm, bound_of, C = _setup(settings["controller"])
-    start, xi0, shell = _chunk_samples(settings, chunk)
+    controller, norm, bound_of, inertia, reference_of, vd = _setup(settings["controller"], settings.get("design"))
+    start, xi0, shell = _chunk_samples(settings, chunk, vd)
     bound = bound_of(xi0)
     t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
-    reference = _reference(_horizon(t_final))
+    reference = reference_of(_horizon(t_final))
     R0, w0 = _initial_states(xi0, reference)
     res = simulate_batch(
-        controller, C.INERTIA, reference, R0, w0, float(t_final), store="summary", norm=norm,
+        controller, inertia, reference, R0, w0, float(t_final), store="summary", norm=norm,
         stop_tolerance=settings["tolerance"],
     )
     sm = res.summary
     ratio = sm.converged_time / bound
     ok_time = np.isfinite(sm.converged_time) & (sm.converged_time <= bound)
     ok_norm = sm.max_norm_increase <= settings["increase_tolerance"]
+    # a vehicle design also promises its per-axis torque bound over the set
+    torque_bound = np.full(3, np.inf) if vd is None else np.asarray(vd.guarantee.torque_bound)
+    ok_torque = (sm.max_abs_torque <= torque_bound).all(axis=1)
     cols = {
         "sample": np.arange(start, start + len(xi0)),
         "chunk": np.full(len(xi0), chunk),
@@ -139,6 +181,10 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
         "initial_norm": sm.initial_norm,
         "ok_time": ok_time,
         "ok_norm": ok_norm,
+        "ok_torque": ok_torque,
+        "peak_torque_x": sm.max_abs_torque[:, 0],
+        "peak_torque_y": sm.max_abs_torque[:, 1],
+        "peak_torque_z": sm.max_abs_torque[:, 2],
         "engine": np.array([res.settings.get("engine", "numpy")] * len(xi0)),
     }
     for i, name in enumerate(("theta_x", "theta_y", "theta_z", "omega_x", "omega_y", "omega_z")):
@@ -152,13 +198,13 @@ def replay_sample(out_dir, sample: int):
 
     settings = json.loads((Path(out_dir) / "settings.json").read_text())
     chunk, idx = divmod(int(sample), settings["chunk_size"])
-    controller, norm, bound_of, C = _setup(settings["controller"])
-    _, xi0, _ = _chunk_samples(settings, chunk)
+    controller, norm, bound_of, inertia, reference_of, vd = _setup(settings["controller"], settings.get("design"))
+    _, xi0, _ = _chunk_samples(settings, chunk, vd)
     bound = bound_of(xi0)
     t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
-    reference = _reference(_horizon(t_final))
+    reference = reference_of(_horizon(t_final))
     R0, w0 = _initial_states(xi0[idx:idx + 1], reference)
-    return simulate(controller, C.INERTIA, reference, R0[0], w0[0], float(t_final), norm=norm)
+    return simulate(controller, inertia, reference, R0[0], w0[0], float(t_final), norm=norm)
 
 
 def default_out(settings: dict) -> str:
@@ -171,7 +217,7 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
                      scheduler: str | None = None, chunk_size: int = 1000, seed: int = 0, omega_max: float = 5.0,
                      t_final: float | None = None, progress: bool = True, tolerance: float = TOLERANCE,
                      increase_tolerance: float = INCREASE_TOLERANCE, shell_fraction: float = SHELL_FRACTION,
-                     overwrite: bool = False, scheduler_timeout: float = 10.0) -> dict:
+                     overwrite: bool = False, scheduler_timeout: float = 10.0, design=None) -> dict:
     """Run (or resume) a verification; returns the summary (also ``OUT/summary.json``).
 
     ``out`` (default :func:`default_out` of the arguments): a folder holding a run with the same
@@ -180,6 +226,9 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
     deletes its chunks).  A second run started on a folder in use is refused (a lock file).
     ``scheduler``: address of an existing Dask scheduler, reached within ``scheduler_timeout``
     seconds; else an embedded ``LocalCluster`` of ``workers`` single-threaded processes.
+    ``design``: a saved vehicle design (path of ``homatt design --save``): its controller, body
+    and reference, samples over its own initial set, and checks of its settling-time bound and
+    per-axis torque bound (``omega_max`` and ``controller`` are then ignored).
     """
     samples = positive_integer(samples, "samples")
     chunk_size = positive_integer(chunk_size, "chunk_size")
@@ -190,7 +239,13 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
     increase_tolerance = positive_number(increase_tolerance, "increase_tolerance")
     shell_fraction = number_in(shell_fraction, "shell_fraction", 0.0, 1.0)
     seed = nonnegative_integer(seed, "seed")
-    _setup(controller)  # validates the name
+    design_data = None
+    if design is not None:
+        from .files import read_json
+
+        design_data = read_json(design, "design file")
+        controller = "u_fxt" if isinstance(design_data, dict) and design_data.get("kind") == "u_fxt" else "u_hom"
+    _setup(controller, design_data)  # validates the name and the design
     workers, scheduler_timeout = cluster_arguments("verify", workers, scheduler, scheduler_timeout)
     from .files import output_dir
 
@@ -199,6 +254,8 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
         t_final=None if t_final is None else float(t_final), tolerance=float(tolerance),
         increase_tolerance=float(increase_tolerance), shell_fraction=shell_fraction, dt=1e-3, control_period=1e-3,
     )
+    if design_data is not None:
+        settings["design"] = design_data
     out = output_dir(default_out(settings) if out is None else out, "verification folder")
     n_chunks = (samples + chunk_size - 1) // chunk_size
     run = run_chunks("verify", out, dict(settings), n_chunks,
@@ -212,7 +269,8 @@ def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: i
     from .files import atomic_write_text, strict_json
 
     df = read_chunks(out, n_chunks)
-    bad = df[~(df["ok_time"] & df["ok_norm"])]
+    ok_torque = df["ok_torque"] if "ok_torque" in df else True
+    bad = df[~(df["ok_time"] & df["ok_norm"] & ok_torque)]
     bad.to_csv(out / "violations.csv", index=False)
     finite = df["ratio"][np.isfinite(df["ratio"])]
     summary = {
@@ -224,6 +282,8 @@ def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: i
         "median_ratio": float(finite.median()) if len(finite) else None,
         "violations_time": int((~df["ok_time"]).sum()),
         "violations_norm_increase": int((~df["ok_norm"]).sum()),
+        "violations_torque": int((~df["ok_torque"]).sum()) if "ok_torque" in df else 0,
+        "peak_torque": [float(df[f"peak_torque_{a}"].max()) for a in "xyz"] if "peak_torque_x" in df else None,
         "worst_norm_increase": float(df["max_norm_increase"].max()),
         "samples_with_jumps": int((df["jump_count"] > 0).sum()),
         "worst_jump_ratio": float(df["max_jump_ratio"].max()),
@@ -246,7 +306,7 @@ def summary_lines(summary: dict, out) -> list:
         f"homatt verify: {summary['samples']} samples ({summary['converged']} converged, "
         f"{summary['samples_with_jumps']} with jumps) in {summary['wall_time_s']:.1f} s -> {out}",
         f"  violations: {summary['violations_time']} of the time bound, {summary['violations_norm_increase']} "
-        f"of the norm's decrease; worst convergence time / bound {summary['worst_ratio_time_over_bound']:.4g} "
+        f"of the norm's decrease, {summary.get('violations_torque', 0)} of the torque bound; worst convergence time / bound {summary['worst_ratio_time_over_bound']:.4g} "
         f"(median {summary['median_ratio']:.4g}); worst jump ratio {summary['worst_jump_ratio']:.4g}",
     ] + ([f"  {summary['chunks_reused']} of {summary['chunks']} chunks reused from an earlier run"]
          if summary.get("chunks_reused") else []) + [

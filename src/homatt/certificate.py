@@ -1,0 +1,408 @@
+"""Rigorous certificates of a design: every inequality of Theorem 3 / Corollary 2 that a vehicle
+design relies on, checked in interval arithmetic (python-flint's ``arb`` balls, 128 bits).
+
+A condition passes only when the whole interval that encloses its exact value lies on the right
+side: rounding can never make a false condition pass.  The design's floating-point numbers
+(``mu``, ``K1``, ``k2``, ``epsilon``, the inertia, the limits) are taken as exact; everything derived
+from them (``K1^{-1}``, ``P``, the pencils, the levels, the bounds) is enclosed.
+
+Positive definiteness of a symmetric interval matrix is shown by a Cholesky factorisation run on
+intervals (every pivot certainly positive: then every real matrix in the enclosure is positive
+definite).  An extreme eigenvalue is bounded by a candidate ``m`` (the floating-point value,
+pushed outwards by 1e-11) and the check that ``m B - A`` (or ``A - m B``) is positive definite.
+
+``c = max_{|theta| <= pi} lambda_max(J_r^{-1} + J_r^{-T})``: ``J_r^{-1} + J_r^{-T} = 2 I + 2 g(t)
+hat(theta)^2`` (the antisymmetric ``hat(theta)/2`` cancels), whose eigenvalues are 2 and
+``2 - 2 t^2 g(t) = 2 - 2 h(t)`` with ``h(t) = 1 - (t/2) cot(t/2)``; so ``c <= 2`` is ``h >= 0`` on
+``[0, pi]``.  On ``[0, 1/2]``, ``h(t) = sum_{n>=1} |B_2n| t^(2n)/(2n)!`` (Abramowitz and Stegun
+4.3.70; radius 2 pi) has only positive terms; on ``[1/2, pi]`` the certificate evaluates ``h`` in
+interval arithmetic on a cover of 2048 subintervals.  (At t = 0 the value 2 is attained: c = 2.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Certificate", "certify_design", "require_flint"]
+
+PRECISION = 128
+COVER = 2048
+# float candidates for eigenvalues and levels are pushed outwards by this much (relative) before the
+# interval check; printed bounds are rounded up by STATED_ROUNDING, which must exceed a few PUSH
+PUSH = 1e-11
+STATED_ROUNDING = 1e-8
+
+
+def require_flint():
+    """python-flint's module, or ImportError saying how to install it."""
+    try:
+        import flint
+    except ImportError:  # pragma: no cover - the test extra installs it
+        raise ImportError('certificates need python-flint (interval arithmetic): pip install "homatt[certify]"') \
+            from None
+    flint.ctx.prec = PRECISION
+    return flint
+
+
+@dataclass
+class Certificate:
+    """The conditions checked: each a dict with ``name``, ``statement``, ``interval`` (the
+    enclosure of the checked quantity, as ``[lo, hi]``), ``bound`` and ``passed``; ``passed`` is
+    True when all pass.  ``rho`` (certified lower bound(s) of rho-tilde) and
+    ``settling_time_bound`` / ``torque_bound`` (certified upper bounds)."""
+
+    conditions: list = field(default_factory=list)
+    rho: dict = field(default_factory=dict)
+    settling_time_bound: float = math.inf
+    torque_bound: list = field(default_factory=list)
+    method: str = f"interval arithmetic (python-flint arb, {PRECISION}-bit balls)"
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.conditions) and all(c["passed"] for c in self.conditions)
+
+    def failed(self) -> list:
+        return [c for c in self.conditions if not c["passed"]]
+
+    def as_dict(self) -> dict:
+        return {"passed": self.passed, "method": self.method, "rho_lower": self.rho,
+                "settling_time_bound_upper": self.settling_time_bound, "torque_bound_upper": self.torque_bound,
+                "conditions": self.conditions}
+
+
+class _Arb:
+    """Interval helpers on python-flint's arb and arb_mat."""
+
+    def __init__(self):
+        self.flint = require_flint()
+        self.arb, self.mat = self.flint.arb, self.flint.arb_mat
+
+    def num(self, x):
+        return self.arb(float(x))
+
+    def matrix(self, A):
+        A = np.asarray(A, dtype=float)
+        return self.mat([[self.arb(float(v)) for v in row] for row in A])
+
+    @staticmethod
+    def lo(x) -> float:
+        v = float(x.lower())
+        return float(np.nextafter(v, -np.inf)) if math.isfinite(v) else v
+
+    @staticmethod
+    def hi(x) -> float:
+        v = float(x.upper())
+        return float(np.nextafter(v, np.inf)) if math.isfinite(v) else v
+
+    def interval(self, x) -> list:
+        return [self.lo(x), self.hi(x)]
+
+    def positive_definite(self, A) -> tuple[bool, object]:
+        """Interval Cholesky of a symmetric arb_mat: (all pivots certainly > 0, smallest pivot)."""
+        n = A.nrows()
+        L = [[self.arb(0) for _ in range(n)] for _ in range(n)]
+        smallest = None
+        for j in range(n):
+            s = A[j, j]
+            for k in range(j):
+                s -= L[j][k] * L[j][k]
+            smallest = s if smallest is None or self.hi(s) < self.hi(smallest) else smallest
+            if not s > 0:
+                return False, s
+            L[j][j] = s.sqrt()
+            for i in range(j + 1, n):
+                t = 0.5 * (A[i, j] + A[j, i])
+                for k in range(j):
+                    t -= L[i][k] * L[j][k]
+                L[i][j] = t / L[j][j]
+        return True, smallest
+
+    def lam_max_upper(self, A, B=None, candidate: float | None = None):
+        """A certified upper bound of the largest eigenvalue of the symmetric pencil (A, B)
+        (B = I when None), from the float candidate pushed out by 1e-9."""
+        import scipy.linalg
+
+        n = A.nrows()
+        Bm = self.mat(np.eye(n).tolist()) if B is None else B
+        mids = np.array([[float(A[i, j].mid()) for j in range(n)] for i in range(n)])
+        midB = np.array([[float(Bm[i, j].mid()) for j in range(n)] for i in range(n)])
+        if candidate is None:
+            candidate = float(scipy.linalg.eigh(0.5 * (mids + mids.T), 0.5 * (midB + midB.T), eigvals_only=True)[-1])
+        m = candidate + PUSH * abs(candidate) + 1e-300
+        ok, _ = self.positive_definite(self.num(m) * Bm - A)
+        return ok, m
+
+    def lam_min_lower(self, A, B=None, candidate: float | None = None):
+        import scipy.linalg
+
+        n = A.nrows()
+        Bm = self.mat(np.eye(n).tolist()) if B is None else B
+        mids = np.array([[float(A[i, j].mid()) for j in range(n)] for i in range(n)])
+        midB = np.array([[float(Bm[i, j].mid()) for j in range(n)] for i in range(n)])
+        if candidate is None:
+            candidate = float(scipy.linalg.eigh(0.5 * (mids + mids.T), 0.5 * (midB + midB.T), eigvals_only=True)[0])
+        m = candidate - PUSH * abs(candidate) - 1e-300
+        ok, _ = self.positive_definite(A - self.num(m) * Bm)
+        return ok, m
+
+
+def _jacobian_bound_holds(I: _Arb, c: float) -> dict:
+    """``lambda_max(J_r^{-1} + J_r^{-T}) <= c`` on ``|theta| <= pi`` (module docstring)."""
+    arb = I.arb
+    need = (2 - I.num(c)) / 2  # h(t) >= need on [0, pi]
+    ok = I.num(c) >= 2  # h >= 0 on [0, 1/2] by the series; the eigenvalue 2 is attained at t = 0
+    lo_t, pi = arb(0.5), arb.pi()
+    worst = None
+    for k in range(COVER):
+        t = lo_t + (pi - lo_t) * arb(k) / COVER
+        t1 = lo_t + (pi - lo_t) * arb(k + 1) / COVER
+        half = t.union(t1) / 2  # a ball that contains [t, t1]
+        h = 1 - half * half.cos() / half.sin()
+        worst = h if worst is None or I.lo(h) < I.lo(worst) else worst
+        if not (h >= need):
+            ok = False
+    return {"name": "jacobian_bound",
+            "statement": f"lambda_max(J_r^-1 + J_r^-T) <= c = {c:g} for |theta| <= pi (h(t) = 1 - (t/2)cot(t/2) "
+                         "> 0 on [1/2, pi] by intervals, on [0, 1/2] by its positive series)",
+            "interval": I.interval(worst), "bound": 0.0, "passed": bool(ok)}
+
+
+def _condition(name, statement, value, bound, passed, I):
+    return {"name": name, "statement": statement, "interval": I.interval(value) if not isinstance(value, list)
+            else value, "bound": bound, "passed": bool(passed)}
+
+
+def _theorem3(I: _Arb, mu: float, K1: np.ndarray, k2: float, eps: float, c: float, tag: str = "") -> tuple:
+    """Theorem 3's conditions for one degree; returns (conditions, rho lower bound as arb, P, K1inv)."""
+    arb = I.arb
+    conds = []
+    sfx = f" ({tag})" if tag else ""
+    m, k, e, cc = I.num(mu), I.num(k2), I.num(eps), I.num(c)
+    conds.append(_condition("degree" + tag, f"mu = {mu:g} in [-1, 1)", m, [-1.0, 1.0], (m >= -1) and (m < 1), I))
+    K1a = I.matrix(K1)
+    ok, piv = I.positive_definite(K1a)
+    conds.append(_condition("K1_positive_definite", "K1 > 0 (interval Cholesky: smallest pivot)", piv, 0.0, ok, I))
+    conds.append(_condition("k2_positive", "k2 > 0", k, 0.0, k > 0, I))
+    K1inv = K1a.inv()
+    lam_ok, lam = I.lam_max_upper(K1a)
+    lam_a = I.num(lam)
+    eps_mu = 2 * (1 - m).sqrt() / ((2 - m) * lam_a.sqrt())   # decreasing in lambda_max: a lower bound
+    eps_tilde = 4 * k / (2 * cc * lam_a + k * k)
+    conds.append(_condition("epsilon_mu" + tag, f"epsilon = {eps:.17g} < eps_mu = 2(1-mu)^(1/2)/((2-mu) "
+                            "lambda_max(K1)^(1/2))" + sfx, eps_mu, eps, lam_ok and (e < eps_mu), I))
+    conds.append(_condition("epsilon_tilde", "epsilon < eps_tilde = 4 k2/(2 c lambda_max(K1) + k2^2)",
+                            eps_tilde, eps, lam_ok and (e < eps_tilde), I))
+    n = 6
+    Z = [[arb(0)] * n for _ in range(n)]
+    P = [row[:] for row in Z]
+    G = [row[:] for row in Z]
+    mW = [row[:] for row in Z]
+    for i in range(3):
+        P[i][i] = arb(1)
+        P[i][3 + i] = P[3 + i][i] = e
+        G[i][i] = 1 - m
+        G[3 + i][3 + i] = arb(1)
+        for j in range(3):
+            P[3 + i][3 + j] = K1inv[i, j]
+            mW[i][j] = 2 * e * K1a[i, j]
+            mW[3 + i][3 + j] = k * (K1inv[i, j] + K1inv[j, i])
+        mW[i][3 + i] = mW[3 + i][i] = e * k
+        mW[3 + i][3 + i] -= e * cc
+    Pm, Gm, mWm = I.mat(P), I.mat(G), I.mat(mW)
+    ok, piv = I.positive_definite(Pm)
+    conds.append(_condition("P_positive_definite" + tag, "P = [[I, eps I], [eps I, K1^-1]] > 0 (eq. (P))",
+                            piv, 0.0, ok, I))
+    PG = Pm * Gm + Gm.transpose() * Pm
+    ok, piv = I.positive_definite(PG)
+    conds.append(_condition("monotone_dilation" + tag, "P G_d + G_d^T P > 0 (the dilation is monotone)",
+                            piv, 0.0, ok, I))
+    ok_num, num = I.lam_min_lower(mWm, Pm)
+    ok_den, den = I.lam_max_upper(PG, Pm)
+    rho = I.num(num) / I.num(den)
+    conds.append(_condition("rho_tilde" + tag, "rho_tilde >= lambda_min(-W, P)/lambda_max(P G_d + G_d^T P, P) > 0 "
+                            "(eq. (tilde_rho), pencils checked by Cholesky)", rho, 0.0,
+                            ok_num and ok_den and num > 0 and rho > 0, I))
+    Pi_commutes = all(float(G[i][j].mid()) == 0.0 for i in range(3) for j in range(3, 6))
+    conds.append(_condition("jump_commutes" + tag, "G_d Pi = Pi G_d, Pi = diag(-I, I) (Theorem 1, "
+                            "hybrid_condition_a: G_d is block diagonal)", [0.0, 0.0], 0.0, Pi_commutes, I))
+    conds.append(_condition("jump_decrease" + tag, "y^T Pi^T P Pi y = y^T P y - 4 eps theta_y.omega_y <= 1 on "
+                            "pi_d(D), where theta_y.omega_y >= 0 (Theorem 1, hybrid_condition_b): eps >= 0 and "
+                            "1 - mu > 0", e, 0.0, (e >= 0) and (1 - m > 0), I))
+    return conds, rho, Pm, K1inv
+
+
+def _level_upper(I: _Arb, mu_a, lam_inv_a, e, a, b, candidate: float):
+    """A certified upper bound of max ||xi||_d over the set: ``f(ln r) <= 1`` at r = candidate(1 + 1e-9)."""
+    r = I.num(candidate * (1 + PUSH) + 1e-300)
+    s = r.log()
+    A, B = I.num(a), I.num(b)
+    f = A * A * (-2 * (1 - mu_a) * s).exp() + 2 * e * A * B * (-(2 - mu_a) * s).exp() + \
+        B * B * lam_inv_a * (-2 * s).exp()
+    return bool(f <= 1), r, f
+
+
+def certify_design(design, specs, settling_time_bound: float | None = None, torque_bound=None) -> Certificate:
+    """Check ``design`` (an :class:`~homatt.design.AttitudeDesign` or
+    :class:`~homatt.design.FixedTimeDesign`) for the vehicle ``specs`` rigorously; the stated
+    ``settling_time_bound`` and ``torque_bound`` (per axis) are checked to be upper bounds of the
+    certified ones, and the torque bound to be within the specs' limit."""
+    from .design import AttitudeDesign, FixedTimeDesign
+    from .set_bounds import gyroscopic_coefficients, initial_level, set_guarantee
+
+    I = _Arb()
+    arb = I.arb
+    cert = Certificate()
+    g = set_guarantee(design, specs)
+    fixed = isinstance(design, FixedTimeDesign)
+    if not fixed and not isinstance(design, AttitudeDesign):
+        raise TypeError(f"design must be an AttitudeDesign or a FixedTimeDesign, got {type(design).__name__}")
+    inner = design.inner if fixed else design
+    K1, k2, eps, c = inner.K1, inner.k2, design.epsilon, inner.c
+    cert.conditions.append(_jacobian_bound_holds(I, c))
+    degrees = [("mu2", design.mu2), ("mu1", design.mu1)] if fixed else [("", design.mu)]
+    rhos = {}
+    P = K1inv = None
+    for tag, mu in degrees:
+        conds, rho, P, K1inv = _theorem3(I, mu, K1, k2, eps, c, tag)
+        names = {x["name"] for x in cert.conditions}
+        cert.conditions += [x for x in conds if x["name"] not in names]
+        rhos[tag or "mu"] = rho
+        cert.rho[tag or "mu"] = I.lo(rho)
+    if fixed:
+        cert.conditions.append(_condition("degrees", "-1 <= mu2 < 0 < mu1 < 1 (Corollary 2)", [design.mu2, design.mu1],
+                                          0.0, -1 <= design.mu2 < 0 < design.mu1 < 1, I))
+    else:
+        cert.conditions.append(_condition("finite_time", "mu < 0 (finite-time convergence)", I.num(design.mu), 0.0,
+                                          design.mu < 0, I))
+    # the initial set's level
+    a, b = specs.max_angle, specs.max_rate
+    lam_ok, lam_min = I.lam_min_lower(I.matrix(K1))
+    lam_ok = lam_ok and lam_min > 0
+    lam_inv = 1 / I.num(lam_min)
+    e = I.num(eps)
+    A, B = I.num(a), I.num(b)
+    if fixed:
+        q = A * A + 2 * e * A * B + B * B * lam_inv
+        outer = not (q <= 1)
+        mu_eff = design.mu1 if outer else design.mu2
+        cand = max(1.0, initial_level(design.mu1, 1.0 / lam_min, eps, a, b)) if outer else \
+            initial_level(design.mu2, 1.0 / lam_min, eps, a, b)
+    else:
+        mu_eff = design.mu
+        cand = initial_level(design.mu, 1.0 / lam_min, eps, a, b)
+    if a == 0.0 and b == 0.0:  # pragma: no cover - VehicleSpecs refuses a one-point set
+        raise ValueError("the initial set is a single point")
+    ok_level, r0, f = _level_upper(I, I.num(mu_eff), lam_inv, e, a, b, max(cand, 1e-300))
+    if fixed and outer:
+        r0 = arb(max(1.0, I.hi(r0)))
+    cert.conditions.append(_condition("initial_set_level", f"max ||xi||_d over |theta_e| <= {a:.6g}, |omega_e| <= "
+                                      f"{b:.6g} is at most r0 = {I.hi(r0):.10g} (the set lies in the norm's "
+                                      "sublevel set: max xi^T d(-ln r0)^T P d(-ln r0) xi <= 1)", f, 1.0,
+                                      lam_ok and ok_level, I))
+    # settling time
+    if fixed:
+        r1, r2 = rhos["mu1"], rhos["mu2"]
+        m1, m2 = I.num(design.mu1), I.num(design.mu2)
+        if outer:
+            T = (1 - r0 ** (-m1)) / (m1 * r1) + 1 / (-m2 * r2)
+        else:
+            T = r0 ** (-m2) / (-m2 * r2)
+        what = "Corollary 2: time to reach xi^T P xi = 1 with degree mu1, then to 0 with mu2"
+    else:
+        m = I.num(design.mu)
+        T = r0 ** (-m) / (-m * rhos["mu"])
+        what = "Theorem 3: ||xi(0)||_d^(-mu)/(-mu rho_tilde) over the set"
+    cert.settling_time_bound = I.hi(T)
+    stated = g.settling_time_bound if settling_time_bound is None else float(settling_time_bound)
+    cert.conditions.append(_condition("settling_time_bound", f"{what} <= {stated:.10g} s", T, stated, T <= stated, I))
+    # torque: |u| <= V(t)^(1+deg) sigma, |omega_e| <= V(t) w, V(t) the decay bound of Theorem 3
+    K = I.matrix(design.K)
+    KtK = K.transpose() * K
+    ok_s, sigma2 = I.lam_max_upper(KtK, P)
+    E = [[arb(0)] * 6 for _ in range(6)]
+    for i in range(3):
+        E[3 + i][3 + i] = arb(1)
+    ok_w, w2 = I.lam_max_upper(I.mat(E), P)
+    sigma, w = I.num(sigma2).sqrt(), I.num(w2).sqrt()
+    windows = specs.windows
+    V = _decay_upper(I, r0, design, rhos, fixed and outer, windows[:, 0])
+    J = specs.inertia
+    stated_M = g.torque_bound if torque_bound is None else np.asarray(torque_bound, dtype=float)
+    qf = gyroscopic_coefficients(J)
+    bounds = []
+    for i in range(3):
+        row = arb(0)
+        for j in range(3):
+            row += I.num(J[i, j]) ** 2
+        row = row.sqrt()
+        Ji = I.matrix(0.5 * (_hat_row(J, i) + _hat_row(J, i).T))
+        ok_q, q_hi = I.lam_max_upper(Ji, candidate=float(qf[i]))
+        ok_q2, q_lo = I.lam_min_lower(Ji, candidate=-float(qf[i]))
+        qi = I.num(max(abs(q_hi), abs(q_lo)))
+        if specs.reference_windows is None:
+            Wr, Ar = I.num(specs.reference_rate), I.num(specs.reference_acceleration)
+            ci, gi = [row * Ar + qi * Wr * Wr], [row * Wr + 2 * qi * Wr]
+            how = "|J_i|(W V w + A) + q_i(W^2 + 2 W V w)"
+        else:
+            ci = [I.num(x) for x in windows[:, 2 + i]]
+            gi = [I.num(x) for x in windows[:, 5 + i]]
+            how = (f"max over {len(windows)} windows of the reference's |c_i| + |g_i| V(t) w (maxima over its "
+                   f"samples in floating point, raised by 1e-12)")
+        Mi = None
+        for k, (Vk, deg) in enumerate(V):
+            rate = Vk * w
+            value = row * sigma * Vk ** (1 + I.num(deg)) + ci[k] + gi[k] * rate + qi * rate * rate
+            Mi = value if Mi is None or I.hi(value) > I.hi(Mi) else Mi
+        bounds.append(I.hi(Mi))
+        cert.conditions.append(_condition(
+            f"torque_bound_axis_{i + 1}",
+            f"|M_{i + 1}| <= |J_i| sigma V(t)^(1+mu) + {how} + q_i (V(t) w)^2 <= stated "
+            f"{stated_M[i]:.10g} N m and <= limit {specs.torque_limit[i]:.10g} N m", Mi, float(stated_M[i]),
+            ok_s and ok_w and ok_q and ok_q2 and (Mi <= float(stated_M[i])) and (Mi <= float(specs.torque_limit[i])),
+            I))
+    if specs.reference_windows is not None:
+        cert.conditions.append(_condition("reference_horizon", f"the settling-time bound is within the reference's "
+                                          f"horizon {specs.horizon:g} s (the torque bound covers [0, horizon])",
+                                          T, specs.horizon, T <= specs.horizon, I))
+    cert.torque_bound = bounds
+    return cert
+
+
+def _decay_upper(I: _Arb, r0, design, rhos: dict, switched: bool, times) -> list:
+    """Upper bounds ``(V(t_k), degree)`` of ``||xi(t_k)||_d`` from Theorem 3's inequality with the
+    certified rho lower bounds (``homatt.set_bounds.decay_bound``): for mu < 0,
+    ``V(t) <= max(0, r0^-mu + mu rho t)^(-1/mu)``; for Corollary 2 from r0 > 1 the outer degree
+    until ``t1 = (1 - r0^-mu1)/(mu1 rho1)`` (rho1 lower: the latest possible switch), then the
+    inner degree from 1."""
+    arb = I.arb
+
+    def inner(V0, mu, rho, elapsed):
+        m = I.num(mu)
+        X = I.hi(V0 ** (-m) + m * arb(I.lo(rho)) * arb(max(0.0, I.lo(elapsed))))  # less elapsed: larger V
+        return arb(0) if X <= 0 else arb(X) ** (-1 / m)
+
+    out = []
+    if switched:
+        m1, rho1 = I.num(design.mu1), arb(I.lo(rhos["mu1"]))
+        t1 = I.hi((1 - r0 ** (-m1)) / (m1 * rho1))
+        for t in times:
+            if t < t1:
+                out.append((arb(I.hi((r0 ** (-m1) + m1 * rho1 * I.num(t)) ** (-1 / m1))), design.mu1))
+            else:
+                out.append((inner(arb(1), design.mu2, rhos["mu2"], I.num(t) - arb(t1)), design.mu2))
+        return out
+    mu, rho = (design.mu2, rhos["mu2"]) if hasattr(design, "mu2") else (design.mu, rhos["mu"])
+    if mu >= 0:
+        return [(r0, mu) for _ in times]
+    return [(inner(r0, mu, rho, I.num(t)), mu) for t in times]
+
+
+def _hat_row(J: np.ndarray, i: int) -> np.ndarray:
+    """``hat(e_i) J``: ``e_i . (w x J w) = -w^T hat(e_i) J w``."""
+    e = np.zeros(3)
+    e[i] = 1.0
+    H = np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
+    return H @ J
