@@ -18,7 +18,7 @@ import numpy as np
 import homatt
 from homatt.experiments import constants as C
 from homatt.set_bounds import set_guarantee
-from homatt.vehicle_design import check_by_simulation, design_for_vehicle
+from homatt.vehicle_design import VehicleDesign, check_by_simulation, design_for_vehicle
 
 VEHICLES = {
     # name: inertia [kg m^2], max angle [deg], max rate [rad/s]
@@ -59,13 +59,19 @@ def main(argv=None):
     ref = homatt.paper_reference(horizon=30.0)
     vd = design_for_vehicle(C.INERTIA, 0.5, math.pi, 1.0, reference=ref, reference_horizon=10.0)
     chk = check_by_simulation(vd, reference=ref, samples=args.samples, seed=0)
-    paper = set_guarantee(homatt.design_attitude(C.MU, C.K1, C.K2, C.EPSILON), vd.specs)
+    paper_design = homatt.design_attitude(C.MU, C.K1, C.K2, C.EPSILON)
+    paper = set_guarantee(paper_design, vd.specs)
+    paper_chk = check_by_simulation(VehicleDesign(paper_design, vd.specs, paper), reference=ref, samples=args.samples,
+                                    seed=0)
     tracking = {"design": {"mu": vd.design.mu, "k1": vd.design.K1[0, 0], "k2": vd.design.k2,
                            "epsilon": vd.design.epsilon, "settling_time_bound": vd.guarantee.settling_time_bound,
                            "torque_bound": vd.guarantee.torque_bound.tolist(), "simulated_worst_time": chk["worst_time"],
                            "simulated_peak_torque": chk["peak_torque"], "runs": chk["runs"]},
                 "paper_gains": {"settling_time_bound": paper.settling_time_bound,
-                                "torque_bound": paper.torque_bound.tolist(), "within_limit": paper.within_limit}}
+                                "torque_bound": paper.torque_bound.tolist(), "within_limit": paper.within_limit,
+                                "simulated_worst_time": paper_chk["worst_time"],
+                                "simulated_peak_torque": paper_chk["peak_torque"],
+                                "simulated_within_limit": paper_chk["torque_within_limit"]}}
     print("paper's body tracking its reference, 0.5 N m, |theta_e| <= 180 deg, |omega_e| <= 1 rad/s:")
     print("  designed:", json.dumps(tracking["design"]))
     print("  paper's gains:", json.dumps(tracking["paper_gains"]))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", ROOT / "docs" / "architecture.md"]
-OPTIONAL = ["pandas", "dask", "distributed", "pyarrow", "mujoco", "control", "tqdm"]
+OPTIONAL = ["pandas", "dask", "distributed", "pyarrow", "mujoco", "control", "tqdm", "flint", "cvxpy"]
 
 RUNNER = r'''
 import importlib.abc, io, json, sys, contextlib
