@@ -463,6 +463,75 @@ def _build():
         bad("linearized_error_system(J)", lambda: linearized_error_system(u2, -np.eye(3)), "positive definite")
         edge("linearized_error_system(u_2)", lambda: linearized_error_system(u2, C.INERTIA).poles())
 
+    # ---- extremes of the design, the simulator and the vehicle design (issue 16 item 7)
+    import dataclasses
+
+    d3 = homatt.design_attitude(-1 / 3, 12, 6, 0.05)
+    hom = homatt.HomogeneousController(d3)
+    cref = homatt.ConstantAttitude()
+    bad("simulate(norm of dimension 3)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 0.01,
+                                                                 norm=homatt.HomogeneousNorm(np.eye(3), np.eye(3))),
+        "6-dimensional")
+    bad("simulate(t_final 1e12)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 1e12), "t_final")
+    bad("simulate(dt 1e-300)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 1.0, dt=1e-300),
+        "dt")
+    bad("simulate(record_every 1e30)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 0.01,
+                                                               record_every=10**30), "record_every")
+    bad("design_attitude(K1 10**400)", lambda: homatt.design_attitude(-1 / 3, 10**400, 6), "K1")
+    bad("design_attitude(K1 1e308)", lambda: homatt.design_attitude(-1 / 3, 1e308, 6), "K1")
+    bad("design_attitude(K1 1e-308)", lambda: homatt.design_attitude(-1 / 3, 1e-308, 6), "K1")
+    bad("design_attitude(k2 1e308)", lambda: homatt.design_attitude(-1 / 3, 12, 1e308), "k2")
+    bad("design_attitude(K1 matrix 1e200)", lambda: homatt.design_attitude(-1 / 3, 1e200 * np.eye(3), 6), "K1")
+    bad("replace(design, epsilon)", lambda: homatt.HomogeneousController(dataclasses.replace(d3, epsilon=0.2)),
+        "inconsistent")
+    bad("replace(design, mu)", lambda: dataclasses.replace(d3, mu=0.5), "inconsistent")
+    bad("replace(design, rho)", lambda: dataclasses.replace(d3, rho=10.0), "inconsistent")
+    fx3 = homatt.design_fixed_time(None, -1 / 3, 12, 6, 0.05)
+    bad("replace(fixed-time, bound)", lambda: dataclasses.replace(fx3, fixed_time_bound=0.1), "inconsistent")
+    from homatt.verify import replay_sample
+
+    bad("replay_sample(no folder)", lambda: replay_sample(tmp / "nowhere", 0), "settings")
+    bad("replay_sample(-1)", lambda: replay_sample(tmp / "nowhere", -1), "settings")
+    for label, kw, word in [("inertia 1e300", dict(inertia=[1e300] * 3), "inertia"),
+                            ("inertia 2", dict(inertia=[1.0, 2.0]), "inertia"),
+                            ("limit 0", dict(torque_limit=0.0), "torque_limit"),
+                            ("limit 1e300", dict(torque_limit=1e300), "torque_limit"),
+                            ("limit nan", dict(torque_limit=np.nan), "torque_limit"),
+                            ("angle 200 deg", dict(max_angle=3.5), "max_angle"),
+                            ("rate 1e300", dict(max_rate=1e300), "max_rate"),
+                            ("rate -1", dict(max_rate=-1.0), "max_rate"),
+                            ("one point", dict(max_angle=0.0, max_rate=0.0), "single point"),
+                            ("settling 1e-300", dict(settling_time=1e-300), "settling_time"),
+                            ("settling nan", dict(settling_time=np.nan), "settling_time"),
+                            ("mu 0.5", dict(mu=0.5), "mu"),
+                            ("period 0", dict(control_period=0.0), "control_period"),
+                            ("margin 1", dict(torque_margin=1.0), "torque_margin"),
+                            ("reference no horizon", dict(reference=cref), "reference_horizon"),
+                            ("reference int", dict(reference=3, reference_horizon=1.0), "reference")]:
+        args = dict(inertia=[0.02, 0.025, 0.03], torque_limit=0.01, max_angle=1.0, max_rate=0.05, certify=False)
+        args.update(kw)
+        bad(f"design_for_vehicle({label})", lambda args=args: homatt.design_for_vehicle(**args), word)
+    bad("design_from_pd(kd 0)", lambda: homatt.design_from_pd(1.0, 0.0, [1, 1, 1], 1.0, 1.0, certify=False), "kd")
+    bad("design_from_pd(too strong)", lambda: homatt.design_from_pd(100.0, 20.0, [1, 1, 1], 0.01, 1.0, certify=False),
+        "torque_limit")
+    edge("design_for_vehicle(pointing)", lambda: homatt.design_for_vehicle([1, 1, 1], 1.0, 1.0, certify=False)
+         .guarantee.settling_time_bound)
+    bad("VehicleDesign.load(missing)", lambda: homatt.VehicleDesign.load(tmp / "none.json"), "design")
+    for label, argv, word in [("design specs missing", ("design", "--inertia", "1,1,1"), "--torque-limit"),
+                              ("design inertia 2", ("design", "--inertia", "1,1", "--torque-limit", "1", "--max-angle", "9"),
+                               "--inertia"),
+                              ("design angle 270", ("design", "--inertia", "1,1,1", "--torque-limit", "1", "--max-angle",
+                                                    "270"), "--max-angle"),
+                              ("design limit abc", ("design", "--inertia", "1,1,1", "--torque-limit", "abc", "--max-angle",
+                                                    "9"), "--torque-limit"),
+                              ("design from-pd 3", ("design", "--inertia", "1,1,1", "--torque-limit", "1", "--max-angle",
+                                                    "9", "--from-pd", "1,2,3"), "--from-pd"),
+                              ("design reference x", ("design", "--inertia", "1,1,1", "--torque-limit", "1", "--max-angle",
+                                                      "9", "--reference", "x"), "--reference"),
+                              ("certify missing", ("certify", str(tmp / "none.json")), "design"),
+                              ("verify design missing", ("verify", "--design", str(tmp / "none.json"), "--quiet"), "design")]:
+        bad(f"cli {label}", lambda argv=argv: cli(*argv), word)
+
     # ---- MuJoCo (needs the mujoco extra)
     try:
         from homatt.integrations.mujoco import MujocoRigidBody, rigid_body_mjcf
@@ -481,6 +550,8 @@ def _build():
             bad("MuJoCo run(huge omega)", lambda: body.run(trm, np.eye(3), np.array([1e6, 0, 0]), 0.1), "diverged")
             bad("MuJoCo run(period)", lambda: body.run(trm, np.eye(3), np.zeros(3), 0.1, control_period=1.5e-3), "control_period")
             bad("MuJoCo run(t_final 0)", lambda: body.run(trm, np.eye(3), np.zeros(3), 0.0), "t_final")
+            bad("MuJoCo run(t_final 1e12)", lambda: body.run(trm, np.eye(3), np.zeros(3), 1e12), "t_final")
+            bad("MuJoCo run(t_final nan)", lambda: body.run(trm, np.eye(3), np.zeros(3), np.nan), "t_final")
             bad("MuJoCo set_state(R bad)", lambda: body.set_state(2 * np.eye(3), np.zeros(3)), "rotation")
             edge("MuJoCo run", lambda: body.run(trm, np.eye(3), np.zeros(3), 0.05).xi)
 

@@ -72,8 +72,8 @@ def test_rotation_stays_on_so3_and_momentum_conserved():
 
 
 def test_paper_reference_accuracy_against_independent_integration():
-    """R_d of the quaternion DOP853 integration vs an independent DOP853 solve of the 9-entry
-    matrix ODE dR/dt = R hat(w_d): agreement below 1e-10 over 10 s (both at rtol 1e-13/1e-14)."""
+    """R_d of the compiled Magnus integration vs an independent DOP853 solve of the 9-entry
+    matrix ODE dR/dt = R hat(w_d): agreement below 1e-12 over 10 s (measured 1.7e-13)."""
     ref = paper_reference(horizon=10.0)
     R0 = so3.exp(C.THETA_D0)
 
@@ -84,7 +84,7 @@ def test_paper_reference_accuracy_against_independent_integration():
     sol = scipy.integrate.solve_ivp(rhs, (0, 10), R0.ravel(), method="DOP853", rtol=2.5e-14, atol=1e-14, t_eval=t_eval)
     R_ind = sol.y.T.reshape(-1, 3, 3)
     R_d, w_d, dw_d = ref.evaluate(t_eval)
-    assert np.abs(R_d - R_ind).max() < 1e-10
+    assert np.abs(R_d - R_ind).max() < 1e-12
     assert np.abs(np.swapaxes(R_d, 1, 2) @ R_d - np.eye(3)).max() < 1e-14
     np.testing.assert_allclose(w_d[-1], [-2.0, 1.0, 10.0])
     np.testing.assert_allclose(dw_d, np.broadcast_to([-0.2, -0.2, 1.0], (101, 3)))
@@ -94,6 +94,22 @@ def test_paper_reference_accuracy_against_independent_integration():
         Rp, Rm = ref.evaluate(np.array([t + h, t - h]))[0]
         Rc = ref.evaluate(np.array(t))[0]
         np.testing.assert_allclose(so3.vee(Rc.T @ (Rp - Rm) / (2 * h)), C.omega_d(t), atol=1e-7)
+
+
+def test_callable_reference_against_independent_integration():
+    """A non-polynomial omega_d (a vectorised callable): the Magnus table within 1e-11 of DOP853 on
+    the matrix ODE over 20 s (measured 3e-13), its rate and acceleration returned as given."""
+    w = lambda t: np.stack([np.sin(t), 2 * np.cos(2 * t), 0.5 + 0 * t], -1)  # noqa: E731
+    dw = lambda t: np.stack([np.cos(t), -4 * np.sin(2 * t), 0 * t], -1)  # noqa: E731
+    R0 = so3.exp(np.array([0.3, -1.0, 2.0]))
+    ref = IntegratedReference(w, dw, R0, horizon=20.0)
+    t_eval = np.linspace(0, 20, 201)
+    sol = scipy.integrate.solve_ivp(lambda t, y: (y.reshape(3, 3) @ so3.hat(w(np.asarray(t)))).ravel(), (0, 20),
+                                    R0.ravel(), method="DOP853", rtol=2.5e-14, atol=1e-14, t_eval=t_eval)
+    R_d, w_d, dw_d = ref.evaluate(t_eval)
+    assert np.abs(R_d - sol.y.T.reshape(-1, 3, 3)).max() < 1e-11
+    np.testing.assert_allclose(w_d, w(t_eval), atol=1e-15)
+    np.testing.assert_allclose(dw_d, dw(t_eval), atol=1e-15)
 
 
 def test_reference_types_and_validation():

@@ -206,11 +206,18 @@ def test_certificate_refuses_what_does_not_hold(satellite):
     smaller = VehicleSpecs(SAT_J, [0.01, 0.0094, 0.01], sp.max_angle, sp.max_rate)  # axis 2's bound is 0.0095
     assert {c["name"] for c in certify_design(d, smaller, g.settling_time_bound, g.torque_bound).failed()} == \
         {"torque_bound_axis_2"}
-    import dataclasses
-    bad = dataclasses.replace(d, epsilon=1.01 * min(d.epsilon_mu, d.epsilon_tilde))
+    import copy
+
+    def tampered(**fields):  # a design edited behind AttitudeDesign's own consistency check
+        out = copy.copy(d)
+        for k, v in fields.items():
+            object.__setattr__(out, k, v)
+        return out
+
+    bad = tampered(epsilon=1.01 * min(d.epsilon_mu, d.epsilon_tilde))
     names = {c["name"] for c in certify_design(bad, sp, 1e9, [1e9] * 3).failed()}
     assert "epsilon_tilde" in names or "epsilon_mu" in names
-    low_c = dataclasses.replace(d, c=1.999)
+    low_c = tampered(c=1.999)
     assert "jacobian_bound" in {c["name"] for c in certify_design(low_c, sp, 1e9, [1e9] * 3).failed()}
 
 

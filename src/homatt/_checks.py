@@ -45,7 +45,10 @@ def real_number(value, name: str, *, text: bool = False) -> float:
         value = value[()]
     if not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    out = float(value)
+    try:
+        out = float(value)
+    except OverflowError:
+        raise ValueError(f"{name} must be finite, got an integer too large for a float ({str(value)[:20]}...)") from None
     if not math.isfinite(out):
         raise ValueError(f"{name} must be finite, got {out}")
     return out

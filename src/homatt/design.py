@@ -19,6 +19,7 @@ Theorem 3 (paper Section 4.3): for ``mu in [-1, 1)``, ``K = [-K_1, -k_2 I_3]`` w
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,15 +48,32 @@ def gain_matrix(k, name: str = "K1") -> np.ndarray:
 
     Raises ``ValueError`` naming ``name`` (a non-positive scalar, a wrong shape, NaN/inf, a
     non-symmetric or non-positive-definite matrix)."""
-    arr = np.asarray(parse_number(k, name)) if isinstance(k, str) else as_float_array(k, name)
+    scalar = isinstance(k, (str, numbers.Real)) and not isinstance(k, (bool, np.bool_))
+    arr = np.asarray(parse_number(k, name)) if scalar else as_float_array(k, name)
     if arr.ndim == 0:
         value = float(arr)
         if not math.isfinite(value) or value <= 0.0:
             raise ValueError(f"{name} must be positive definite: scalar {name} = {value} must be > 0")
+        _check_gain_range(value, value, name)
         return value * np.eye(3)
     if arr.shape != (3, 3):
         raise ValueError(f"{name} must be a scalar or a 3x3 matrix, got shape {arr.shape}")
-    return validate_spd(arr, name)
+    if not np.isfinite(arr).all() or np.abs(arr).max() > GAIN_RANGE[1]:
+        raise ValueError(f"{name} must have finite entries of magnitude <= {GAIN_RANGE[1]:g}")
+    out = validate_spd(arr, name)
+    lam = np.linalg.eigvalsh(out)
+    _check_gain_range(lam[0], lam[-1], name)
+    return out
+
+
+GAIN_RANGE = (1e-100, 1e100)  # beyond it P = [[I, eps I], [eps I, K1^-1]] and the pencils overflow
+
+
+def _check_gain_range(lo: float, hi: float, name: str) -> None:
+    if lo < GAIN_RANGE[0] or hi > GAIN_RANGE[1]:
+        what = f"lie within [{GAIN_RANGE[0]:g}, {GAIN_RANGE[1]:g}], got {lo:.3g}" if lo == hi else \
+            f"have eigenvalues within [{GAIN_RANGE[0]:g}, {GAIN_RANGE[1]:g}], got [{lo:.3g}, {hi:.3g}]"
+        raise ValueError(f"{name} must {what}")
 
 
 def _check_mu(mu, lo_closed: float = -1.0, hi_open: float = 1.0, name: str = "mu") -> float:
@@ -69,6 +87,7 @@ def _check_k2(k2) -> float:
     k2 = parse_number(k2, "k2")
     if k2 <= 0.0:
         raise ValueError(f"k2 must be > 0, got {k2:g} (Theorem 3)")
+    _check_gain_range(k2, k2, "k2")
     return k2
 
 
@@ -203,6 +222,33 @@ class AttitudeDesign:
     epsilon_chosen: bool
     norm: HomogeneousNorm = field(repr=False, compare=False)
 
+    def __post_init__(self):
+        # every field follows from (mu, K1, k2, epsilon): a design edited field by field
+        # (dataclasses.replace) is refused instead of silently running a law its bounds do not fit
+        def bad(what):
+            raise ValueError(f"AttitudeDesign is inconsistent: {what} (build designs with design_attitude; "
+                             "dataclasses.replace does not recompute the other fields)")
+
+        K1 = np.asarray(self.K1)
+        if np.asarray(self.G_d).shape != (6, 6) or not np.array_equal(self.G_d, _generator(self.mu)):
+            bad(f"G_d is not diag((1 - mu) I, I) for mu = {self.mu:g}")
+        if not np.allclose(self.P, _lyapunov_matrix(K1, self.epsilon), rtol=1e-12, atol=0.0):
+            bad("P is not [[I, eps I], [eps I, K1^-1]] for this K1 and epsilon")
+        if not np.array_equal(self.K, np.hstack([-K1, -self.k2 * np.eye(3)])):
+            bad("K is not [-K1, -k2 I]")
+        if not self.c >= jacobian_bound() * (1 - 1e-15):
+            bad(f"c = {self.c:g} is below max lambda_max(J_r^-1 + J_r^-T) = {jacobian_bound():g}")
+        e_mu, e_t = epsilon_bounds(self.mu, K1, self.k2, self.c)
+        if not (math.isclose(e_mu, self.epsilon_mu, rel_tol=1e-12) and math.isclose(e_t, self.epsilon_tilde,
+                                                                                    rel_tol=1e-12)):
+            bad("epsilon_mu / epsilon_tilde do not follow from mu, K1, k2")
+        if not 0.0 < self.epsilon < min(e_mu, e_t):
+            bad(f"epsilon = {self.epsilon:g} is outside (0, min(eps_mu, eps_tilde)) = (0, {min(e_mu, e_t):.6g})")
+        if not math.isclose(self.rho, convergence_rate(self.mu, K1, self.k2, self.epsilon, self.c), rel_tol=1e-9):
+            bad("rho is not eq. (tilde_rho) of these parameters")
+        if not (np.array_equal(self.norm.generator, self.G_d) and np.array_equal(self.norm.P, self.P)):
+            bad("norm is not the canonical homogeneous norm of (G_d, P)")
+
     def time_to_level(self, xi0, level: float) -> np.ndarray:
         """Theorem 3 bound on the time for ``||xi||_d`` to fall from ``||xi0||_d`` to ``level``.
 
@@ -324,6 +370,17 @@ class FixedTimeDesign:
     epsilon: float
     epsilon_chosen: bool
     fixed_time_bound: float
+
+    def __post_init__(self):
+        o, i = self.outer, self.inner
+        ok = (isinstance(o, AttitudeDesign) and isinstance(i, AttitudeDesign) and o.mu == self.mu1
+              and i.mu == self.mu2 and -1.0 <= self.mu2 < 0.0 < self.mu1 < 1.0 and o.epsilon == i.epsilon == self.epsilon
+              and np.array_equal(o.K1, i.K1) and o.k2 == i.k2)
+        if not ok or not math.isclose(self.fixed_time_bound, 1.0 / (-i.rho * self.mu2) + 1.0 / (o.rho * self.mu1),
+                                      rel_tol=1e-12):
+            raise ValueError("FixedTimeDesign is inconsistent: its outer and inner designs must share K1, k2 and "
+                             "epsilon with degrees mu1 > 0 > mu2, and the bound must be Corollary 2's (build it "
+                             "with design_fixed_time)")
 
     @property
     def P(self) -> np.ndarray:

@@ -35,7 +35,16 @@ def _inertia_from(value) -> np.ndarray:
         arr = arr.reshape(3, 3)
     if arr.shape != (3, 3):
         raise ValueError(f"inertia must be 3 moments, 9 numbers or a 3x3 matrix, got shape {arr.shape}")
-    return validate_inertia(arr, "inertia")
+    J = validate_inertia(arr, "inertia")
+    lam = np.linalg.eigvalsh(J)
+    if lam[0] < SPEC_RANGE[0] or lam[-1] > SPEC_RANGE[1]:
+        raise ValueError(f"inertia: principal moments must lie within [{SPEC_RANGE[0]:g}, {SPEC_RANGE[1]:g}] kg m^2, "
+                         f"got [{lam[0]:.3g}, {lam[-1]:.3g}]")
+    return J
+
+
+SPEC_RANGE = (1e-12, 1e12)  # inertias [kg m^2] and torque limits [N m] a vehicle can have; past them the bounds overflow
+MAX_RATE = 1e3  # rad/s, for the initial set and the reference bounds
 
 
 def _per_axis(value, name: str) -> np.ndarray:
@@ -44,6 +53,8 @@ def _per_axis(value, name: str) -> np.ndarray:
         arr = np.full(3, float(arr))
     if arr.shape != (3,) or not np.isfinite(arr).all() or (arr <= 0).any():
         raise ValueError(f"{name} must be one number or 3 (per body axis), finite and > 0, got {arr.tolist()}")
+    if arr.min() < SPEC_RANGE[0] or arr.max() > SPEC_RANGE[1]:
+        raise ValueError(f"{name} must lie within [{SPEC_RANGE[0]:g}, {SPEC_RANGE[1]:g}], got {arr.tolist()}")
     return arr
 
 
@@ -81,8 +92,9 @@ class VehicleSpecs:
         object.__setattr__(self, "max_angle", number_in(self.max_angle, "max_angle", 0.0, math.pi))
         for name in ("max_rate", "reference_rate", "reference_acceleration"):
             v = real_number(getattr(self, name), name)
-            if v < 0:
-                raise ValueError(f"{name} must be >= 0, got {v:g}")
+            if not 0.0 <= v <= (MAX_RATE if name != "reference_acceleration" else MAX_RATE ** 2):
+                raise ValueError(f"{name} must lie within [0, {MAX_RATE if name != 'reference_acceleration' else MAX_RATE ** 2:g}], "
+                                 f"got {v:g}")
             object.__setattr__(self, name, v)
         object.__setattr__(self, "control_period", positive_number(self.control_period, "control_period"))
         m = real_number(self.torque_margin, "torque_margin")

@@ -107,10 +107,16 @@ def _per_trajectory(value, n: int, allowed: tuple, name: str, combine: bool = Fa
     return items
 
 
+MAX_STEPS = 1e9  # integrator steps per run: beyond it a run takes hours and its arrays do not fit
+
+
 def _monitor(monitor, trackers) -> tuple:
     """``(record or None, object, shared)`` for the monitored Lyapunov function."""
     if monitor is None:
         return None, None, False
+    if isinstance(monitor, (HomogeneousNorm, SwitchedNorm)) and monitor.n != 6:
+        raise ValueError(f"norm must be a norm of the 6-dimensional error xi = [theta_e; omega_e], got one of "
+                         f"dimension {monitor.n}")
     if isinstance(monitor, str):
         if monitor != "controller":
             raise ValueError(f"monitor must be 'controller', a HomogeneousNorm, a SwitchedNorm or None, got {monitor!r}")
@@ -198,6 +204,9 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     per_control = int(round(period / dt))
     if per_control < 1 or abs(per_control * dt - period) > 1e-9 * period:
         raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
+    if t_final / dt > MAX_STEPS:
+        raise ValueError(f"t_final / dt = {t_final:g} / {dt:g} = {t_final / dt:.3g} steps: at most {MAX_STEPS:.0e} "
+                         "steps per run (shorten t_final or lengthen dt)")
     n_steps = int(round(t_final / dt))
     if n_steps < 1 or abs(n_steps * dt - t_final) > 1e-9 * t_final:
         raise ValueError(f"t_final = {t_final} must be a whole multiple of dt = {dt}")
@@ -420,8 +429,9 @@ def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *
         raise TypeError("reference must have evaluate(t) -> (R_d, omega_d, domega_d)")
     if store not in ("full", "summary"):
         raise ValueError(f"store must be 'full' or 'summary', got {store!r}")
-    if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral) or record_every < 1:
-        raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+    if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral) or \
+            not 1 <= record_every <= 2**62:
+        raise ValueError(f"record_every must be an integer in [1, 2^62], got {record_every!r}")
     if saveat is None:
         saveat = SaveAt.summary() if store == "summary" else SaveAt(every=int(record_every))
     if disturbance is not None and not isinstance(disturbance, TorqueDisturbance):

@@ -23,7 +23,6 @@ import math
 from typing import Callable, NamedTuple
 
 import numpy as np
-import scipy.integrate
 
 from ._checks import as_float_array, positive_number
 from ._jit import LawRegistry, jit, run_chunked
@@ -267,12 +266,48 @@ def quaternion_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     ], axis=1)
 
 
+_GAUSS_C = (0.5 - math.sqrt(3.0) / 6.0, 0.5 + math.sqrt(3.0) / 6.0)
+
+
+@jit
+def magnus_quaternions(q0, w1, w2, h, substeps, out):
+    """``out[k]`` = q at ``t = k substeps h`` for ``dq/dt = q * (0, omega)/2`` (body-frame rate):
+    the fourth-order Magnus integrator with Gauss-Legendre nodes, ``w1[j], w2[j]`` = omega at
+    ``(j + 1/2 -+ sqrt(3)/6) h``: ``q_(j+1) = q_j * Exp(Omega_j)``,
+    ``Omega_j = h/2 (w1 + w2) + sqrt(3)/12 h^2 (w1 x w2)`` (Iserles and Norsett; for the right
+    action ``dR/dt = R hat(omega)`` the commutator term is ``+ w1 x w2``).  Unit norm is kept to
+    rounding by construction and restored after each step."""
+    c = math.sqrt(3.0) / 12.0 * h * h
+    a, b, cq, d = q0[0], q0[1], q0[2], q0[3]
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = a, b, cq, d
+    n = w1.shape[0]
+    for j in range(n):
+        x = 0.5 * h * (w1[j, 0] + w2[j, 0]) + c * (w1[j, 1] * w2[j, 2] - w1[j, 2] * w2[j, 1])
+        y = 0.5 * h * (w1[j, 1] + w2[j, 1]) + c * (w1[j, 2] * w2[j, 0] - w1[j, 0] * w2[j, 2])
+        z = 0.5 * h * (w1[j, 2] + w2[j, 2]) + c * (w1[j, 0] * w2[j, 1] - w1[j, 1] * w2[j, 0])
+        ang = math.sqrt(x * x + y * y + z * z)
+        half = 0.5 * ang
+        cw = math.cos(half)
+        # sin(half)/ang, with its series where ang is tiny
+        sk = 0.5 - ang * ang / 48.0 if ang < 1e-4 else math.sin(half) / ang
+        ex, ey, ez = sk * x, sk * y, sk * z
+        a, b, cq, d = (a * cw - b * ex - cq * ey - d * ez, a * ex + b * cw + cq * ez - d * ey,
+                       a * ey - b * ez + cq * cw + d * ex, a * ez + b * ey - cq * ex + d * cw)
+        inv = 1.0 / math.sqrt(a * a + b * b + cq * cq + d * d)
+        a, b, cq, d = a * inv, b * inv, cq * inv, d * inv
+        if (j + 1) % substeps == 0:
+            k = (j + 1) // substeps
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3] = a, b, cq, d
+    return out
+
+
 class IntegratedReference(Reference):
     """``R_d(t)`` from ``dR_d/dt = R_d hat(omega_d(t))``, ``R_d(0) = R_d0``, on ``[0, horizon]``.
 
     Integrated once, at construction, as the unit-quaternion ODE ``dq/dt = q * (0, omega_d)/2``
-    with DOP853 (``rtol = atol = 1e-13``), tabulated every ``table_step`` (default 0.25 ms) with
-    the exact derivative.  ``evaluate`` interpolates the table by cubic Hermite polynomials (error
+    by the compiled fourth-order Magnus integrator :func:`magnus_quaternions` (``substeps`` steps
+    per table interval, omega_d evaluated in one vectorised call at all Gauss nodes), tabulated
+    every ``table_step`` (default 0.25 ms) with the exact derivative.  ``evaluate`` interpolates the table by cubic Hermite polynomials (error
     <= h^4 max|d^4 q/dt^4|/384, ~1e-14 for the paper's trajectory) and renormalises, so ``R_d`` is
     a rotation to rounding and within 1e-10 of the exact solution (tested against an independent
     integration of the 9-entry matrix ODE).
@@ -281,6 +316,8 @@ class IntegratedReference(Reference):
     evaluation is compiled, for the real-time tracker) or a callable of ``t`` vectorised over
     ``t``, with ``domega_d`` its derivative.
     """
+
+    SUBSTEPS = 1  # Magnus steps per table interval: global error 2e-12 over 10 s on the paper's trajectory
 
     def __init__(self, omega_d: Callable, domega_d: Callable | None = None, R_d0=None,
                  horizon: float = 30.0, table_step: float = 2.5e-4):
@@ -301,20 +338,17 @@ class IntegratedReference(Reference):
         self.horizon = horizon
         q0 = matrix_to_quaternion(R0, scalar_first=True)
 
-        def rhs(t, q):
-            w = _checked(omega_d(np.asarray(t)), (3,), "omega_d(t)").reshape(1, 3)
-            return quaternion_rate(q.reshape(1, 4), w)[0]
-
-        sol = scipy.integrate.solve_ivp(
-            rhs, (0.0, horizon), q0, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True
-        )
-        if not sol.success:  # pragma: no cover - DOP853 on a smooth bounded ODE
-            raise RuntimeError(f"reference integration failed: {sol.message}")
         n = int(np.ceil(horizon / table_step)) + 1
         self._step = horizon / (n - 1)
         grid = np.arange(n) * self._step
-        q = sol.sol(grid).T
-        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        sub = self.SUBSTEPS
+        h = self._step / sub
+        starts = np.arange((n - 1) * sub) * h
+        nodes = np.concatenate([starts + _GAUSS_C[0] * h, starts + _GAUSS_C[1] * h])
+        w_nodes = _checked(omega_d(nodes), (len(nodes), 3), "omega_d(t)")
+        m = len(starts)
+        q = magnus_quaternions(q0, np.ascontiguousarray(w_nodes[:m]), np.ascontiguousarray(w_nodes[m:]), h, sub,
+                               np.empty((n, 4)))
         w = _checked(omega_d(grid), (n, 3), "omega_d(t)")
         self._q = np.ascontiguousarray(q)
         self._dq = np.ascontiguousarray(quaternion_rate(q, w))

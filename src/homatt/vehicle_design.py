@@ -187,6 +187,8 @@ class _ScaledFamily:
         """Among the scales whose settling bound is at most ``T`` (``lam >= lam_T``), the one with
         the smallest torque ratio (``lam_T`` itself or a grid scale above it)."""
         lam_T = self._solve(self.settling, T)
+        if self.specs.reference_windows is None:
+            return lam_T  # V <= r0 at all times: the torque bound grows with the scale
         cands = [lam_T] + [float(x) for x in self.GRID if x > lam_T]
         return min(cands, key=self.torque_ratio)
 

@@ -196,8 +196,15 @@ def replay_sample(out_dir, sample: int):
     """Re-run one sample of a finished (or partial) run with full recording: a SimulationResult."""
     from .simulate import simulate
 
-    settings = json.loads((Path(out_dir) / "settings.json").read_text())
-    chunk, idx = divmod(int(sample), settings["chunk_size"])
+    from .files import read_json
+
+    settings = read_json(Path(out_dir) / "settings.json", "verification settings")
+    sample = nonnegative_integer(sample, "sample")
+    if not isinstance(settings, dict) or "chunk_size" not in settings or "samples" not in settings:
+        raise ValueError(f"{out_dir}: settings.json is not a homatt verify run's")
+    if sample >= settings["samples"]:
+        raise ValueError(f"sample must be below the run's {settings['samples']} samples, got {sample}")
+    chunk, idx = divmod(sample, settings["chunk_size"])
     controller, norm, bound_of, inertia, reference_of, vd = _setup(settings["controller"], settings.get("design"))
     _, xi0, _ = _chunk_samples(settings, chunk, vd)
     bound = bound_of(xi0)

@@ -295,7 +295,7 @@ def _saturation_lines(sat: dict, seeds: int) -> list:
     lines += ["", ("Exceeding the paper's bound: " + "; ".join(over) + ".") if over
               else "Every controller stays within the paper's bound in every case."]
     lines += ["", f"Table 1 rerun with per-axis saturation at {b:g} N m (`torque_limit={b:g}`):", "",
-              "| controller | E Case 1 | E Case 2 acc. | E Case 2 torque | Case 1 time to 1e-3 | time to 1e-6 | "
+              "| controller | E Case 1 | E Case 2 acc. | E Case 2 torque | Case 1 first reaches 1e-3 | first reaches 1e-6 | "
               "finite-time convergence | Case 2 acc. mean abs(xi) [6 s, end] |",
               "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for n in CONTROLLERS:
@@ -305,7 +305,8 @@ def _saturation_lines(sat: dict, seeds: int) -> list:
         if n == "u_2":
             survives = "n/a (linear)"
         lines.append(f"| {n} | {e['case1'][n]:.4f} | {e['case2_acceleration'][n]:.4f} | {e['case2_torque'][n]:.4f} | "
-                     f"{_fmt(t3)} s | {_fmt(t6)}{' s' if math.isfinite(t6) else ''} | {survives} | "
+                     f"{_fmt(t3)}{' s' if math.isfinite(t3) else ''} | {_fmt(t6)}{' s' if math.isfinite(t6) else ''} | "
+                     f"{survives} | "
                      f"{sat['case2_mean_xi_6_to_end_saturated']['acceleration'][n]:.4g} |")
     return lines
 

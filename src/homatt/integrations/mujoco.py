@@ -95,6 +95,13 @@ class MujocoRigidBody:
         ``control_period / timestep`` MuJoCo steps.  Divergence is tested as in homatt's engine
         (:func:`homatt.engine.check_state`) on every state read."""
         mj = self._mj
+        from .._checks import positive_number
+
+        t_final = positive_number(t_final, "t_final")
+        control_period = positive_number(control_period, "control_period")
+        if t_final / control_period > 1e8:
+            raise ValueError(f"t_final / control_period = {t_final / control_period:.3g} control periods: at most 1e8 "
+                             "in one MuJoCo run (shorten t_final)")
         per = int(round(control_period / self.timestep))
         if per < 1 or abs(per * self.timestep - control_period) > 1e-9 * control_period:
             raise ValueError("control_period must be a whole multiple of the MuJoCo timestep")
