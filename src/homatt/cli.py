@@ -116,6 +116,23 @@ def _print_vehicle_design(vd) -> None:
 
 
 def _cmd_design_specs(args) -> int:
+    vd = _vehicle_design(args)
+    if args.save:
+        from .files import output_dir
+
+        output_dir(Path(args.save).parent if str(Path(args.save).parent) else ".", "--save folder")
+        vd.save(args.save)
+    if args.json:
+        print(strict_json(vd.as_dict()))
+    else:
+        _print_vehicle_design(vd)
+        if args.save:
+            print(f"  saved to              {args.save}")
+    return 0
+
+
+def _vehicle_design(args):
+    """The VehicleDesign of ``homatt design``'s specs options (shared with ``homatt export-c``)."""
     from .vehicle_design import design_for_vehicle, design_from_pd
 
     missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
@@ -155,17 +172,38 @@ def _cmd_design_specs(args) -> int:
         vd = design_for_vehicle(settling_time=T, mu=mu, fixed_time=args.fixed_time, mu1=args.mu1, **common)
     if args.reference is not None:
         vd.notes["reference"] = args.reference  # homatt verify --design rebuilds it by this name
-    if args.save:
-        from .files import output_dir
+    return vd
 
-        output_dir(Path(args.save).parent if str(Path(args.save).parent) else ".", "--save folder")
-        vd.save(args.save)
-    if args.json:
-        print(strict_json(vd.as_dict()))
+
+def _cmd_export_c(args) -> int:
+    from .integrations.c_export import export_c
+
+    if args.design is not None:
+        from .vehicle_design import VehicleDesign
+
+        vd = VehicleDesign.load(args.design)
+        design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
+    elif args.max_angle is not None:
+        vd = _vehicle_design(args)
+        design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
     else:
-        _print_vehicle_design(vd)
-        if args.save:
-            print(f"  saved to              {args.save}")
+        from .experiments.constants import INERTIA
+
+        K1 = _gain_from_text(args.k1)
+        mu = "-1/3" if args.mu is None else args.mu
+        design = design_fixed_time(args.mu1, mu, K1, args.k2, args.epsilon) if args.fixed_time else \
+            design_attitude(mu, K1, args.k2, args.epsilon)
+        inertia = INERTIA if args.inertia is None else _inertia_text(args.inertia)
+        if np.ndim(inertia) == 1 and len(inertia) == 3:
+            inertia = np.diag(inertia)
+        limit = None if args.torque_limit is None else _numbers(args.torque_limit, "--torque-limit")
+        if limit is not None and len(limit) not in (1, 3):
+            raise ValueError("--torque-limit takes one number or 3 (per body axis) [N m]")
+        if limit is not None and len(limit) == 1:
+            limit = limit[0]
+    out = export_c(design, args.out, np.asarray(inertia, float).reshape(3, 3), limit, single=args.float32)
+    print(f"homatt export-c: {'float' if args.float32 else 'double'} library for "
+          f"{'u_fxt' if hasattr(design, 'mu1') else 'u_hom'} -> {out} (make -C {out} test)")
     return 0
 
 
@@ -382,6 +420,25 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--torque-margin", default=None, help="(default 0.05) share of the limit kept for the sampled loop")
     g.add_argument("--save", default=None, help="write the design (JSON) for homatt certify / verify / simulate")
     p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("export-c", help="write the controller as a dependency-free C99 library (make test checks it)",
+                       **fmt)
+    p.add_argument("--out", required=True, help="output folder (created; files in it are replaced)")
+    p.add_argument("--design", default=None, help="a saved design (homatt design --save): its gains, inertia, limit")
+    p.add_argument("--float32", action="store_true", help="float instead of double (most microcontrollers)")
+    p.add_argument("--mu", default=None, help="gains: homogeneity degree (default -1/3; from specs: searched)")
+    p.add_argument("--k1", default="12", help="gains: K1 (k, 'a,b,c' or 9 numbers)")
+    p.add_argument("--k2", default="6", help="gains: k2")
+    p.add_argument("--epsilon", default=None, help="gains: epsilon of P (default: the one maximising rho)")
+    p.add_argument("--fixed-time", action="store_true", help="Corollary 2 (u_fxt)")
+    p.add_argument("--mu1", default=None, help="Corollary 2 outer degree (default -mu2)")
+    p.add_argument("--inertia", default=None, help="3 moments or 9 numbers [kg m^2] (default: the paper's body)")
+    p.add_argument("--torque-limit", default=None, help="per-axis saturation [N m] (default: none)")
+    p.add_argument("--max-angle", default=None, help="from specs (as homatt design): initial set's max |theta_e| [deg]")
+    for opt in ("--max-rate", "--settling-time", "--reference-rate", "--reference-acceleration", "--reference",
+                "--from-pd", "--control-period", "--torque-margin"):
+        p.add_argument(opt, default=None, help=f"from specs: as homatt design {opt}")
+    p.set_defaults(func=_cmd_export_c)
 
     p = sub.add_parser("certify", help="recheck a saved design in interval arithmetic; exit 1 if a condition fails",
                        **fmt)

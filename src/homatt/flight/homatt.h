@@ -1,0 +1,82 @@
+/* homatt flight library: the generalized homogeneous attitude controller (Zhou, Polyakov, Zheng,
+ * "Generalized Homogeneous Rigid-Body Attitude Control", Theorem 3 and Corollary 2) as one
+ * tracker step in C99.
+ *
+ * A port of homatt's AttitudeTracker for flight computers, kept equal to the Python package by its
+ * tests (tests/test_flight_c.py); the package never calls it.  No malloc, no recursion, no global
+ * mutable state, only <math.h>; the caller owns every struct.
+ *
+ * Conventions (as homatt's): q = (w, x, y, z) is the unit quaternion of R, which maps body to
+ * inertial frame; omega is the body rate [rad/s]; R_e = R R_d^T = Exp(theta_e), |theta_e| <= pi
+ * (the rotation vector of the error quaternion with w >= 0; w == 0: largest component positive);
+ * omega_e = R_d (omega - omega_d); SI units.
+ *
+ * Real type: double unless HOMATT_REAL_FLOAT is defined (then float, as on most microcontrollers).
+ */
+#ifndef HOMATT_H
+#define HOMATT_H
+
+#ifdef HOMATT_REAL_FLOAT
+typedef float homatt_real;
+#else
+typedef double homatt_real;
+#endif
+
+/* return codes of homatt_torque */
+#define HOMATT_OK 0
+#define HOMATT_ERR_NONFINITE (-1)   /* NaN or inf in an input */
+#define HOMATT_ERR_QUATERNION (-2)  /* q or q_d far from unit norm (| |q| - 1 | > HOMATT_QUAT_TOL) or zero */
+
+#define HOMATT_QUAT_TOL 1e-3
+
+/* controller kinds */
+#define HOMATT_U_HOM 0 /* Theorem 3: one degree mu */
+#define HOMATT_U_FXT 1 /* Corollary 2: mu1 where xi^T P xi >= 1, mu2 inside */
+
+/* one degree of the homogeneous norm: G_d = diag((1 - mu) I, I), P = [[I, eps I], [eps I, K1^-1]];
+ * slope_min/slope_max bound d/ds ln ||d(-s) xi||_P^2 (generalised eigenvalues of (P G + G^T P, P)) */
+typedef struct {
+    homatt_real mu;
+    homatt_real slope_min;
+    homatt_real slope_max;
+} homatt_degree;
+
+typedef struct {
+    int kind;                   /* HOMATT_U_HOM or HOMATT_U_FXT */
+    homatt_degree degree[2];    /* u_hom: degree[0]; u_fxt: degree[0] = mu2 (inside), degree[1] = mu1 (outside) */
+    homatt_real K1[9];          /* row-major, symmetric positive definite */
+    homatt_real K1_inv[9];
+    homatt_real k2;
+    homatt_real epsilon;
+    homatt_real inertia[9];     /* J, row-major [kg m^2] */
+    homatt_real torque_limit[3];/* per-axis |M_i| <= limit_i [N m]; a value <= 0 means no limit */
+    int max_iterations;         /* Newton budget of the norm solve */
+} homatt_params;
+
+typedef struct {
+    homatt_real s_prev[2];      /* warm start of ln ||xi||_d per degree (0: none yet) */
+    int have_prev[2];
+    int last_iterations;        /* Newton iterations of the last call */
+    int last_degree;            /* the degree used by the last call (0 or 1) */
+    homatt_real last_norm;      /* ||xi||_d of the last call */
+} homatt_state;
+
+void homatt_init(homatt_state *s);
+
+/* One control period: torque of eq. (att_control), M = J [R_d^T u - omega_d x omega + domega_d]
+ * + omega x J omega, with u = u_hom (eq. (hom_con_Q)) or u_fxt, then per-axis saturation.
+ * Returns HOMATT_OK, or a negative code (torque set to 0, state unchanged). */
+int homatt_torque(const homatt_params *p, homatt_state *s,
+                  const homatt_real q[4], const homatt_real omega[3],
+                  const homatt_real q_d[4], const homatt_real omega_d[3],
+                  const homatt_real domega_d[3], homatt_real torque[3]);
+
+/* The virtual control u(xi) alone (xi = [theta_e; omega_e]), for hosts that apply their own
+ * torque law; returns HOMATT_OK or HOMATT_ERR_NONFINITE. */
+int homatt_control(const homatt_params *p, homatt_state *s, const homatt_real xi[6], homatt_real u[3]);
+
+/* The error map alone: xi = [theta_e; omega_e] from q, omega, q_d, omega_d. */
+int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], const homatt_real q_d[4],
+                          const homatt_real omega_d[3], homatt_real xi[6]);
+
+#endif

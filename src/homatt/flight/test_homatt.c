@@ -1,0 +1,65 @@
+/* make test: the exported library against torques homatt computed for the same design at export
+ * time (homatt_cases.h), and the error codes of bad input.  Prints "N passed, N failed". */
+#include <math.h>
+#include <stdio.h>
+
+#include "homatt.h"
+#include "homatt_params.h"
+#include "homatt_cases.h"
+
+static int check(int ok, const char *what, int *passed, int *failed)
+{
+    if (ok) {
+        ++*passed;
+    } else {
+        ++*failed;
+        printf("FAIL %s\n", what);
+    }
+    return ok;
+}
+
+int main(void)
+{
+    int passed = 0, failed = 0, k, i;
+    homatt_state st;
+    homatt_real M[3];
+    double worst = 0.0;
+    for (k = 0; k < HOMATT_N_CASES; ++k) {
+        const homatt_case *c = &HOMATT_CASES[k];
+        double scale = 0.0, err = 0.0;
+        homatt_init(&st);
+        if (homatt_torque(&HOMATT_PARAMS, &st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) != HOMATT_OK) {
+            check(0, "a valid state returned an error code", &passed, &failed);
+            continue;
+        }
+        for (i = 0; i < 3; ++i) {
+            double d = (double)M[i] - c->torque[i];
+            scale = fmax(scale, fabs(c->torque[i]));
+            err = fmax(err, fabs(d));
+        }
+        err = scale > 0.0 ? err / scale : err;
+        worst = fmax(worst, err);
+        check(err <= HOMATT_CASE_TOLERANCE, c->name, &passed, &failed);
+    }
+    {
+        const homatt_case *c = &HOMATT_CASES[0];
+        homatt_real bad_q[4] = {0, 0, 0, 0}, far_q[4] = {2, 0, 0, 0};
+        homatt_real nan_w[3];
+        nan_w[0] = (homatt_real)NAN;
+        nan_w[1] = 0;
+        nan_w[2] = 0;
+        homatt_init(&st);
+        check(homatt_torque(&HOMATT_PARAMS, &st, bad_q, c->omega, c->q_d, c->omega_d, c->domega_d, M)
+              == HOMATT_ERR_QUATERNION, "zero quaternion", &passed, &failed);
+        check(homatt_torque(&HOMATT_PARAMS, &st, far_q, c->omega, c->q_d, c->omega_d, c->domega_d, M)
+              == HOMATT_ERR_QUATERNION, "non-unit quaternion", &passed, &failed);
+        check(homatt_torque(&HOMATT_PARAMS, &st, c->q, nan_w, c->q_d, c->omega_d, c->domega_d, M)
+              == HOMATT_ERR_NONFINITE, "NaN rate", &passed, &failed);
+        check(M[0] == 0 && M[1] == 0 && M[2] == 0, "torque zeroed on error", &passed, &failed);
+        check(homatt_torque(&HOMATT_PARAMS, &st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) == HOMATT_OK,
+              "state usable after errors", &passed, &failed);
+    }
+    printf("worst relative difference from homatt: %.3g (tolerance %.3g)\n", worst, HOMATT_CASE_TOLERANCE);
+    printf("%d passed, %d failed\n", passed, failed);
+    return failed == 0 ? 0 : 1;
+}
