@@ -93,14 +93,21 @@ def test_quick_sampling_study(tmp_path):
 
     summary = run_sampling_study(out=tmp_path, quick=True, workers=2, progress=False)
     slopes = {(r["scenario"], r["controller"]): r for r in summary["slopes"]}
-    # explicit floor ~ h^3 for the degree -1/3 laws (tolerance 0.3), ~ h for u_2 on the trajectory
+    # explicit floor (the late window's max |xi|, the orbit's amplitude) ~ h^3 = h^(-1/mu) for the
+    # degree -1/3 laws, within 0.02; ~ h for u_2 on the trajectory
     for name in ("u_hom", "u_fxt", "u_1"):
         r = slopes[("constant", name)]
-        assert abs(r["slope"] - 3.0) < 0.3, (name, r["slope"])
+        assert abs(r["slope"] - 3.0) < 0.02, (name, r["slope"])
     assert abs(slopes[("paper", "u_2")]["slope"] - 1.0) < 0.1
     import pandas as pd
 
+    from homatt.sampling_study import period2_amplitude
+
     df = pd.read_csv(tmp_path / "runs.csv")
+    # the period-2 orbit in closed form: w* = sqrt(k1) (k2 h/2)^(-1/mu) (docs/discretization.md)
+    ex = df[(df["scenario"] == "constant") & (df["controller"].isin(["u_hom", "u_fxt"])) & (df["period"] <= 5e-3)]
+    ratio = ex["floor_max"] / period2_amplitude(ex["period"].to_numpy(), -1 / 3, 12.0, 6.0)
+    assert np.all(np.abs(ratio - 1) < 2e-3), ratio.describe()  # measured up to 8.9e-4 (quick runs, 5 ms)
     imp = df[(df["scenario"] == "constant") & df["controller"].str.endswith("(implicit)")]
     assert imp["floor_max"].max() < 1e-9 and imp["converged"].all()
     for name in ("floors.md", "slopes.csv", "sampling.png", "summary.json"):

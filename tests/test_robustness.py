@@ -13,27 +13,47 @@ pytest.importorskip("pyarrow")
 from homatt import robustness as rb  # noqa: E402
 from homatt.cli import main  # noqa: E402
 
-TOLERANCE = 0.15  # the slope tolerance the README and summary.md state
+TOLERANCE = 0.05  # every fitted slope within 0.05 of docs/robustness.md's prediction, except:
+EXCEPTIONS = {
+    # delta_2 read as a torque also feeds the error rate back (G R_d^T omega_e, a negative damping of
+    # size a) and grows with omega_d over the window: measured -0.07 .. -0.09 (degree -1/3 laws)
+    ("delta2_torque", "xi"), ("delta2_torque", "omega"),
+    # the omega_e fit under delta_2 as an acceleration: 7 points, 95 % interval 0.10, measured -0.12
+    ("delta2_acceleration", "omega"),
+}
+# the weak degree -1/5 is too slow against the reference's turning at the top of the fit window:
+# under slowly varying disturbances it fits 1.40 against 1.5, and approaches 1.5 as the window is
+# kept to smaller errors (checked below: 1.49 with the ceiling at 3e-3)
+SLOW_DEGREE = "u_hom(mu=-1/5)"
+EXCEPTION_TOLERANCE = 0.2
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("robustness")
-    # two degrees keep the CI run short; the default sweep covers -1/2, -1/3, -1/5, 0
-    summary = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "0"], workers=2, progress=False)
+    # three degrees keep the CI run short; the default sweep covers -1/2, -1/3, -1/5, 0
+    summary = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "-1/5", "0"], workers=2, progress=False)
     return out, summary
 
 
 @pytest.mark.slow
 def test_quick_sweep_slopes_match_homogeneity(quick):
     out, summary = quick
-    slopes = pd.read_csv(out / "slopes.csv")
-    xi = slopes[slopes["quantity"] == "xi"].set_index(["controller", "kind"])
-    for name in ("u_hom(mu=-1/3)", "u_hom(mu=0)", "u_fxt", "u_1", "u_2"):
+    slopes = pd.read_csv(out / "slopes.csv").set_index(["controller", "kind", "quantity"])
+    for name in ("u_hom(mu=-1/3)", "u_hom(mu=-1/5)", "u_hom(mu=0)", "u_fxt", "u_1", "u_2"):
         for kind in rb.KINDS:
-            row = xi.loc[(name, kind)]
-            assert row["points"] >= 4, (name, kind)
-            assert abs(row["slope"] - row["predicted"]) <= TOLERANCE, (name, kind, row["slope"], row["predicted"])
+            for q in rb.QUANTITIES:
+                row = slopes.loc[(name, kind, q)]
+                if (kind, q) in EXCEPTIONS or (name == SLOW_DEGREE and kind in ("torque_constant", "delta2_torque")):
+                    assert abs(row["slope"] - row["predicted"]) <= EXCEPTION_TOLERANCE, (name, kind, q, row["slope"])
+                    continue
+                assert row["points"] >= 4, (name, kind, q)
+                assert abs(row["slope"] - row["predicted"]) <= TOLERANCE, (name, kind, q, row["slope"],
+                                                                          row["predicted"])
+    df_sweep = pd.read_csv(out / "sweep.csv")
+    low = {(r["controller"], r["kind"], r["quantity"]): r for r in rb.fit_slopes(df_sweep, ceiling=3e-3)}
+    r = low[(SLOW_DEGREE, "torque_constant", "xi")]
+    assert r["points"] >= 4 and abs(r["slope"] - 1.5) <= TOLERANCE, r
     # the 1 ms hold floors: finite-time laws ~1e-7, the linear PD ~1e-4
     assert summary["floors"]["u_hom(mu=-1/3)"] < 1e-6
     assert 3e-5 < summary["floors"]["u_2"] < 3e-4
@@ -52,7 +72,7 @@ def test_artefacts_and_resume(quick):
     text = (out / "summary.md").read_text()
     assert "Which controller is more accurate" in text and "Where the paper's Case 2 sits" in text
     assert json.loads((out / "summary.json").read_text())["closed_loops"] == summary["closed_loops"]
-    again = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "0"], workers=1, progress=False)
+    again = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "-1/5", "0"], workers=1, progress=False)
     assert again["chunks_reused"] == again["chunks"]
     assert again["slopes"] == summary["slopes"]
 
@@ -65,7 +85,7 @@ def test_predicted_slopes():
     p = rb.predicted_slopes(-1 / 3, "torque_random")
     assert p["omega"] == pytest.approx(1.2) and p["theta"] == pytest.approx(1.6) and p["xi"] == pytest.approx(1.2)
     p = rb.predicted_slopes(-1 / 3, "noise")
-    assert p["omega"] == pytest.approx(0.6) and p["theta"] == pytest.approx(0.8)
+    assert p["omega"] == pytest.approx(0.625) and p["theta"] == pytest.approx(0.875)
     with pytest.raises(ValueError, match="kind"):
         rb.predicted_slopes(-1 / 3, "wind")
 

@@ -51,7 +51,10 @@ RANGES = {
     "delta2_torque": (1e-3, 1e1),
 }
 #: the fit uses points whose mean error lies this far above the floor, and below FIT_CEILING (the
-#: small-error regime in which the local homogeneity argument holds)
+#: small-error regime in which the local homogeneity argument holds: J_r^-1 ~ I, and the loop,
+#: whose local rate grows like ||xi||_d^mu, fast against the reference's turning; the weak degree
+#: -1/5 is the slowest there: under a constant torque it fits 1.40 against 1.5 with this ceiling,
+#: 1.45 with 1e-2 and 1.49 with 3e-3, while the linear laws run out of points below 1e-2)
 FLOOR_MARGIN = 10.0
 FIT_CEILING = 0.1
 QUANTITIES = ("xi", "theta", "omega")
@@ -219,13 +222,16 @@ def predicted_slopes(mu: float, kind: str) -> dict:
       reference, so it scales the same way;
     * a torque redrawn every period h (white noise of intensity a^2 h): time scaling of the
       Wiener process gives ``|omega_e| ~ a^(1/(1 + mu/2))``, ``|theta_e| ~ a^((1 - mu)/(1 + mu/2))``;
-    * measurement noise of size a drawn afresh every period: the attitude channel dominates, and
-      the law turns it into a torque redrawn every period of size ``|u(n)| ~ a^((1 + mu)/(1 - mu))``
-      (u has weight ``1 + mu``, theta_e ``1 - mu``), which then acts as the torque above:
-      ``|omega_e| ~ a^((1 + mu)/((1 - mu)(1 + mu/2)))``, ``|theta_e| ~ a^((1 + mu)/(1 + mu/2))``.
-      (For noise that varies on the loop's own time scale, the continuous-time worst case would
-      scale with the dilation instead: ``|theta_e| ~ a``, ``|omega_e| ~ a^(1/(1 - mu))``; the
-      sampled loop is not homogeneous, and the sweep measures the former.)
+    * measurement noise of size a drawn afresh every period: the state stays far below the noise,
+      so the noise sets the loop's time scale.  Averaged over the noise, u(x + n) is a linear
+      feedback whose gains homogeneity fixes, ``k_theta ~ a^(2 mu/(1 - mu))`` and
+      ``k_omega ~ a^(mu/(1 - mu))``; its fluctuation, of size ``|u(n)| ~ a^((1 + mu)/(1 - mu))``
+      and redrawn every period h, is white noise of intensity ``a^(2(1 + mu)/(1 - mu)) h``.  The
+      stationary variances of that linear loop give ``|omega_e| ~ a^((2 + mu)/(2(1 - mu)))`` and
+      ``|theta_e| ~ a^((2 - mu)/(2(1 - mu)))``, each times ``h^(1/2)``, as the sampled loop's exact
+      scaling symmetry ``(h, a_theta, a_omega) -> (h l^-mu, a_theta l^(1 - mu), a_omega l)``
+      (errors scaled by ``d(ln l)``) requires of a law linear in the white-noise limit
+      (``docs/robustness.md``).
 
     ``xi`` takes the smaller exponent (the larger component for small a)."""
     if kind in ("torque_constant", "delta2_acceleration", "delta2_torque"):
@@ -233,8 +239,8 @@ def predicted_slopes(mu: float, kind: str) -> dict:
     elif kind == "torque_random":
         theta, omega = (1.0 - mu) / (1.0 + mu / 2.0), 1.0 / (1.0 + mu / 2.0)
     elif kind == "noise":
-        theta = (1.0 + mu) / (1.0 + mu / 2.0)
-        omega = (1.0 + mu) / ((1.0 - mu) * (1.0 + mu / 2.0))
+        theta = (2.0 - mu) / (2.0 * (1.0 - mu))
+        omega = (2.0 + mu) / (2.0 * (1.0 - mu))
     else:
         raise ValueError(f"no prediction for kind {kind!r}")
     return {"xi": min(theta, omega), "theta": theta, "omega": omega}

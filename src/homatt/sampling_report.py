@@ -38,12 +38,12 @@ def figure(df, slopes, path) -> None:
                              squeeze=False)
     for j, sc in enumerate(scenarios):
         for name in names:
-            h, f = _curve(df, sc, name, "floor_mean")
+            h, f = _curve(df, sc, name, "floor_max")
             axes[0][j].loglog(h * 1e3, np.maximum(f, 1e-17), label=name, **_STYLE.get(name, {}))
             h, c = _curve(df, sc, name, "chattering")
             axes[1][j].loglog(h * 1e3, np.maximum(c, 1e-17), label=name, **_STYLE.get(name, {}))
         axes[0][j].set_title(TITLES.get(sc, sc), fontsize=10)
-        axes[0][j].set_ylabel(r"floor: mean $|\xi|$ over the late window")
+        axes[0][j].set_ylabel(r"floor: max $|\xi|$ over the late window")
         axes[1][j].set_ylabel("torque variation per second [N m/s]")
         axes[1][j].set_xlabel("control period h [ms]")
         for ax in (axes[0][j], axes[1][j]):
@@ -66,14 +66,15 @@ def floors_markdown(df, slopes, summary) -> str:
     lines = ["# Digital implementation: floors, chattering and the largest usable control period", "",
              f"{summary['closed_loops']} closed loops (plant on RKMK4 at dt = {s['dt'] * 1e3:g} ms, controller held for "
              f"h = {s['steps'][0] * s['dt'] * 1e3:g} .. {s['steps'][-1] * s['dt'] * 1e3:g} ms), "
-             f"{summary['wall_time_s']:.1f} s on the cluster. Floor = mean |xi| over the late window "
+             f"{summary['wall_time_s']:.1f} s on the cluster. Floor = max |xi| over the late window (the "
+             "explicit law's period-2 orbit amplitude, docs/discretization.md) "
              f"({', '.join(f'{k}: from {v:g} s' for k, v in s['window_start'].items())}); "
              "chattering = total variation of the torque per second over that window.", ""]
     for sc in dict.fromkeys(df["scenario"]):
         lines += [f"## Floor of |xi| against h: {sc}", "",
                   "| h [ms] | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]
         periods = sorted(set(df[df["scenario"] == sc]["period"]))
-        table = {n: dict(zip(*_curve(df, sc, n, "floor_mean"))) for n in names}
+        table = {n: dict(zip(*_curve(df, sc, n, "floor_max"))) for n in names}
         for h in periods:
             lines.append(f"| {h * 1e3:.3g} | " + " | ".join(_g(table[n].get(h)) for n in names) + " |")
         lines.append("")
@@ -104,12 +105,15 @@ def floors_markdown(df, slopes, summary) -> str:
     if const:
         exp_r = by.get(("constant", "u_hom"))
         imp = df[(df["scenario"] == "constant") & (df["controller"] == "u_hom(implicit)")
-                 & (df["period"] <= 0.02 * (1 + 1e-9))]["floor_mean"]
+                 & (df["period"] <= 0.02 * (1 + 1e-9))]["floor_max"]
         if exp_r is not None and len(imp):
-            lines.append(f"- Disturbance-free (constant attitude): the explicit u_hom keeps a limit cycle whose size "
-                         f"grows as h^{exp_r['slope']:.2f} (homogeneity predicts h^3): {_g(exp_r['floor_at_1ms'])} at 1 ms. "
-                         f"The implicit u_hom has no cycle: up to 20 ms its floor stays between {_g(float(imp.min()))} and "
-                         f"{_g(float(imp.max()))} (rounding), and it still converges at "
+            lines.append(f"- Disturbance-free (constant attitude): the explicit u_hom keeps a period-2 orbit whose "
+                         f"amplitude (the late window's max |xi|) grows as h^{exp_r['slope']:.2f} (homogeneity predicts "
+                         f"h^3, the closed form sqrt(k1)(k2 h/2)^(-1/mu)): {_g(exp_r['floor_at_1ms'])} at 1 ms. "
+                         f"The implicit u_hom keeps no fixed orbit: up to 20 ms its late max |xi| lies between "
+                         f"{_g(float(imp.min()))} and {_g(float(imp.max()))}, an alternating omega_e mode that still "
+                         f"decays, algebraically (~t^(1/mu), docs/discretization.md), so these values depend on the "
+                         f"run's length; it still converges at "
                          f"{_g(by[('constant', 'u_hom(implicit)')]['largest_converging_period'] * 1e3)} ms, "
                          f"where the explicit law stops converging beyond "
                          f"{_g(exp_r['largest_converging_period'] * 1e3)} ms.")

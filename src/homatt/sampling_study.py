@@ -30,6 +30,7 @@ from ._checks import positive_integer
 from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
 
 __all__ = ["run_sampling_study", "sampling_chunk", "sampling_settings", "predicted_floor_slope", "fit_floor_slopes",
+           "period2_amplitude",
            "CONTROLLERS", "SCENARIOS"]
 
 CONTROLLERS = ("u_hom", "u_hom(implicit)", "u_fxt", "u_fxt(implicit)", "u_1", "u_2")
@@ -144,17 +145,28 @@ def predicted_floor_slope(controller: str, scenario: str):
     return (1.0 - mu) / (1.0 + mu)
 
 
-def fit_floor_slopes(df, h_max: float = 5e-3, floor_min: float = 1e-13):
-    """Fitted log-log slope of the floor (seed mean of the window's mean |xi|) against h, over the
-    periods up to ``h_max`` where the run converged and the floor is above ``floor_min`` (rounding),
-    with a 95 % interval, next to :func:`predicted_floor_slope`."""
+def period2_amplitude(h, mu: float, k1: float, k2: float):
+    """The explicit held u_hom's period-2 orbit on the double integrator, in closed form
+    (``docs/discretization.md``): ``theta_e = 0`` and ``omega_e = +-w*`` at the sample instants,
+    ``w* = sqrt(k1) (k2 h / 2)^(-1/mu)`` for ``K1 = k1 I`` (any direction), ``|theta_e| <= w* h/4``
+    in between; so the late window's max of |xi| is ``w*`` and its mean over a fine grid ``~w*/2``."""
+    return math.sqrt(k1) * (k2 * np.asarray(h, dtype=float) / 2.0) ** (-1.0 / mu)
+
+
+def fit_floor_slopes(df, h_max: float = 5e-3, floor_min: float = 1e-13, metric: str = "floor_max"):
+    """Fitted log-log slope of the floor (seed mean of the late window's max |xi|, or of ``metric``)
+    against h, over the periods up to ``h_max`` where the run converged and the floor is above
+    ``floor_min`` (rounding), with a 95 % interval, next to :func:`predicted_floor_slope`.  The max
+    is the orbit's amplitude at the sample instants; the window's mean on the plant grid would
+    average the period-2 orbit's sawtooth over a number of grid points that changes with h, which
+    biased the earlier fits (2.84-2.89 against 3)."""
     from scipy import stats
 
     out = []
     for scenario in dict.fromkeys(df["scenario"]):
         for name in dict.fromkeys(df["controller"]):
             sel = df[(df["scenario"] == scenario) & (df["controller"] == name) & (df["status"] == 0)]
-            g = sel.groupby("period")["floor_mean"].mean()
+            g = sel.groupby("period")[metric].mean()
             h, f = g.index.to_numpy(dtype=float), g.to_numpy(dtype=float)
             use = (h <= h_max * (1 + 1e-9)) & (f > floor_min) & np.isfinite(f)
             row = {"scenario": scenario, "controller": name, "predicted": predicted_floor_slope(name, scenario),
