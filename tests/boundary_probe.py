@@ -41,6 +41,15 @@ def edge(name, fn, check=None):
     CASES.append((name, "edge", fn, check))
 
 
+def _optional_group(name: str, exc: ImportError) -> None:
+    """An optional extra is missing: its probe group is dropped, except in CI (HOMATT_NO_SKIP=1),
+    where a dropped group is an error."""
+    import os
+
+    if os.environ.get("HOMATT_NO_SKIP") == "1":
+        raise RuntimeError(f"probe group {name!r} dropped in CI: {exc}") from exc
+
+
 # ============================================================================ the cases
 def _build():
     import numpy as np
@@ -390,7 +399,8 @@ def _build():
         import pyarrow  # noqa: F401
 
         from homatt.verify import run_verification
-    except ImportError:
+    except ImportError as exc:
+        _optional_group("verify", exc)
         run_verification = None
     if run_verification is not None:
         vout = tmp / "v"
@@ -452,7 +462,8 @@ def _build():
         import control  # noqa: F401
 
         from homatt.integrations.control import initial_state, linearized_error_system, tracking_system
-    except ImportError:
+    except ImportError as exc:
+        _optional_group("python-control", exc)
         tracking_system = None
     if tracking_system is not None:
         bad("tracking_system(controller)", lambda: tracking_system(u2), "AttitudeTracker")
@@ -535,12 +546,14 @@ def _build():
     # ---- MuJoCo (needs the mujoco extra)
     try:
         from homatt.integrations.mujoco import MujocoRigidBody, rigid_body_mjcf
-    except ImportError:
+    except ImportError as exc:
+        _optional_group("mujoco", exc)
         MujocoRigidBody = None
     if MujocoRigidBody is not None:
         try:
             body = MujocoRigidBody(C.INERTIA)
-        except ImportError:
+        except ImportError as exc:
+            _optional_group("mujoco", exc)
             body = None
         if body is not None:
             bad("rigid_body_mjcf(J bad)", lambda: rigid_body_mjcf(-np.eye(3)), "positive definite")
