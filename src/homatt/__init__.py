@@ -16,7 +16,8 @@ from importlib.metadata import PackageNotFoundError, version
 
 from . import so3
 from ._jit import get_num_threads, jit, set_num_threads
-from .controllers import (Controller, FixedTimeController, HomogeneousController, ImplicitFixedTimeController,
+from .controllers import (Controller, FixedTimeController, GeometricController, HomogeneousController,
+                          ImplicitFixedTimeController,
                           ImplicitHomogeneousController, LinearPD, PythonController, ShiFiniteTime)
 from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
 from .set_bounds import VehicleSpecs
@@ -62,6 +63,7 @@ __all__ = [
     "ImplicitFixedTimeController",
     "ShiFiniteTime",
     "LinearPD",
+    "GeometricController",
     "PythonController",
     "AttitudeTracker",
     "torque_law",

@@ -51,13 +51,15 @@ omega_coefficients = [[0.0, 3.0, 0.0], [-0.2, -0.2, 1.0]]         # omega_d(t) =
 # design = "specs"                   # u_hom / u_fxt gains from specs (replaces mu, K1, k2, epsilon):
 # max_angle = 180.0                  #   with these: initial set |theta_e(0)| <= max_angle [deg]
 # max_rate = 1.0                     #   and |omega_e(0)| <= max_rate [rad/s]; optional settling_time [s]
-type = "u_hom"                       # "u_hom", "u_fxt" (Corollary 2), "u_1" (Shi et al.), "u_2" (PD)
+type = "u_hom"                       # "u_hom", "u_fxt" (Corollary 2), "u_1" (Shi et al.), "u_2" (PD), "lee"
 mu = "-1/3"                          # u_hom: degree in [-1, 1); u_fxt: mu2 in [-1, 0)
 K1 = 12.0                            # a number, 3 numbers (diagonal) or a 3x3 matrix
 k2 = 6.0
 epsilon = 0.05                       # remove to let homatt choose the one maximising rho
 # mu1 = "1/3"                        # u_fxt: outer degree in (0, 1) (default -mu2)
 # kp = 12.0, kd = 6.0, alpha = 0.5   # u_1 / u_2 gains (u_2: kp, kd)
+# kR = 0.12                          # lee: Lee et al.'s torque gains [N m], [N m s] (default: kp J, kd J)
+# kOmega = 0.06
 
 [noise]                              # uniform measurement noise, redrawn every control period
 attitude = 0.0                       # amplitude of each component of the attitude noise [rad]
@@ -79,13 +81,13 @@ _SCHEMA = {
     "initial": {"rotation_vector", "quaternion", "matrix", "omega"},
     "reference": {"type", "rotation_vector", "quaternion", "matrix", "omega_coefficients"},
     "controller": {"type", "mu", "mu1", "K1", "k2", "epsilon", "kp", "kd", "alpha", "design", "max_angle", "max_rate",
-                   "settling_time", "torque_margin"},
+                   "settling_time", "torque_margin", "kR", "kOmega"},
     "noise": {"attitude", "rate"},
     "perturbation": {"factor", "mode"},
     "disturbance": {"constant_torque", "random_torque"},
 }
 _CONTROLLER_KEYS = {"u_hom": {"mu", "K1", "k2", "epsilon"}, "u_fxt": {"mu", "mu1", "K1", "k2", "epsilon"},
-                    "u_1": {"kp", "kd", "alpha"}, "u_2": {"kp", "kd"}}
+                    "u_1": {"kp", "kd", "alpha"}, "u_2": {"kp", "kd"}, "lee": {"kR", "kOmega"}}
 # [controller] design = "specs": the gains come from homatt.design_for_vehicle (plant.inertia, the
 # top-level torque_limit and control_period, the reference itself when it moves)
 _SPEC_KEYS = {"design", "type", "mu", "mu1", "max_angle", "max_rate", "settling_time", "torque_margin"}
@@ -282,6 +284,15 @@ def load_scenario(source) -> dict:
             design = None
             controller = ShiFiniteTime(gain("kp", 12.0), gain("kd", 6.0), _number(ctl.get("alpha", 0.5),
                                                                                  "controller.alpha"))
+        elif ctype == "lee":
+            from .controllers import GeometricController
+
+            design = None
+            if "kR" in ctl or "kOmega" in ctl:
+                kR, kW = (np.diag(g) if np.ndim(g) == 1 else g for g in (gain("kR", 1.0), gain("kOmega", 1.0)))
+                controller = GeometricController(kR, kW)
+            else:  # the gains whose linearization is u_2's (kp = 12, kd = 6)
+                controller = GeometricController.matching(12.0, 6.0, inertia)
         else:
             design = None
             controller = LinearPD(gain("kp", 12.0), gain("kd", 6.0))

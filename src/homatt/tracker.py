@@ -17,7 +17,7 @@ import numpy as np
 
 from ._checks import as_float_array
 from ._jit import jit
-from .controllers.base import MEMORY, Controller, control_law
+from .controllers.base import MEMORY, Controller, control_law, is_torque_law, torque_law_of
 from .plant import validate_inertia
 from .so3 import EXACT_ROTATION_DEFECT, ROTATION_TOLERANCE, rotation_defect, validate_rotation, validate_vectors
 from .tracking_error import tracking_error_into
@@ -39,6 +39,12 @@ def torque_law_into(u, Rd, w, wd, dwd, J, limit, M):
     M[0] = J[0, 0] * a0 + J[0, 1] * a1 + J[0, 2] * a2 + (w[1] * Jw2 - w[2] * Jw1)
     M[1] = J[1, 0] * a0 + J[1, 1] * a1 + J[1, 2] * a2 + (w[2] * Jw0 - w[0] * Jw2)
     M[2] = J[2, 0] * a0 + J[2, 1] * a1 + J[2, 2] * a2 + (w[0] * Jw1 - w[1] * Jw0)
+    saturate(M, limit)
+
+
+@jit(hot=True)
+def saturate(M, limit):
+    """``|M_i| <= limit_i`` (``limit`` inf: no saturation)."""
     for a in range(3):
         if M[a] > limit[a]:
             M[a] = limit[a]
@@ -49,7 +55,12 @@ def torque_law_into(u, Rd, w, wd, dwd, J, limit, M):
 @jit(hot=True)
 def control_torque(controller, memory, J, limit, xi, w, Rd, wd, dwd, M, u):
     """The control period from a known error ``xi``: ``u`` (law), ``M`` (torque law +
-    saturation); returns the law's Lyapunov value at xi (NaN if none)."""
+    saturation); returns the law's Lyapunov value at xi (NaN if none).  A controller whose law
+    gives the torque itself (``controllers.base.TORQUE_LAWS``, e.g. Lee's) skips eq. (att_control)."""
+    if is_torque_law(controller):
+        V = torque_law_of(controller, xi, w, Rd, wd, dwd, J, M, u, memory)
+        saturate(M, limit)
+        return V
     V = control_law(controller, xi, u, memory)
     torque_law_into(u, Rd, w, wd, dwd, J, limit, M)
     return V

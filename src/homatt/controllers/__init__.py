@@ -11,12 +11,14 @@ Every controller maps ``xi = [theta_e; omega_e]`` of shape ``(..., 6)`` to ``u``
 * :class:`LinearPD` -- ``u_2`` (Section 5), the mu = 0 member of the homogeneous family;
 * :class:`ImplicitHomogeneousController`, :class:`ImplicitFixedTimeController` -- the implicit
   (consistent) digital u_hom and u_fxt for a given control period (``docs/discretization.md``);
+* :class:`GeometricController` -- Lee, Leok and McClamroch's geometric controller (a torque law);
 * :class:`PythonController` -- any Python function of xi (object mode; for prototypes).
 """
 
 from ..design import gain_matrix
 from .base import CONTROL_LAWS, MEMORY, Controller, control_law
 from .fixed_time import FixedTimeController
+from .geometric import GeometricController
 from .homogeneous import HomogeneousController
 from .implicit import ImplicitFixedTimeController, ImplicitHomogeneousController
 from .linear import LinearPD
@@ -31,6 +33,7 @@ __all__ = [
     "ImplicitFixedTimeController",
     "ShiFiniteTime",
     "LinearPD",
+    "GeometricController",
     "PythonController",
     "CONTROL_LAWS",
     "control_law",

@@ -30,7 +30,8 @@ import numpy as np
 from .._jit import LawRegistry, jit, run_chunked
 from ..so3 import validate_vectors
 
-__all__ = ["Controller", "CONTROL_LAWS", "control_law", "MEMORY", "control_rows"]
+__all__ = ["Controller", "CONTROL_LAWS", "control_law", "MEMORY", "control_rows", "TORQUE_LAWS", "is_torque_law",
+           "torque_law_of"]
 
 #: doubles of per-trajectory memory every law may use
 MEMORY = 32
@@ -46,6 +47,52 @@ def control_law(p, xi, u, memory):
 
 
 CONTROL_LAWS.overload(control_law)
+
+#: laws that give the body torque themselves (a published torque law such as Lee's geometric
+#: controller, which needs the reference and the inertia, not only xi): ``M`` (and the equivalent
+#: virtual control ``u``) from ``xi``, the measured rate and the reference sample
+TORQUE_LAWS = LawRegistry("torque law", ("p", "xi", "w", "Rd", "wd", "dwd", "J", "M", "u", "memory"))
+
+
+def is_torque_law(p) -> bool:
+    """True for a controller whose law gives the torque (``TORQUE_LAWS``); a compile-time
+    constant in compiled code, so the branch on it costs nothing."""
+    return type(p) in TORQUE_LAWS._laws
+
+
+def torque_law_of(p, xi, w, Rd, wd, dwd, J, M, u, memory):
+    """The registered torque law of ``p`` (plain Python path)."""
+    return TORQUE_LAWS[type(p)](p, xi, w, Rd, wd, dwd, J, M, u, memory)
+
+
+def _no_torque_law(p, xi, w, Rd, wd, dwd, J, M, u, memory):  # never called: is_torque_law is False
+    return math.nan
+
+
+def _install_torque_overloads():
+    from numba.core import types
+    from numba.extending import overload
+
+    from .._jit import JIT_OPTIONS
+
+    def registered(p):
+        return isinstance(p, types.BaseNamedTuple) and p.instance_class in TORQUE_LAWS._laws
+
+    @overload(is_torque_law, jit_options=JIT_OPTIONS)
+    def _is(p):
+        if registered(p):
+            return lambda p: True
+        return lambda p: False
+
+    @overload(torque_law_of, jit_options=JIT_OPTIONS)
+    def _of(p, xi, w, Rd, wd, dwd, J, M, u, memory):
+        if registered(p):
+            law = TORQUE_LAWS._laws[p.instance_class]
+            return getattr(law, "py_func", law)
+        return _no_torque_law
+
+
+_install_torque_overloads()
 
 
 @jit
