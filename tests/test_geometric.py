@@ -91,3 +91,37 @@ def test_lee_in_mujoco_and_scenarios(tmp_path):
     own = homatt.simulate(ctrl, C.INERTIA, ref, C.R0, C.OMEGA0, 2.0)
     k = int(np.argmax(own.xi_norm < 1e-3)) or len(own.time)
     assert np.abs(mj.xi_norm[:k] - own.xi_norm[:k]).max() < 1e-9
+
+
+class _ForeignRecord(__import__("typing").NamedTuple):
+    k: float
+
+
+def test_a_users_record_does_not_poison_the_cache_for_other_processes():
+    """The torque-law dispatch must not write users' record types into homatt's kernel cache: after
+    a controller defined here (outside homatt) has run, a fresh process still runs homatt."""
+    import subprocess
+    import sys
+
+    from homatt import jit
+    from homatt.controllers.base import CONTROL_LAWS, Controller
+
+    @CONTROL_LAWS.register(_ForeignRecord)
+    @jit
+    def _law(p, xi, u, memory):
+        for a in range(3):
+            u[a] = -p.k * xi[a] - 2.0 * xi[3 + a]
+        return np.nan
+
+    class Foreign(Controller):
+        name = "foreign"
+
+        def record(self):
+            return _ForeignRecord(4.0)
+
+    homatt.simulate(Foreign(), C.INERTIA, homatt.ConstantAttitude(), C.R0, C.OMEGA0, 0.05)
+    code = ("import numpy as np, homatt; from homatt.experiments import constants as C; "
+            "r = homatt.simulate(homatt.LinearPD(12, 6), C.INERTIA, homatt.ConstantAttitude(), C.R0, C.OMEGA0, 0.05); "
+            "print(np.isfinite(r.xi_norm).all())")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0 and proc.stdout.strip().endswith("True"), proc.stderr[-2000:]

@@ -25,7 +25,7 @@ def test_artefacts_written(outdir):
 def test_summary_content(outdir):
     s = json.loads((outdir / "summary.json").read_text())
     for case in ("case1", "case2_acceleration", "case2_torque"):
-        assert set(s["energy"][case]) == {"u_hom", "u_1", "u_2", "u_fxt"}
+        assert set(s["energy"][case]) == {"u_hom", "u_1", "u_2", "u_fxt", "lee"}
     assert s["rho"] == pytest.approx(0.421568, abs=1e-6)
     assert s["settling_time_bound"] == pytest.approx(9.8244, abs=1e-3)
     assert 0.03 < s["jumps"]["case1"]["u_hom"][0] < 0.06

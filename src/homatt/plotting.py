@@ -16,8 +16,9 @@ _STYLE = {
     "u_1": {"color": "C0", "lw": 1.4, "ls": (0, (5, 2)), "zorder": 3},
     "u_2": {"color": "C2", "lw": 1.4, "ls": "-.", "zorder": 3},
     "u_fxt": {"color": "k", "lw": 1.6, "ls": ":", "zorder": 4},
+    "lee": {"color": "C1", "lw": 1.2, "ls": (0, (1, 1)), "zorder": 3},
 }
-_MARKERS = {"u_hom": "o", "u_1": "s", "u_2": "^", "u_fxt": "D"}
+_MARKERS = {"u_hom": "o", "u_1": "s", "u_2": "^", "u_fxt": "D", "lee": "v"}
 
 
 def _log_limits(*arrays, floor: float = 1e-300):

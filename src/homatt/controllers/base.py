@@ -78,13 +78,18 @@ def _install_torque_overloads():
     def registered(p):
         return isinstance(p, types.BaseNamedTuple) and p.instance_class in TORQUE_LAWS._laws
 
-    @overload(is_torque_law, jit_options=JIT_OPTIONS)
+    # not cached on their own: numba's plain cache would index them with users' record types, which
+    # other processes (without the user's module) cannot unpickle; they are inlined into the cached
+    # callers anyway
+    options = dict(JIT_OPTIONS, cache=False)
+
+    @overload(is_torque_law, jit_options=options)
     def _is(p):
         if registered(p):
             return lambda p: True
         return lambda p: False
 
-    @overload(torque_law_of, jit_options=JIT_OPTIONS)
+    @overload(torque_law_of, jit_options=options)
     def _of(p, xi, w, Rd, wd, dwd, J, M, u, memory):
         if registered(p):
             law = TORQUE_LAWS._laws[p.instance_class]

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
+from ..controllers import FixedTimeController, GeometricController, HomogeneousController, LinearPD, ShiFiniteTime
 from ..design import design_attitude, design_fixed_time
 from ..disturbances import MeasurementNoise, RatePerturbation
 from ..files import atomic_write_text, output_dir, strict_json
@@ -31,7 +31,7 @@ from . import constants as C
 
 __all__ = ["reproduce", "paper_controllers", "CONTROLLERS", "MODES"]
 
-CONTROLLERS = ("u_hom", "u_1", "u_2", "u_fxt")
+CONTROLLERS = ("u_hom", "u_1", "u_2", "u_fxt", "lee")
 MODES = ("acceleration", "torque")
 ENERGY_HORIZON = 4.0
 #: the paper chooses its gains so that every torque component stays in [-0.5, 0.5] N m
@@ -39,7 +39,8 @@ TORQUE_BOUND = 0.5
 
 
 def paper_controllers(jacobian: str = "inv_transpose") -> dict:
-    """The four controllers with the paper's gains (K1 = kp = 12 I, K2 = kd = 6 I, alpha = 1/2)."""
+    """The controllers with the paper's gains (K1 = kp = 12 I, K2 = kd = 6 I, alpha = 1/2), and Lee's
+    geometric controller with kR = 12 J, kOmega = 6 J (the same linearization as u_2)."""
     d = design_attitude(C.MU, C.K1, C.K2, C.EPSILON)
     fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
     return {
@@ -47,6 +48,8 @@ def paper_controllers(jacobian: str = "inv_transpose") -> dict:
         "u_1": ShiFiniteTime(C.K1, C.K2, C.ALPHA, jacobian=jacobian),
         "u_2": LinearPD(C.K1, C.K2),
         "u_fxt": FixedTimeController(fx),
+        # Lee, Leok, McClamroch's geometric law with the gains of u_2's linearization
+        "lee": GeometricController.matching(C.K1, C.K2, C.INERTIA),
     }, d, fx
 
 
@@ -272,7 +275,8 @@ def _write_table(out: Path, energy, energy_std, rho, settling, seeds, saturation
         f"| rho_tilde | {rho:.4f} | {C.PRINTED_RHO} | {_rel(rho, C.PRINTED_RHO)} |",
         f"| settling-time bound (Theorem 3) | {settling:.2f} s | {C.PRINTED_SETTLING_TIME} s | {_rel(settling, C.PRINTED_SETTLING_TIME)} |",
         "",
-        "u_fxt is homatt's extra column (Corollary 2, mu1 = 1/3, mu2 = -1/3); ± is the sample",
+        "u_fxt (Corollary 2, mu1 = 1/3, mu2 = -1/3) and lee (Lee, Leok and McClamroch's geometric controller,",
+        "kR = 12 J, kOmega = 6 J: u_2's linearization) are homatt's extra columns; ± is the sample",
         "standard deviation over seeds.",
     ]
     if saturation is not None:
@@ -302,8 +306,8 @@ def _saturation_lines(sat: dict, seeds: int) -> list:
         e = sat["energy_saturated"]
         t3, t6 = sat["time_below_saturated"]["0.001"][n], sat["time_below_saturated"]["1e-06"][n]
         survives = "kept" if sat["finite_time_survives"][n] else "lost"
-        if n == "u_2":
-            survives = "n/a (linear)"
+        if n in ("u_2", "lee"):
+            survives = "n/a (linear)" if n == "u_2" else "n/a (not finite-time)"
         lines.append(f"| {n} | {e['case1'][n]:.4f} | {e['case2_acceleration'][n]:.4f} | {e['case2_torque'][n]:.4f} | "
                      f"{_fmt(t3)}{' s' if math.isfinite(t3) else ''} | {_fmt(t6)}{' s' if math.isfinite(t6) else ''} | "
                      f"{survives} | "
