@@ -15,7 +15,8 @@ kinds (each swept over log-spaced amplitudes ``a``):
 
 plus, per controller, the unperturbed run (the *sampling floor*: what the 1 ms hold alone
 leaves) and the paper's literal Case 2 (noise 0.05 and ``delta_2`` with factor 1, both readings).
-Controllers: u_hom at several degrees mu (paper gains, epsilon = 0.05), u_fxt, u_1 and u_2.
+Controllers: u_hom at several degrees mu (paper gains, epsilon = 0.05), u_fxt, u_1, u_2 and Lee's
+geometric controller (kR = 12 J, kOmega = 6 J).
 
 The sweep is one list of closed loops cut into chunks run by :mod:`homatt.chunked` (Dask,
 resumable, checksummed); each chunk is one :func:`~homatt.simulate.simulate_batch` of summaries.
@@ -62,7 +63,7 @@ CASE2_NOISE = 0.05
 
 
 def _controller_names(degrees) -> list:
-    return [f"u_hom(mu={d})" for d in degrees] + ["u_fxt", "u_1", "u_2"]
+    return [f"u_hom(mu={d})" for d in degrees] + ["u_fxt", "u_1", "u_2", "lee"]
 
 
 def controller_degree(name: str) -> float:
@@ -74,7 +75,7 @@ def controller_degree(name: str) -> float:
         return float(Fraction(name[len("u_hom(mu="):-1]))
     if name in ("u_fxt", "u_1"):
         return (C.ALPHA - 1.0) / (C.ALPHA + 1.0) if name == "u_1" else C.MU
-    if name == "u_2":
+    if name in ("u_2", "lee"):  # Lee's geometric law is smooth: linear near the origin
         return 0.0
     raise ValueError(f"unknown controller {name!r}")
 
