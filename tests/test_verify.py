@@ -214,3 +214,16 @@ def test_verify_checks_a_saved_vehicle_design(tmp_path):
     assert theta.max() <= math.radians(90) * (1 + 1e-12)
     res = replay_sample(tmp_path / "v", 0)
     assert abs(res.first_time_below(1e-5) - df.sort_values("sample").iloc[0]["converged_time"]) < 1.5e-3
+
+
+@pytest.mark.slow
+def test_verify_runs_lees_controller(tmp_path):
+    """`homatt verify --controller lee`: no settling bound of the paper's, so every sample must
+    converge (to 1e-3: its held feed-forward floor on the paper's trajectory is ~1e-4) within 20 s."""
+    s = run_verification(samples=120, chunk_size=60, out=tmp_path / "lee", controller="lee", workers=2,
+                         progress=False, tolerance=1e-3)
+    assert s["samples"] == 120 and s["converged"] == 120 and s["violations_time"] == 0
+    assert s["worst_ratio_time_over_bound"] is None
+    from homatt.verify import summary_lines
+
+    assert "no settling bound" in summary_lines(s, tmp_path)[1]

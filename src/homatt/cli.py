@@ -312,7 +312,7 @@ def _cmd_verify(args) -> int:
         samples=args.samples, out=args.out, controller=args.controller, workers=args.workers,
         scheduler=args.scheduler, chunk_size=args.chunk_size, seed=args.seed, omega_max=args.omega_max,
         t_final=args.t_final, progress=not args.quiet, overwrite=args.overwrite,
-        scheduler_timeout=args.scheduler_timeout, design=args.design,
+        scheduler_timeout=args.scheduler_timeout, design=args.design, tolerance=args.tolerance,
     )
     out = args.out or default_out(summary["settings"])
     for line in summary_lines(summary, out):
@@ -503,8 +503,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default: verify-CONTROLLER-SAMPLES-HASH of the arguments); a folder "
                         "with the same arguments is resumed, one with other arguments refused")
     p.add_argument("--overwrite", action="store_true", help="replace a run with other arguments in --out")
-    p.add_argument("--controller", choices=["u_hom", "u_fxt"], default="u_hom",
-                   help="u_hom: Theorem 3's bound; u_fxt: Corollary 2's fixed-time bound")
+    p.add_argument("--controller", choices=["u_hom", "u_fxt", "lee"], default="u_hom",
+                   help="u_hom: Theorem 3's bound; u_fxt: Corollary 2's fixed-time bound; lee: Lee's geometric "
+                        "controller (no bound: convergence within 20 s is checked; use --tolerance 1e-3, its floor "
+                        "on the paper's trajectory is ~1e-4)")
+    p.add_argument("--tolerance", type=float, default=1e-5, help="|xi| at which a sample counts as converged")
     p.add_argument("--design", default=None, help="a saved vehicle design (homatt design --save): its body, set, "
                    "settling-time and torque bounds are checked instead of the paper's")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")

@@ -86,7 +86,23 @@ def _setup(controller: str, design: dict | None = None):
         fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
         return _Setup((FixedTimeController(fx), fx.lyapunov_function,
                        (lambda xi0: np.full(len(xi0), fx.fixed_time_bound)), C.INERTIA, _reference, None))
-    raise ValueError(f"controller must be 'u_hom' or 'u_fxt', got {controller!r}")
+    if controller == "lee":
+        # Lee's geometric law (kR = 12 J, kOmega = 6 J): no homogeneous norm and no settling bound of
+        # the paper's; verify checks that every sample converges within the horizon
+        from .controllers import GeometricController
+
+        return _Setup((GeometricController.matching(C.K1, C.K2, C.INERTIA), None,
+                       (lambda xi0: np.full(len(xi0), np.nan)), C.INERTIA, _reference, None))
+    raise ValueError(f"controller must be 'u_hom', 'u_fxt' or 'lee', got {controller!r}")
+
+
+#: horizon of a verification without a settling bound (Lee's controller) [s]
+UNBOUNDED_HORIZON = 20.0
+
+
+def _t_final(settings: dict, bound: np.ndarray) -> float:
+    finite = bound[np.isfinite(bound)]
+    return settings["t_final"] or (math.ceil(float(np.max(finite)) + 1.0) if finite.size else UNBOUNDED_HORIZON)
 
 
 @functools.lru_cache(maxsize=4)
@@ -153,7 +169,7 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
     controller, norm, bound_of, inertia, reference_of, vd = _setup(settings["controller"], settings.get("design"))
     start, xi0, shell = _chunk_samples(settings, chunk, vd)
     bound = bound_of(xi0)
-    t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
+    t_final = _t_final(settings, bound)
     reference = reference_of(_horizon(t_final))
     R0, w0 = _initial_states(xi0, reference)
     res = simulate_batch(
@@ -162,8 +178,9 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
     )
     sm = res.summary
     ratio = sm.converged_time / bound
-    ok_time = np.isfinite(sm.converged_time) & (sm.converged_time <= bound)
-    ok_norm = sm.max_norm_increase <= settings["increase_tolerance"]
+    # no bound (NaN): converging within the horizon is what is checked; no norm: nothing to check
+    ok_time = np.isfinite(sm.converged_time) & ((sm.converged_time <= bound) | np.isnan(bound))
+    ok_norm = (sm.max_norm_increase <= settings["increase_tolerance"]) | (norm is None)
     # a vehicle design also promises its per-axis torque bound over the set
     torque_bound = np.full(3, np.inf) if vd is None else np.asarray(vd.guarantee.torque_bound)
     ok_torque = (sm.max_abs_torque <= torque_bound).all(axis=1)
@@ -208,7 +225,7 @@ def replay_sample(out_dir, sample: int):
     controller, norm, bound_of, inertia, reference_of, vd = _setup(settings["controller"], settings.get("design"))
     _, xi0, _ = _chunk_samples(settings, chunk, vd)
     bound = bound_of(xi0)
-    t_final = settings["t_final"] or math.ceil(float(np.max(bound)) + 1.0)
+    t_final = _t_final(settings, bound)
     reference = reference_of(_horizon(t_final))
     R0, w0 = _initial_states(xi0[idx:idx + 1], reference)
     return simulate(controller, inertia, reference, R0[0], w0[0], float(t_final), norm=norm)
@@ -313,8 +330,11 @@ def summary_lines(summary: dict, out) -> list:
         f"homatt verify: {summary['samples']} samples ({summary['converged']} converged, "
         f"{summary['samples_with_jumps']} with jumps) in {summary['wall_time_s']:.1f} s -> {out}",
         f"  violations: {summary['violations_time']} of the time bound, {summary['violations_norm_increase']} "
-        f"of the norm's decrease, {summary.get('violations_torque', 0)} of the torque bound; worst convergence time / bound {summary['worst_ratio_time_over_bound']:.4g} "
-        f"(median {summary['median_ratio']:.4g}); worst jump ratio {summary['worst_jump_ratio']:.4g}",
+        f"of the norm's decrease, {summary.get('violations_torque', 0)} of the torque bound; "
+        + (f"worst convergence time / bound {summary['worst_ratio_time_over_bound']:.4g} (median "
+           f"{summary['median_ratio']:.4g})" if summary["worst_ratio_time_over_bound"] is not None else
+           "no settling bound to compare with")
+        + f"; worst jump ratio {summary['worst_jump_ratio']:.4g}",
     ] + ([f"  {summary['chunks_reused']} of {summary['chunks']} chunks reused from an earlier run"]
          if summary.get("chunks_reused") else []) + [
         f"  chunk {r['chunk']} was unusable ({r['problem']}) and was recomputed" for r in summary.get("chunks_recomputed", [])
