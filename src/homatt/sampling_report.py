@@ -88,8 +88,8 @@ def floors_markdown(df, slopes, summary) -> str:
         pred = "none" if r["predicted"] is None else f"{r['predicted']:.2f}"
         lines.append(f"| {r['scenario']} | {r['controller']} | {fitted} | {pred} | "
                      f"{_g(r['largest_converging_period'] * 1e3)} |")
-    lines += ["", "## Energy, time to 1e-3 and chattering at 1 ms and at the longest period", "",
-              "| scenario | controller | h [ms] | energy | time to 1e-3 [s] | chattering [N m/s] |",
+    lines += ["", "## Energy, first time below 1e-3 and chattering at 1 ms and at the longest period", "",
+              "| scenario | controller | h [ms] | energy | first reaches 1e-3 [s] | chattering [N m/s] |",
               "| --- | --- | --- | --- | --- | --- |"]
     for sc in dict.fromkeys(df["scenario"]):
         periods = sorted(set(df[df["scenario"] == sc]["period"]))

@@ -22,7 +22,7 @@ from .plant import validate_inertia
 from .so3 import hat
 
 __all__ = ["VehicleSpecs", "SetGuarantee", "initial_level", "sphere_constants", "gyroscopic_coefficients",
-           "torque_terms", "reference_coefficients", "decay_bound", "set_guarantee"]
+           "torque_terms", "reference_coefficients", "decay_bound", "settling_bound", "set_guarantee"]
 
 
 def _inertia_from(value) -> np.ndarray:
@@ -264,6 +264,17 @@ def reference_coefficients(J: np.ndarray, samples: np.ndarray) -> tuple[np.ndarr
     return np.abs(c), np.linalg.norm(G, axis=2)
 
 
+def settling_bound(r0: float, mu: float, rho: float, mu1: float | None = None, rho1: float | None = None) -> float:
+    """Time for ``||xi||_d`` to reach 0 from ``r0`` by ``dV/dt <= -rho V^(1+mu)`` (Theorem 3):
+    ``r0^-mu/(-mu rho)`` (inf for mu >= 0); Corollary 2 (``mu1``, ``rho1`` given) from r0 > 1: the
+    outer degree to the unit sphere, ``(1 - r0^-mu1)/(mu1 rho1)``, then ``1/(-mu rho)``."""
+    if mu >= 0:
+        return math.inf
+    if mu1 is not None and r0 > 1.0:
+        return (1.0 - r0 ** (-mu1)) / (mu1 * rho1) + 1.0 / (-mu * rho)
+    return r0 ** (-mu) / (-mu * rho)
+
+
 def decay_bound(t, r0: float, mu: float, rho: float, mu1: float | None = None, rho1: float | None = None):
     """``(V(t), degree)``: Theorem 3's bound on ``||xi(t)||_d`` from ``dV/dt <= -rho V^(1+mu)``,
     ``V(0) <= r0``: ``max(0, r0^-mu + mu rho t)^(-1/mu)`` (mu < 0).  Corollary 2 (``mu1``,
@@ -322,17 +333,14 @@ def set_guarantee(design, specs: VehicleSpecs) -> SetGuarantee:
         r0, degree = _switched_level(design, a, b, lam_inv)
         sigma, w = sphere_constants(design.K, design.P)
         r1, r2 = design.outer.rho, design.inner.rho
-        if r0 > 1.0:
-            T = (1.0 - r0 ** (-design.mu1)) / (design.mu1 * r1) + 1.0 / (-design.mu2 * r2)
-        else:
-            T = r0 ** (-design.mu2) / (-design.mu2 * r2)
+        T = settling_bound(r0, design.mu2, r2, design.mu1, r1)
         V, deg = decay_bound(t, r0, design.mu2, r2, design.mu1, r1)
         uniform = design.fixed_time_bound
     elif isinstance(design, AttitudeDesign):
         lam_inv = 1.0 / float(np.linalg.eigvalsh(design.K1)[0])
         r0, degree = initial_level(design.mu, lam_inv, design.epsilon, a, b), design.mu
         sigma, w = sphere_constants(design.K, design.P)
-        T = r0 ** (-design.mu) / (-design.mu * design.rho) if design.mu < 0 else math.inf
+        T = settling_bound(r0, design.mu, design.rho)
         V, deg = decay_bound(t, r0, design.mu, design.rho)
         uniform = None
     else:

@@ -45,7 +45,7 @@ from ._checks import number_in, positive_number, real_number
 from .design import convergence_rate, design_attitude, design_fixed_time, epsilon_bounds
 from .design import FixedTimeDesign
 from .set_bounds import (SetGuarantee, VehicleSpecs, decay_bound, initial_level, set_guarantee,
-                         sphere_constants, torque_terms)
+                         settling_bound, sphere_constants, torque_terms)
 
 __all__ = ["VehicleSpecs", "SetGuarantee", "VehicleDesign", "DesignInfeasibleError", "initial_level",
            "set_guarantee", "design_for_vehicle", "design_from_pd", "check_by_simulation", "set_samples"]
@@ -138,10 +138,8 @@ class _ScaledFamily:
         r0, _ = self.level(lam)
         s = self.shape
         if s.mu1 is None:
-            return r0 ** (-s.mu) / (-s.mu * self.rho * lam)
-        if r0 > 1.0:
-            return ((1.0 - r0 ** (-s.mu1)) / (s.mu1 * self.rho1) + 1.0 / (-s.mu * self.rho)) / lam
-        return r0 ** (-s.mu) / (-s.mu * self.rho * lam)
+            return settling_bound(r0, s.mu, lam * self.rho)
+        return settling_bound(r0, s.mu, lam * self.rho, s.mu1, lam * self.rho1)
 
     def _solve(self, g, target: float) -> float:
         """The lam in [1e-8, 1e8] where the monotone ``g`` crosses ``target`` (bisection on ln)."""
