@@ -6,7 +6,6 @@ of interpretation item "jumps", each computed here without homatt's own formula.
 import math
 
 import numpy as np
-import pytest
 from scipy.spatial.transform import Rotation
 
 import homatt

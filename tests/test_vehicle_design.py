@@ -188,6 +188,9 @@ def test_from_pd_equals_the_pd_on_the_unit_level_set():
         M = tracker(0.0, exp(z[:3]), z[3:])
         u = np.linalg.solve(J, M - np.cross(z[3:], J @ z[3:]))
         np.testing.assert_allclose(u, -kp * z[:3] - kd * z[3:], rtol=1e-9, atol=1e-13)
+    # its printed bounds hold for the sampled loop over its set, like a design from specs
+    chk = check_by_simulation(vd, samples=200, seed=6)
+    assert chk["all_converged"] and chk["torque_within_bound"] and chk["settled_within_bound"], chk
     with pytest.raises(DesignInfeasibleError, match="torque_limit"):
         design_from_pd(1.0, 2.0, SAT_J, 0.01, math.radians(90), 0.05)
 

@@ -23,7 +23,6 @@ is an embedded ``dask.distributed.LocalCluster`` with one single-threaded proces
 from __future__ import annotations
 
 import functools
-import json
 import math
 from pathlib import Path
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..design import AttitudeDesign, FixedTimeDesign
 
-__all__ = ["export_c", "params_header", "build_shared", "CParams", "c_params", "SOURCES"]
+__all__ = ["export_c", "params_header", "build_shared", "CParams", "SOURCES"]
 
 SOURCES = ("homatt.h", "homatt.c", "test_homatt.c")
 WARNINGS = "-std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -Wshadow"
@@ -250,10 +250,6 @@ class CParams:
 
     def reset(self) -> None:
         self.lib.homatt_init(ctypes.byref(self.state))
-
-
-def c_params(lib_path, design, inertia, torque_limit=None, single: bool = False) -> CParams:
-    return CParams(lib_path, design, inertia, torque_limit, single)
 
 
 def build_shared(out, single: bool = False, extra_flags: str = "", compiler: str = "cc") -> Path:
