@@ -13,6 +13,11 @@ Conventions (used throughout homatt)
   (``docs/interpretation.md``, "Conventions").
 * Quaternions are ``(x, y, z, w)`` (scipy's order) unless ``scalar_first`` (MuJoCo's
   ``(w, x, y, z)``).
+* Modified Rodrigues parameters (Basilisk's attitude states): Basilisk's ``sigma_BN`` describes
+  the direction cosine matrix ``[BN]`` (inertial components to body components), so homatt's
+  ``R = [NB] = [BN]^T``.  With ``R = Exp(phi e)``, ``sigma = e tan(phi/4)`` (Schaub & Junkins,
+  *Analytical Mechanics of Space Systems*, the MRP section); ``|sigma| <= 1`` (the short set) is
+  ``phi <= pi``, and the shadow set ``-sigma/|sigma|^2`` is the same rotation.
 
 Every public function is batched over leading dimensions (vectors ``(..., 3)``, matrices
 ``(..., 3, 3)``), float64, and a thin wrapper over one compiled kernel per formula (the
@@ -59,6 +64,8 @@ __all__ = [
     "matrix_to_quaternion",
     "from_scipy",
     "to_scipy",
+    "mrp_to_matrix",
+    "matrix_to_mrp",
     "ROTATION_TOLERANCE",
 ]
 
@@ -266,6 +273,39 @@ def matrix_of_quaternion(w, x, y, z, out):
     out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
+@jit(hot=True)
+def matrix_of_mrp(s0, s1, s2, out):
+    """``out (3, 3) <- R = [BN]^T`` for the MRP ``sigma = sigma_BN`` (any set, ``|sigma| < inf``).
+
+    Schaub & Junkins (MRP to DCM): ``[BN] = I + (8 S^2 - 4 (1 - |s|^2) S) / (1 + |s|^2)^2`` with
+    ``S = hat(sigma)``; transposed, ``R = I + (8 S^2 + 4 (1 - |s|^2) S) / (1 + |s|^2)^2``."""
+    q = s0 * s0 + s1 * s1 + s2 * s2
+    d = 1.0 / ((1.0 + q) * (1.0 + q))
+    a = 8.0 * d
+    b = 4.0 * (1.0 - q) * d
+    # S^2 = sigma sigma^T - |sigma|^2 I
+    out[0, 0] = 1.0 + a * (s0 * s0 - q)
+    out[1, 1] = 1.0 + a * (s1 * s1 - q)
+    out[2, 2] = 1.0 + a * (s2 * s2 - q)
+    out[0, 1] = a * s0 * s1 - b * s2
+    out[1, 0] = a * s0 * s1 + b * s2
+    out[0, 2] = a * s0 * s2 + b * s1
+    out[2, 0] = a * s0 * s2 - b * s1
+    out[1, 2] = a * s1 * s2 - b * s0
+    out[2, 1] = a * s1 * s2 + b * s0
+
+
+@jit
+def mrp_of_matrix_into(R, out):
+    """``out (3,) <- sigma_BN`` of ``R = [BN]^T`` in the short set ``|sigma| <= 1``: the unit
+    quaternion ``(v, w)`` of R with ``w >= 0`` gives ``sigma = v / (1 + w)`` (no 0/0 anywhere)."""
+    x, y, z, w = quaternion_of(R)
+    c = 1.0 / (1.0 + w)
+    out[0] = x * c
+    out[1] = y * c
+    out[2] = z * c
+
+
 @jit
 def rotation_defect(R):
     """``(max |R^T R - I|, det R)`` of one 3x3 matrix; the defect is inf if an entry is NaN/inf."""
@@ -352,6 +392,18 @@ def _matrix_rows(Q, out, scalar_first):
             matrix_of_quaternion(Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3], out[k])
         else:
             matrix_of_quaternion(Q[k, 3], Q[k, 0], Q[k, 1], Q[k, 2], out[k])
+
+
+@jit
+def _mrp_matrix_rows(S, out):
+    for k in range(S.shape[0]):
+        matrix_of_mrp(S[k, 0], S[k, 1], S[k, 2], out[k])
+
+
+@jit
+def _matrix_mrp_rows(R, out):
+    for k in range(R.shape[0]):
+        mrp_of_matrix_into(R[k], out[k])
 
 
 @jit
@@ -527,6 +579,25 @@ def quaternion_to_matrix(q, *, scalar_first: bool = False) -> np.ndarray:
     if (np.abs(flat).max(axis=-1, initial=0.0) == 0.0).any():
         raise ValueError("q contains a zero quaternion, which is no rotation")
     return _rows(_matrix_rows, flat, (len(flat), 3, 3), scalar_first).reshape(q.shape[:-1] + (3, 3))
+
+
+def mrp_to_matrix(sigma) -> np.ndarray:
+    """homatt's ``R`` (body to inertial, ``(..., 3, 3)``) of Basilisk MRPs ``sigma_BN (..., 3)``.
+
+    ``sigma_BN`` parametrises ``[BN]``, which maps inertial components to body components, so
+    ``R = [BN]^T``; any set is accepted (``sigma`` and its shadow ``-sigma/|sigma|^2`` give the
+    same R).  For a relative attitude: ``mrp_to_matrix(sigma_BR) = [RB]``."""
+    sigma = validate_vectors(sigma, "sigma")
+    flat = np.ascontiguousarray(sigma.reshape(-1, 3))
+    return _rows(_mrp_matrix_rows, flat, (len(flat), 3, 3)).reshape(sigma.shape[:-1] + (3, 3))
+
+
+def matrix_to_mrp(R) -> np.ndarray:
+    """Basilisk's ``sigma_BN (..., 3)`` of homatt rotations ``R = [NB]`` (validated), in the short
+    set ``|sigma| <= 1`` (``|sigma| = tan(|Log R|/4)``)."""
+    R = validate_rotation(R)
+    flat = np.ascontiguousarray(R.reshape(-1, 3, 3))
+    return _rows(_matrix_mrp_rows, flat, (len(flat), 3)).reshape(R.shape[:-2] + (3,))
 
 
 def from_scipy(rotation) -> np.ndarray:
