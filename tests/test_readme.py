@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", ROOT / "docs" / "architecture.md"]
-OPTIONAL = ["pandas", "dask", "distributed", "pyarrow", "mujoco", "control", "tqdm", "flint", "cvxpy"]
+OPTIONAL = ["pandas", "dask", "distributed", "pyarrow", "mujoco", "control", "tqdm", "flint", "cvxpy", "Basilisk"]
 
 RUNNER = r'''
 import importlib.abc, io, json, sys, contextlib
@@ -46,10 +46,12 @@ def test_every_block_runs_alone_on_the_quick_start_install():
                           cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     printed = json.loads(proc.stdout.strip().splitlines()[-1])
+    # the specs block prints the satellite's bounds as the README says
+    assert printed[0].split() == ["18.06", "[0.0067", "0.0095", "0.0092]"]
     # the tracker block prints a finite torque
-    torque = [float(v) for v in re.findall(r"[-+]?\d+\.\d+(?:e[-+]?\d+)?", printed[0])]
+    torque = [float(v) for v in re.findall(r"[-+]?\d+\.\d+(?:e[-+]?\d+)?", printed[1])]
     assert len(torque) == 3
     # the simulation block prints "0.1444 [0.043]" as the README says
-    energy, jumps = printed[1].split(" ", 1)
+    energy, jumps = printed[2].split(" ", 1)
     assert energy == "0.1444"
     assert json.loads(jumps) == [0.043]

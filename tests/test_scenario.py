@@ -104,7 +104,7 @@ def test_design_from_specs_scenario_and_honest_bound(tmp_path):
     text = _short(TEMPLATE, 12.0).replace('type = "polynomial_rate"', 'type = "constant"')
     text = text.replace('omega_coefficients = [[0.0, 3.0, 0.0], [-0.2, -0.2, 1.0]]', '')
     specs = text.replace('type = "u_hom"', 'design = "specs"\nmax_angle = 180.0\nmax_rate = 1.0\ntype = "u_hom"')
-    for key in ("mu", "K1", "k2", "epsilon"):
+    for key in ("K1", "k2", "epsilon"):  # mu = -1/3 stays: the search runs over one degree (CI time)
         specs = re.sub(rf"^{key} = ", f"# {key} = ", specs, flags=re.M)
     summary = run_scenario(specs, out=tmp_path / "specs")
     run = summary["runs"][0]
@@ -116,7 +116,7 @@ def test_design_from_specs_scenario_and_honest_bound(tmp_path):
     assert run["saturation_active"] is True and run["bound_applies"] is False
     lines = scenario_summary_lines(run_scenario(tight, out=tmp_path / "tight2"), tmp_path)
     assert "not applicable: saturation was active" in lines[1]
-    with pytest.raises(ScenarioError, match="controller.kp: not a spec"):
+    with pytest.raises(ScenarioError, match="controller.kp: not specs"):
         load_scenario(specs.replace('\ndesign = "specs"', '\ndesign = "specs"\nkp = 1.0'))
     with pytest.raises(ScenarioError, match="settling_time"):
         load_scenario(specs.replace("\nmax_rate = 1.0\n", "\nmax_rate = 1.0\nsettling_time = 0.01\n"))
@@ -129,3 +129,37 @@ def test_noisy_run_never_settles_and_says_so(tmp_path):
     assert run["settling_time"]["0.001"] is None and run["bound_applies"] is False
     line = scenario_summary_lines(summary, tmp_path)[1]
     assert "never (does not stay below)" in line and "at never" not in line and "measurement noise" in line
+
+
+def test_template_comments_are_valid_toml_when_uncommented():
+    """Every commented ``# key = value`` line of the template parses when uncommented alone."""
+    import tomllib
+
+    lines = TEMPLATE.splitlines()
+    tried = 0
+    for i, line in enumerate(lines):
+        m = re.match(r"^# ([A-Za-z_0-9]+) = ", line)
+        if not m:
+            continue
+        trial = lines[:i] + [line[2:]] + lines[i + 1:]
+        data = tomllib.loads("\n".join(trial))  # raises on invalid TOML
+        assert m.group(1) in data.get("controller", {})
+        tried += 1
+    assert tried >= 9
+
+
+def test_all_unknown_keys_reported_at_once(tmp_path):
+    text = _short(TEMPLATE).replace('type = "u_hom" ', 'type = "u_2"    ').replace("t_final = 3.0", "t_final = 3.0\nspeed = 1")
+    text = text.replace("[noise]", "[noise]\ncolour = 1")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(text)
+    assert "'speed'" in str(err.value) and "'noise.colour'" in str(err.value)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(_short(TEMPLATE).replace('type = "u_hom" ', 'type = "u_2"    '))
+    assert all(f"controller.{k}" in str(err.value) for k in ("K1", "epsilon", "k2", "mu"))
+    # a failing run leaves no folder behind
+    out = tmp_path / "never"
+    bad = _short(TEMPLATE).replace("omega = [0.0, -1.0, 0.0]", "omega = [0.0, -1e6, 0.0]")
+    with pytest.raises(Exception):
+        run_scenario(bad, out=out)
+    assert not out.exists()

@@ -153,8 +153,10 @@ def test_result_methods_roundtrip(tmp_path, case1_hom):
     import matplotlib
 
     matplotlib.use("Agg")
-    ax = r.plot()
-    assert ax.get_yscale() == "log"
+    fig = r.plot()
+    assert fig.axes[0].get_yscale() == "log" and len(fig.axes[0].lines) == 1
+    with pytest.raises(ValueError, match="quantity"):
+        r.plot(quantity="torque")
     with pytest.raises(ValueError):
         r.control_energy(20.0)
     assert r.settling_time(1e-9) == float("inf")

@@ -131,7 +131,7 @@ def test_the_issues_number_to_beat():
     specs = VehicleSpecs(SAT_J, 0.01, math.radians(90), 0.0)
     scaled = set_guarantee(homatt.design_attitude(-1 / 3, 0.132, 0.628, 0.477), specs)
     assert 75 < scaled.settling_time_bound < 77
-    ours = design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.0)
+    ours = design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.0, mu=-1 / 3)  # the full search's degree
     assert ours.certified
     assert ours.guarantee.settling_time_bound < scaled.settling_time_bound / 4  # 17.2 s measured
     assert ours.guarantee.torque_bound.max() <= 0.01
@@ -159,15 +159,16 @@ def test_paper_body_with_its_reference(paper_vehicle):
 
 def test_settling_target_meets_it_with_less_torque(satellite):
     fastest = satellite.guarantee.settling_time_bound
-    slow = design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, settling_time=2 * fastest)
+    # at the fastest design's degree (the full search is the fixture's; one degree keeps CI short)
+    slow = design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, settling_time=2 * fastest, mu=satellite.design.mu)
     assert slow.guarantee.settling_time_bound <= 2 * fastest * (1 + 1e-8)
     assert slow.guarantee.torque_bound.max() < satellite.guarantee.torque_bound.max()
     with pytest.raises(DesignInfeasibleError, match=r"settling_time: 5 s is not achievable.*allows .*18\.06"):
-        design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, settling_time=5.0)
+        design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, settling_time=5.0, mu=satellite.design.mu)
 
 
 def test_fixed_time_design():
-    vd = design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, fixed_time=True)
+    vd = design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, fixed_time=True, mu=-1 / 3)
     assert vd.certified and vd.fixed_time
     assert vd.guarantee.settling_time_bound <= vd.guarantee.uniform_settling_time_bound
     chk = check_by_simulation(vd, samples=200, seed=4)
@@ -227,7 +228,7 @@ def test_certificate_refuses_what_does_not_hold(satellite):
 def test_cli_design_json_certify_and_infeasible(tmp_path):
     path = tmp_path / "sat.json"
     cmd = [sys.executable, "-m", "homatt.cli", "design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01",
-           "--max-angle", "90", "--max-rate", "0.05", "--json", "--save", str(path)]
+           "--max-angle", "90", "--max-rate", "0.05", "--mu=-1/3", "--json", "--save", str(path)]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)

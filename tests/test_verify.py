@@ -13,7 +13,7 @@ pd = pytest.importorskip("pandas")
 pytest.importorskip("pyarrow")
 pytest.importorskip("distributed")
 
-from homatt.verify import replay_sample, run_verification, sample_initial_errors  # noqa: E402
+from homatt.verify import replay_sample, run_verification, sample_initial_errors, summary_lines  # noqa: E402
 
 ARGS = dict(samples=3000, chunk_size=250, seed=7, omega_max=5.0)
 
@@ -88,6 +88,18 @@ def test_killed_run_resumes_bit_identically(full_run, tmp_path):
     a, _ = read_chunks(out)
     b, _ = read_chunks(out_full)
     pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_resumed_run_keeps_the_compute_time(full_run):
+    """Re-running a finished verification reuses every chunk and reports the time the chunks
+    cost, with this run's own time beside it (not "in 0.0 s")."""
+    out, s = full_run
+    again = run_verification(out=out, workers=2, progress=False, **ARGS)
+    assert again["chunks_reused"] == 12 and again["samples"] == 3000
+    assert again["wall_time_s"] == pytest.approx(s["wall_time_s"], rel=1e-12) and s["wall_time_s"] > 0.5
+    assert again["this_run_s"] < 0.5 * s["wall_time_s"]
+    line = summary_lines(again, out)[0]
+    assert f"in {s['wall_time_s']:.1f} s (" in line and "this resumed run" in line
 
 
 def test_other_arguments_refused_in_same_dir(full_run):
@@ -197,7 +209,7 @@ def test_verify_checks_a_saved_vehicle_design(tmp_path):
 
     from homatt.vehicle_design import design_for_vehicle, set_samples
 
-    vd = design_for_vehicle([0.02, 0.025, 0.03], 0.01, math.radians(90), 0.05)
+    vd = design_for_vehicle([0.02, 0.025, 0.03], 0.01, math.radians(90), 0.05, mu=-1 / 3)  # one degree: CI time
     path = tmp_path / "sat.json"
     vd.save(path)
     s = run_verification(samples=400, chunk_size=200, out=tmp_path / "v", workers=2, progress=False, design=path)

@@ -344,6 +344,7 @@ def set_num_threads(n: int) -> None:
 
 
 def get_num_threads() -> int:
+    """Threads of homatt's batch pool (``HOMATT_NUM_THREADS``, or :func:`set_num_threads`)."""
     return _THREADS[0]
 
 

@@ -127,7 +127,8 @@ def run_chunks(command: str, out: Path, settings: dict, n_chunks: int, rows_of, 
     """Run (or resume) a study in folder ``out`` (already validated by ``files.output_dir``).
 
     ``rows_of(chunk)`` is the number of rows chunk ``chunk`` must hold; ``compute`` a
-    module-level function ``(settings, chunk) -> columns``.  Returns ``{"wall_time_s",
+    module-level function ``(settings, chunk) -> columns``.  Returns ``{"wall_time_s"`` (the
+    compute time of all runs that built the chunks, kept in ``timing.json``), ``"this_run_s",
     "chunks_reused", "chunks_recomputed"}``; the caller summarises ``read_chunks(out, n_chunks)``
     while still holding nothing (the lock is released on return)."""
     require("pandas", command)
@@ -149,6 +150,7 @@ def run_chunks(command: str, out: Path, settings: dict, n_chunks: int, rows_of, 
                     )
                 for old in (out / "chunks").glob("chunk-*"):
                     old.unlink()
+                (out / "timing.json").unlink(missing_ok=True)
         atomic_write_text(settings_path, json.dumps(settings, indent=2))
         (out / "chunks").mkdir(exist_ok=True)
         for stale in (out / "chunks").glob(".*.tmp-*"):  # a killed run's half-written chunk
@@ -190,4 +192,17 @@ def run_chunks(command: str, out: Path, settings: dict, n_chunks: int, rows_of, 
                         cluster.close()
         finally:
             bar.close()
-        return {"wall_time_s": time.perf_counter() - t0, "chunks_reused": resumed, "chunks_recomputed": recomputed}
+        # compute time accumulates over the runs that built the folder's chunks, so a resumed
+        # (or fully reused) study still reports what its chunks cost
+        this_run = time.perf_counter() - t0
+        timing_path = out / "timing.json"
+        earlier = 0.0
+        if timing_path.exists():
+            try:
+                earlier = float(read_json(timing_path, f"{what} timing").get("compute_s", 0.0))
+            except (ValueError, TypeError, AttributeError):
+                earlier = 0.0
+        total = earlier + this_run if todo else max(earlier, this_run)
+        atomic_write_text(timing_path, json.dumps({"compute_s": total}))
+        return {"wall_time_s": total, "this_run_s": this_run, "chunks_reused": resumed,
+                "chunks_recomputed": recomputed}

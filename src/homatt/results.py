@@ -198,9 +198,15 @@ class SimulationResult:
         return cls(**kw, jumps=jumps, settings=settings)
 
     def plot(self, ax=None, label=None, quantity: str = "xi_norm"):
-        """Plot ``|xi|`` (default, log scale) or ``"homogeneous_norm"`` against time."""
+        """Plot ``|xi|`` (default, log scale) or ``"homogeneous_norm"`` against time.
+
+        Returns the matplotlib ``Figure`` (a new one, or the one holding ``ax``): in a script save
+        it with ``fig.savefig("xi.png")`` or show it with ``matplotlib.pyplot.show()``; the axes
+        are ``fig.axes[0]`` (or ``ax``)."""
         import matplotlib.pyplot as plt
 
+        if quantity not in ("xi_norm", "homogeneous_norm"):
+            raise ValueError(f"quantity must be 'xi_norm' or 'homogeneous_norm', got {quantity!r}")
         if ax is None:
             _, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
         y = self.xi_norm if quantity == "xi_norm" else getattr(self, quantity)
@@ -210,7 +216,7 @@ class SimulationResult:
         ax.grid(True, which="both", alpha=0.3)
         if label or self.settings.get("controller"):
             ax.legend()
-        return ax
+        return ax.figure
 
 
 @dataclass

@@ -57,7 +57,9 @@ K1 = 12.0                            # a number, 3 numbers (diagonal) or a 3x3 m
 k2 = 6.0
 epsilon = 0.05                       # remove to let homatt choose the one maximising rho
 # mu1 = "1/3"                        # u_fxt: outer degree in (0, 1) (default -mu2)
-# kp = 12.0, kd = 6.0, alpha = 0.5   # u_1 / u_2 gains (u_2: kp, kd)
+# kp = 12.0                          # u_1 / u_2 gains (u_2: kp, kd)
+# kd = 6.0
+# alpha = 0.5                        # u_1: exponent in (0, 1)
 # kR = 0.12                          # lee: Lee et al.'s torque gains [N m], [N m s] (default: kp J, kd J)
 # kOmega = 0.06
 
@@ -144,17 +146,27 @@ def _attitude(section: dict, where: str) -> np.ndarray:
         raise ScenarioError(f"scenario key {where}.matrix: {exc}") from None
 
 
-def _check_keys(data: dict, section: str = ""):
+def _unknown_keys(data: dict, section: str = "") -> list:
+    """Every key of ``data`` (and of its tables) that the schema does not know, as messages."""
+    problems = []
     for key, value in data.items():
         name = f"{section}.{key}" if section else key
         if key not in _SCHEMA[section]:
             allowed = ", ".join(sorted(_SCHEMA[section]))
-            raise ScenarioError(f"scenario: unknown key {name!r} (allowed{' in [' + section + ']' if section else ''}: "
-                                f"{allowed})")
-        if not section and key in _SCHEMA and key != "":
+            problems.append(f"unknown key {name!r} (allowed{' in [' + section + ']' if section else ''}: {allowed})")
+        elif not section and key in _SCHEMA and key != "":
             if not isinstance(value, dict):
-                raise ScenarioError(f"scenario key {key}: must be a [{key}] table")
-            _check_keys(value, key)
+                problems.append(f"key {key}: must be a [{key}] table")
+            else:
+                problems.extend(_unknown_keys(value, key))
+    return problems
+
+
+def _check_keys(data: dict):
+    """All unknown keys at once (one message, one line per key)."""
+    problems = _unknown_keys(data)
+    if problems:
+        raise ScenarioError("scenario: " + "; ".join(problems))
 
 
 def _scenario_path(source):
@@ -257,7 +269,8 @@ def load_scenario(source) -> dict:
         raise ScenarioError(f"scenario key controller.type: one of {', '.join(_CONTROLLER_KEYS)}, got {ctype!r}")
     extra = set() if ctype is None else set(ctl) - _CONTROLLER_KEYS[ctype] - {"type"}
     if extra:
-        raise ScenarioError(f"scenario key controller.{sorted(extra)[0]}: not a parameter of {ctype} "
+        keys = ", ".join(f"controller.{k}" for k in sorted(extra))
+        raise ScenarioError(f"scenario keys {keys}: not parameters of {ctype} "
                             f"(allowed: {', '.join(sorted(_CONTROLLER_KEYS[ctype]))})")
 
     def gain(key, default):
@@ -342,7 +355,8 @@ def _specs_controller(ctl: dict, ctype, inertia, limit, period, reference, t_fin
         raise ScenarioError(f"scenario key controller.type: a design from specs is u_hom or u_fxt, got {ctype!r}")
     extra = set(ctl) - _SPEC_KEYS
     if extra:
-        raise ScenarioError(f"scenario key controller.{sorted(extra)[0]}: not a spec of a design from specs "
+        keys = ", ".join(f"controller.{k}" for k in sorted(extra))
+        raise ScenarioError(f"scenario keys {keys}: not specs of a design from specs "
                             f"(allowed: {', '.join(sorted(_SPEC_KEYS - {'design', 'type'}))})")
     if limit is None:
         raise ScenarioError("scenario key torque_limit: a design from specs needs the torque limit")
@@ -412,12 +426,26 @@ def _figure(res, limit, path: Path, title: str) -> None:
 
 def run_scenario(source, out="scenario-out", progress: bool = False) -> dict:
     """Run a scenario (path or TOML text), one closed loop per seed; write results, figures and
-    ``summary.json`` to ``out``; returns the summary."""
-    from .files import atomic_write_text, output_dir, strict_json
+    ``summary.json`` to ``out``; returns the summary.  A scenario that is rejected or a run that
+    fails leaves no output folder behind (an existing folder is left as it was found)."""
+    from .files import output_dir
+
+    scn = load_scenario(source)  # a rejected scenario stops here, before any folder exists
+    existed = Path(out).exists()
+    try:
+        return _run_loaded(scn, source, output_dir(out, "scenario output folder"), progress)
+    except BaseException:
+        if not existed:  # no half-written output folder of a run that failed
+            import shutil
+
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _run_loaded(scn, source, out, progress):
+    from .files import atomic_write_text, strict_json
     from .simulate import simulate
 
-    scn = load_scenario(source)
-    out = output_dir(out, "scenario output folder")
     path = _scenario_path(source)
     atomic_write_text(out / "scenario.toml", path.read_text() if path is not None else str(source))
     runs = []
@@ -496,6 +524,8 @@ def scenario_summary_lines(summary: dict, out) -> list:
         lines.append(
             f"  seed {r['seed']}: |xi| stays < 1e-3 {_settle(tb['0.001'])}, "
             f"< 1e-6 {_settle(tb['1e-06'])}{bound}; energy "
-            f"{r['energy_0_to_end']:.4g} (0-4 s {r['energy_0_to_4']:.4g}); jumps {len(r['jumps'])}; "
+            f"{r['energy_0_to_end']:.4g}"
+            + (f" (0-4 s {r['energy_0_to_4']:.4g})" if summary["t_final"] > 4.0 else "")
+            + f"; jumps {len(r['jumps'])}; "
             f"max |M_i| {max(r['max_abs_torque']):.3g} N m; final |xi| {r['final_xi_norm']:.3g}")
     return lines

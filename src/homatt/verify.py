@@ -285,10 +285,12 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
                      lambda c: min(chunk_size, samples - c * chunk_size), verify_chunk, what="verification",
                      workers=workers, scheduler=scheduler, scheduler_timeout=scheduler_timeout, progress=progress,
                      overwrite=overwrite)
-    return _summarise(out, settings, n_chunks, run["wall_time_s"], run["chunks_reused"], run["chunks_recomputed"])
+    return _summarise(out, settings, n_chunks, run["wall_time_s"], run["chunks_reused"], run["chunks_recomputed"],
+                      run.get("this_run_s"))
 
 
-def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: int, recomputed: list) -> dict:
+def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: int, recomputed: list,
+               this_run: float | None = None) -> dict:
     from .files import atomic_write_text, strict_json
 
     df = read_chunks(out, n_chunks)
@@ -311,7 +313,8 @@ def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: i
         "samples_with_jumps": int((df["jump_count"] > 0).sum()),
         "worst_jump_ratio": float(df["max_jump_ratio"].max()),
         "engine": sorted(set(df["engine"])),
-        "wall_time_s": wall,
+        "wall_time_s": wall,  # compute time of the runs that built the chunks
+        "this_run_s": wall if this_run is None else this_run,
         "chunks": n_chunks,
         "chunks_reused": resumed,
         "chunks_recomputed": recomputed,
@@ -319,15 +322,22 @@ def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: i
         "replay": "homatt.verify.replay_sample(OUT, sample) re-runs a sample with full recording",
     }
     atomic_write_text(out / "summary.json", strict_json(summary))
-    _histogram(out, df)
+    _histogram(out, df, _bound_name(settings))
     return summary
+
+
+def _bound_name(settings: dict) -> str:
+    """Whose settling bound the ratios are taken against: u_fxt's is Corollary 2's."""
+    return "Corollary 2 bound" if settings.get("controller") == "u_fxt" else "Theorem 3 bound"
 
 
 def summary_lines(summary: dict, out) -> list:
     """What a finished (or resumed) run says at its end."""
     return [
         f"homatt verify: {summary['samples']} samples ({summary['converged']} converged, "
-        f"{summary['samples_with_jumps']} with jumps) in {summary['wall_time_s']:.1f} s -> {out}",
+        f"{summary['samples_with_jumps']} with jumps) in {summary['wall_time_s']:.1f} s"
+        + (f" ({summary['this_run_s']:.1f} s in this resumed run)" if summary.get("chunks_reused") else "")
+        + f" -> {out}",
         f"  violations: {summary['violations_time']} of the time bound, {summary['violations_norm_increase']} "
         f"of the norm's decrease, {summary.get('violations_torque', 0)} of the torque bound; "
         + (f"worst convergence time / bound {summary['worst_ratio_time_over_bound']:.4g} (median "
@@ -340,7 +350,7 @@ def summary_lines(summary: dict, out) -> list:
     ]
 
 
-def _histogram(out: Path, df) -> None:
+def _histogram(out: Path, df, bound: str = "Theorem 3 bound") -> None:
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -348,14 +358,13 @@ def _histogram(out: Path, df) -> None:
 
     fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
     r = df["ratio"][np.isfinite(df["ratio"])]
-    # the axis spans the data (the ratios sit far below the bound 1): the bound is drawn only
-    # when a ratio comes near it, else named in the title
+    # the axis always reaches the bound (ratio 1), drawn as a line, so how far below it the
+    # samples sit is visible
     hi = float(r.max()) if len(r) else 1.0
-    ax.hist(r, bins=np.linspace(0.0, hi * 1.02 if hi > 0 else 1.0, 61), color="C3", alpha=0.8)
-    if hi > 0.8:
-        ax.axvline(1.0, color="k", lw=1, label="Theorem 3 bound")
-        ax.legend()
-    ax.set_xlabel("convergence time / Theorem 3 bound")
+    ax.hist(r, bins=np.linspace(0.0, max(hi, 1.0) * 1.02, 61), color="C3", alpha=0.8, label="samples")
+    ax.axvline(1.0, color="k", lw=1, label=bound)
+    ax.legend(loc="upper right")
+    ax.set_xlabel(f"convergence time / {bound}")
     ax.set_ylabel("samples")
     ax.set_yscale("log")
     ax.set_title(f"{df.shape[0]} initial errors: worst ratio {hi:.3f} (bound = 1)")

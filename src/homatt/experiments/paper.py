@@ -89,20 +89,27 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
                 seed_list.append(s)
     N = len(layout)
 
-    def run_all(limit):
+    def run_all(limit, label):
+        bar = progress
+        if progress is True:  # labelled bars: the two batches of reproduce, not "homatt simulate"
+            from ..progress import as_callback
+
+            bar, close = as_callback(True, f"homatt reproduce: {label}", "chunks")
         batch = simulate_batch(
             controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)),
             t_final, dt=1e-3, control_period=1e-3, sampling=sampling, noise=noises, perturbation=perts,
-            seeds=seed_list, norm=design.norm, progress=progress, torque_limit=limit,
+            seeds=seed_list, norm=design.norm, progress=bar, torque_limit=limit,
         )
+        if progress is True:
+            close()
         grouped: dict = {}
         for (name, case, seed), res in zip(layout, batch.trajectories):
             grouped.setdefault(case, {}).setdefault(name, []).append(res)
         return batch, grouped
 
-    batch, runs = run_all(None)
+    batch, runs = run_all(None, f"{N} closed loops")
     # Table 1 again with the paper's torque bound enforced (per-axis saturation at 0.5 N m)
-    _, saturated_runs = run_all(TORQUE_BOUND)
+    _, saturated_runs = run_all(TORQUE_BOUND, f"{N} more, saturated at {TORQUE_BOUND:g} N m")
     case1 = {name: runs["case1"][name][0] for name in CONTROLLERS}
 
     # ---- energies (Table 1)
@@ -201,7 +208,8 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
     summary["runtime_s"] = time.perf_counter() - wall0
     atomic_write_text(out / "summary.json", strict_json(summary))
     if progress:
-        print(f"homatt reproduce: {N} closed loops, wrote {out}/ in {summary['runtime_s']:.1f} s", file=sys.stderr)
+        print(f"homatt reproduce: {2 * N} closed loops ({N} and {N} saturated), wrote {out}/ in "
+              f"{summary['runtime_s']:.1f} s", file=sys.stderr)
         print((out / "table1.md").read_text())
     return summary
 
