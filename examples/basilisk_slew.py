@@ -139,7 +139,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    horizon = 30.0 if args.quick else 60.0
+    horizon = 30.0 if args.quick else 100.0
     design = design_for_vehicle(HUB_INERTIA, WHEEL_TORQUE, SLEW, 0.0)
     target = ConstantAttitude(so3.exp(AXIS * SLEW))
     todo, gains = cases(design, args.quick)

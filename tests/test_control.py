@@ -59,8 +59,9 @@ def test_linearization_mu0_has_linear_pd_poles():
     lin_hom = linearized_error_system(homatt.HomogeneousController(homatt.design_attitude(0.0, C.K1, C.K2)), C.INERTIA)
     lin_pd = linearized_error_system(homatt.LinearPD(C.K1, C.K2), C.INERTIA)
     expected = np.sort_complex(np.repeat(np.roots([1.0, C.K2, C.K1]), 3))
-    assert np.allclose(np.sort_complex(lin_hom.poles()), expected, atol=1e-7)
-    assert np.allclose(np.sort_complex(lin_pd.poles()), expected, atol=1e-7)
+    # measured 1.2e-15: the six poles are those of three decoupled, identical second-order blocks
+    assert np.allclose(np.sort_complex(lin_hom.poles()), expected, rtol=0, atol=1e-12)
+    assert np.allclose(np.sort_complex(lin_pd.poles()), expected, rtol=0, atol=1e-12)
     assert np.allclose(lin_hom.A, lin_pd.A, atol=1e-8)
     assert np.allclose(lin_hom.B[3:], np.linalg.inv(C.INERTIA))
     assert lin_hom.ninputs == 3 and lin_hom.noutputs == 6

@@ -134,3 +134,31 @@ def test_tracker_call_and_validation(design):
         tr(100.0, np.eye(3), np.zeros(3))
     sat = AttitudeTracker(LinearPD(), C.INERTIA, ConstantAttitude(), torque_limit=1e-3)
     assert np.all(np.abs(sat(0.0, so3.exp(np.array([2.0, 0, 0])), np.zeros(3))) <= 1e-3)
+
+
+def test_u_fxt_switches_degree_on_the_unit_level_set():
+    """Corollary 2: u_fxt is u_hom of degree mu2 inside xi^T P xi < 1 and of degree mu1 outside;
+    checked on both sides of the switch (xi^T P xi = 0.6, 1.5, 4) against eq. (hom_con_Q) with the
+    canonical norm solved here by brentq on Definition 1 (an oracle independent of homatt's solver)."""
+    import math
+
+    import scipy.linalg
+    import scipy.optimize
+
+    fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
+    ctrl = FixedTimeController(fx)
+    P = fx.inner.P
+    rng = np.random.default_rng(8)
+    for level in (0.6, 1.5, 4.0):
+        for _ in range(4):
+            xi = rng.normal(size=6)
+            xi *= math.sqrt(level / (xi @ P @ xi))
+            d = fx.inner if level < 1 else fx.outer
+
+            def f(s):
+                y = scipy.linalg.expm(-s * d.G_d) @ xi
+                return math.log(y @ d.P @ y) / 2
+
+            r = math.exp(scipy.optimize.brentq(f, -60, 60, xtol=1e-14))
+            want = r ** (1 + d.mu) * d.K @ scipy.linalg.expm(-math.log(r) * d.G_d) @ xi
+            np.testing.assert_allclose(ctrl(xi), want, rtol=1e-10, atol=1e-12)

@@ -87,11 +87,16 @@ def test_tracker_api(designs):
 
 
 @pytest.mark.slow
-def test_quick_sampling_study(tmp_path):
+def test_quick_sampling_study(tmp_path, capfd):
     pytest.importorskip("distributed")
+    import time
+
     from homatt.sampling_study import run_sampling_study
 
     summary = run_sampling_study(out=tmp_path, quick=True, workers=2, progress=False)
+    time.sleep(1.0)  # anything the workers print at shutdown
+    err = capfd.readouterr().err
+    assert "ERROR" not in err and "Traceback" not in err, err[-2000:]  # a clean cluster shutdown
     slopes = {(r["scenario"], r["controller"]): r for r in summary["slopes"]}
     # explicit floor (the late window's max |xi|, the orbit's amplitude) ~ h^3 = h^(-1/mu) for the
     # degree -1/3 laws, within 0.02; ~ h for u_2 on the trajectory

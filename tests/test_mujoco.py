@@ -34,13 +34,15 @@ def test_body_frame_torque_and_state_conventions():
 
 @pytest.mark.parametrize("name", ["u_hom", "u_1", "u_2"])
 def test_case1_mujoco_agrees_with_homatt(setup, name):
-    """|xi(t)| of MuJoCo and of homatt agree to 1e-9 (absolute) until |xi| < 1e-3; measured ~1e-14."""
+    """|xi(t)| of MuJoCo and of homatt agree until |xi| < 1e-3: measured 1.8e-14 (u_hom), 5.4e-11 (u_1,
+    whose sig(omega_e)^(2/3) is not Lipschitz at 0 and amplifies rounding), 9.8e-15 (u_2)."""
     ctrls, design, ref = setup
     tr = AttitudeTracker(ctrls[name], C.INERTIA, ref)
     mj = MujocoRigidBody(C.INERTIA).run(tr, C.R0, C.OMEGA0, 4.0, norm=design.norm)
     hm = simulate(ctrls[name], C.INERTIA, ref, C.R0, C.OMEGA0, 4.0, norm=design.norm)
     until = np.flatnonzero(hm.xi_norm < 1e-3)[0]
-    assert np.abs(mj.xi_norm - hm.xi_norm)[:until].max() < 1e-9
+    tolerance = {"u_hom": 1e-12, "u_1": 5e-10, "u_2": 1e-12}[name]
+    assert np.abs(mj.xi_norm - hm.xi_norm)[:until].max() < tolerance
     assert [round(j.time, 6) for j in mj.jumps] == [round(j.time, 6) for j in hm.jumps]
     if name == "u_hom":
         assert mj.first_time_below(1e-3) < 4.0

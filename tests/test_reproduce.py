@@ -28,13 +28,27 @@ def test_summary_content(outdir):
         assert set(s["energy"][case]) == {"u_hom", "u_1", "u_2", "u_fxt", "lee"}
     assert s["rho"] == pytest.approx(0.421568, abs=1e-6)
     assert s["settling_time_bound"] == pytest.approx(9.8244, abs=1e-3)
-    assert 0.03 < s["jumps"]["case1"]["u_hom"][0] < 0.06
+    # Case 1 is deterministic and its numbers do not depend on the horizon beyond 4 s: the README's
+    # and docs/results' values, at the precision they are printed
+    assert s["jumps"]["case1"] == {"u_hom": [0.044], "u_1": [0.044], "u_2": [0.06], "u_fxt": [], "lee": [0.04]}
+    printed = {"u_hom": 0.1044, "u_1": 0.1298, "u_2": 0.1522, "u_fxt": 0.2817, "lee": 0.0990}
+    for n, v in printed.items():
+        assert abs(s["energy"]["case1"][n] - v) <= 5e-5, n
+    assert s["time_below"]["0.001"] == pytest.approx({"u_hom": 1.914, "u_1": 2.247, "u_2": 3.232, "u_fxt": 1.307,
+                                                      "lee": 4.229}, abs=1e-9)
+    assert s["time_below"]["1e-06"] == pytest.approx({"u_hom": 1.992, "u_1": 2.401, "u_2": None, "u_fxt": 1.389,
+                                                      "lee": None}, abs=1e-9)
+    jump = next(c for c in s["claims"] if c["id"] == "case1_norm_decays_across_jump")["measured"][0]
+    assert (round(jump["norm_before"], 3), round(jump["norm_after"], 3)) == (2.535, 2.349)
+    verdicts = {c["id"]: c["holds"] for c in s["claims"]}
+    assert all(v for k, v in verdicts.items() if k.startswith("case1_")) and len(verdicts) == 10
     assert {"integrator", "control_period", "controller_sampling", "energy_quadrature", "seeds"} <= set(s["settings"])
     ids = {c["id"] for c in s["claims"]}
     assert "case1_u_hom_faster_than_u1_1e-06" in ids and "case2_torque_u_hom_least_energy" in ids
-    # Case 1 energies match Table 1 within 5 %
-    for n, paper in s["paper_energy"]["case1"].items():
-        assert abs(s["energy"]["case1"][n] - paper) / paper < 0.05
+    # Case 1 energies against the paper's Table 1: +0.4 %, -3.2 %, -0.5 % (README)
+    for n, diff in (("u_hom", 0.004), ("u_1", -0.032), ("u_2", -0.005)):
+        paper = s["paper_energy"]["case1"][n]
+        assert abs((s["energy"]["case1"][n] - paper) / paper - diff) < 0.0005, n
     claims = (outdir / "claims.md").read_text()
     assert "holds" in claims
 
@@ -56,5 +70,9 @@ def test_saturation_block(outdir):
     e = json.loads((outdir / "summary.json").read_text())["energy"]["case1"]
     assert abs(s["energy_saturated"]["case1"]["u_hom"] - e["u_hom"]) < 1e-12
     assert s["finite_time_survives"]["u_fxt"] and s["finite_time_survives"]["u_hom"]
+    # the saturated rerun's u_fxt (README): E 0.2313, |xi| < 1e-6 at 1.463 s, peak 1.282 N m unsaturated
+    assert abs(s["energy_saturated"]["case1"]["u_fxt"] - 0.2313) <= 5e-5
+    assert s["time_below_saturated"]["1e-06"]["u_fxt"] == pytest.approx(1.463, abs=1e-9)
+    assert round(max(peak["u_fxt"]), 3) == 1.282
     table = (outdir / "table1.md").read_text()
     assert "Torque: the paper's bound" in table and "u_fxt in Case 1" in table

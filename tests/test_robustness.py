@@ -43,6 +43,11 @@ def quick(tmp_path_factory):
 @pytest.mark.slow
 def test_quick_sweep_slopes_match_homogeneity(quick):
     out, summary = quick
+    # every diverged run is accounted for, with why and where
+    assert sum(d["runs"] for d in summary["diverged_runs"]) == summary["diverged"]
+    assert all(d["why"] and d["amplitude_min"] <= d["amplitude_max"] for d in summary["diverged_runs"])
+    df = pd.read_csv(out / "sweep.csv")
+    assert summary["diverged"] == int((df["status"] != 0).sum())
     slopes = pd.read_csv(out / "slopes.csv").set_index(["controller", "kind", "quantity"])
     for name in ("u_hom(mu=-1/3)", "u_hom(mu=-1/5)", "u_hom(mu=0)", "u_fxt", "u_1", "u_2", "lee"):
         for kind in rb.KINDS:

@@ -104,6 +104,19 @@ def test_right_jacobian_times_inverse_is_identity(x):
     np.testing.assert_allclose(so3.right_jacobian(x) @ so3.right_jacobian_inv(x), np.eye(3), atol=1e-13)
 
 
+def test_scalar_jr_inv_times_equals_the_matrix():
+    """``so3.jr_inv_times`` (the scalar kernel of RKMK4's stages and of u_1) against
+    ``right_jacobian_inv(s) @ w``, itself checked against the inverse of ``right_jacobian``."""
+    rng = np.random.default_rng(11)
+    s = rng.normal(size=(300, 3))
+    s *= (np.concatenate([rng.uniform(0, 1e-3, 100), rng.uniform(0, 0.3, 100), rng.uniform(0, 3.1, 100)])
+          / np.linalg.norm(s, axis=1))[:, None]
+    w = rng.normal(size=(300, 3))
+    want = np.einsum("kab,kb->ka", so3.right_jacobian_inv(s), w)
+    got = np.array([so3.jr_inv_times(*a, *b) for a, b in zip(s, w)])
+    assert np.abs(got - want).max() < 1e-14 * np.abs(want).max()
+
+
 def test_right_jacobian_inv_finite_and_accurate_on_closed_ball():
     t = np.concatenate([[0.0, 1e-300, 1e-10, 1e-3, 1e-2, 0.5, 3.0], np.pi - np.logspace(-16, -1, 16), [np.pi]])
     x = np.stack([np.zeros_like(t), np.zeros_like(t), t], axis=-1)

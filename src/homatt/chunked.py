@@ -176,8 +176,11 @@ def run_chunks(command: str, out: Path, settings: dict, n_chunks: int, rows_of, 
                     client, cluster = connect(scheduler, scheduler_timeout, command), None
                 else:
                     n = workers or os.cpu_count() or 1
+                    # no dashboard (no "port in use" when another cluster runs); workers log only
+                    # CRITICAL: a task's own error reaches us through fut.result(), and the heartbeat
+                    # messages of workers outliving the scheduler at shutdown are noise
                     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                       dashboard_address=None, silence_logs=40)
+                                                       dashboard_address=None, silence_logs=50)
                     client = distributed.Client(cluster)
                 try:
                     tag = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]

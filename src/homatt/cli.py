@@ -366,6 +366,9 @@ def _cmd_robustness(args) -> int:
         args.quick, args.seeds, args.points, args.t_final, args.window_start, degrees, args.chunk_size))
     print(f"homatt robustness: {summary['closed_loops']} closed loops in {summary['wall_time_s']:.1f} s "
           f"({summary['diverged']} diverged) -> {out}")
+    for d in summary.get("diverged_runs", []):
+        print(f"  diverged: {d['controller']}, {d['kind']}, {d['runs']} run(s), amplitude "
+              f"{d['amplitude_min']:.3g}-{d['amplitude_max']:.3g}: {d['why']}")
     for r in summary["slopes"]:
         if r["quantity"] == "xi" and r["kind"] in ("torque_random", "noise"):
             fitted = f"{r['slope']:.3f} +- {r['ci95']:.3f}" if r["slope"] == r["slope"] else "too few points"

@@ -61,14 +61,16 @@ def figure_xi_norm(results: dict, title: str):
         y = np.maximum(res.xi_norm, 1e-300)
         below = np.flatnonzero(y < level)
         label = name
+        style = dict(_STYLE.get(name, {}))
+        if name == "u_hom":  # the paper's controller on top, translucent: the others share its floor
+            style.update(zorder=5, alpha=0.55)
         if below.size:
-            # mark the first time each controller reaches 1e-6: the curves separate there even
-            # where they later share the sampling floor
+            # the marker (also in the legend) is the first time each controller reaches 1e-6: the
+            # curves separate there even where they later share the sampling floor
             t_hit = res.time[below[0]]
-            ax.plot(t_hit, y[below[0]], _MARKERS.get(name, "o"), color=_STYLE.get(name, {}).get("color"),
-                    ms=6, zorder=5)
-            label = f"{name} (|xi| < 1e-6 at {t_hit:.2f} s)"
-        ax.semilogy(res.time, y, label=label, **_STYLE.get(name, {}))
+            style.update(marker=_MARKERS.get(name, "o"), markevery=[int(below[0])], ms=6)
+            label = f"{name}: marker = |xi| < 1e-6 first, at {t_hit:.2f} s"
+        ax.semilogy(res.time, y, label=label, **style)
     limits = _log_limits(*[r.xi_norm for r in results.values()])
     if limits:
         ax.set_ylim(*limits)
@@ -124,7 +126,10 @@ def figure_case2(per_mode: dict, seed_index: int = 0):
             style = dict(_STYLE.get(name, {}))
             style["lw"] = min(style.get("lw", 1.4), 1.8)
             mean = xs.mean(axis=0)
-            ax.semilogy(runs[seed_index].time, xs[seed_index], alpha=0.3, color=style.get("color"), lw=0.7)
+            if name == "u_hom":  # the paper's controller on top, translucent
+                style.update(zorder=5, alpha=0.55)
+            ax.semilogy(runs[seed_index].time, xs[seed_index], alpha=0.3, color=style.get("color"), lw=0.7,
+                        zorder=style.get("zorder", 2) - 1)
             seeds = "1 seed" if len(runs) == 1 else f"mean of {len(runs)} seeds"
             ax.semilogy(runs[0].time, mean, label=f"{name} ({seeds})", **style)
             drawn += [xs[seed_index], mean]
@@ -135,5 +140,10 @@ def figure_case2(per_mode: dict, seed_index: int = 0):
         ax.set_ylabel(r"$|\xi|$")
         ax.set_xlabel("t [s]")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        handles, labels = ax.get_legend_handles_labels()
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], color="0.4", alpha=0.3, lw=0.7))
+        labels.append(f"thin, faint: seed {seed_index + 1} alone")
+        ax.legend(handles, labels, fontsize=8)
     return fig

@@ -254,6 +254,22 @@ def seed_means(df, name: str, kind: str, column: str = "mean_xi"):
     return g.index.to_numpy(dtype=float), g.to_numpy(dtype=float)
 
 
+_WHY = {1: "the state became non-finite", 2: "it rotated more than the step limit per step (ran away)"}
+
+
+def diverged_runs(df) -> list:
+    """What diverged and why: one entry per (controller, kind, reason) with the number of runs and
+    the amplitudes at which it happened."""
+    bad = df[df["status"] != 0]
+    out = []
+    for (name, kind, status), g in bad.groupby(["controller", "kind", "status"], sort=True):
+        amps = sorted(set(float(a) for a in g["amplitude"]))
+        out.append({"controller": name, "kind": kind, "runs": int(len(g)), "amplitude_min": amps[0],
+                    "amplitude_max": amps[-1], "amplitudes": len(amps),
+                    "why": _WHY.get(int(status), f"status {int(status)}")})
+    return out
+
+
 def fit_slopes(df, floor_margin: float = FLOOR_MARGIN, ceiling: float = FIT_CEILING):
     """One row per (controller, kind, quantity): fitted log-log slope of the seed-mean steady
     error over the amplitudes where it lies ``floor_margin`` times above that controller's floor
@@ -317,6 +333,7 @@ def run_robustness(out=None, quick: bool = False, seeds: int | None = None, poin
         "settings": settings, "closed_loops": n_rows, "wall_time_s": run["wall_time_s"],
         "chunks": n_chunks, "chunks_reused": run["chunks_reused"], "chunks_recomputed": run["chunks_recomputed"],
         "diverged": int((df["status"] != 0).sum()),
+        "diverged_runs": diverged_runs(df),
         "floors": {name: float(df[(df["controller"] == name) & (df["kind"] == "none")]["mean_xi"].mean())
                    for name in settings["controllers"]},
         "slopes": slopes,

@@ -65,6 +65,11 @@ def figure(df, slopes, path) -> None:
             if not len(a):
                 continue
             ax.loglog(a, e, label=name, **st)
+            # amplitudes where a run diverged (left out of the curve) marked on the axis' top edge
+            bad = sorted(set(df[(df["controller"] == name) & (df["kind"] == kind) & (df["status"] != 0)]["amplitude"]))
+            if bad:
+                ax.plot(bad, [1.0] * len(bad), "x", ms=7, mew=1.5, color=st.get("color"),
+                        transform=ax.get_xaxis_transform(), clip_on=False)
             fit = fits.get((name, kind))
             if fit and np.isfinite(fit["slope"]):
                 # the predicted slope, drawn through the middle of the fitted range
@@ -96,10 +101,17 @@ def figure(df, slopes, path) -> None:
     ax.set_yscale("log")
     ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
     ax.set_ylabel(r"steady mean $|\xi|$")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False)  # above the bars
     ax.grid(True, axis="y", which="both", alpha=0.25)
+    from matplotlib.lines import Line2D
+
     handles, labels = axes.flat[0].get_legend_handles_labels()
+    handles += [Line2D([], [], ls="", marker="*", ms=11, color="0.5", mec="k", mew=0.5),
+                Line2D([], [], ls="", marker="x", ms=7, mew=1.5, color="0.3")]
+    labels += ["the paper's Case 2", "a run diverged (top edge)"]
     axes.flat[0].legend(handles, labels, fontsize=8, title="wide faint: predicted slope", title_fontsize=8)
+    fig.text(0.01, 0.005, "Curves that overlap are equal laws here: u_hom(mu=-1/3) and u_fxt agree inside the unit "
+             "level set of the norm; u_hom(mu=0) is the PD u_2.", fontsize=8)
     fig.suptitle("Steady tracking error against the size of a perturbation (Section 5 loop, 1 ms hold)")
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -152,7 +164,11 @@ def summary_markdown(df, slopes, summary) -> str:
              f"perturbation kinds x {s['points']} amplitudes, {s['seeds']} seeds for the random kinds, plus the "
              f"unperturbed floor and the paper's Case 2), {s['t_final']:g} s each, steady error = mean over "
              f"[{s['window_start']:g}, {s['t_final']:g}] s; {summary['wall_time_s']:.1f} s on the cluster. "
-             f"{summary['diverged']} runs diverged and are left out.", "",
+             f"{summary['diverged']} runs diverged and are left out"
+             + (":" if summary.get("diverged_runs") else ".")] + [
+             f"- {d['controller']}, {d['kind']}: {d['runs']} run(s) at {d['amplitudes']} amplitude(s) in "
+             f"[{d['amplitude_min']:.3g}, {d['amplitude_max']:.3g}]: {d['why']}" for d in summary.get("diverged_runs", [])
+             ] + ["",
              "## Slopes: steady |xi| ~ a^p", "",
              "Fitted over amplitudes where the error is 10x above the controller's floor and below 0.1; "
              "95 % interval; the prediction is derived in docs/robustness.md; 'agrees' means within "

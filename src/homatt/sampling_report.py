@@ -48,7 +48,9 @@ def figure(df, slopes, path) -> None:
         axes[1][j].set_xlabel("control period h [ms]")
         for ax in (axes[0][j], axes[1][j]):
             ax.grid(True, which="both", alpha=0.25)
-    axes[0][0].legend(fontsize=8)
+    # one legend for the figure, outside the panels (inside it covered the u_2 line)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, loc="outside lower center", ncol=min(len(labels), 6))
     fig.suptitle("Digital implementation: explicit (zero-order hold) against implicit u_hom / u_fxt", fontsize=11)
     fig.savefig(path, dpi=120)
     plt.close(fig)

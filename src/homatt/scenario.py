@@ -412,9 +412,10 @@ def _figure(res, limit, path: Path, title: str) -> None:
     axes[3].set_ylabel("M [N m]")
     if limit is not None:
         lim = np.broadcast_to(np.asarray(limit, dtype=float), (3,))
-        for v in np.unique(lim):
-            axes[3].axhline(v, color="k", lw=0.8, ls="--")
+        for j, v in enumerate(np.unique(lim)):
+            axes[3].axhline(v, color="k", lw=0.8, ls="--", label=f"torque limit +-{v:g} N m" if j == 0 else None)
             axes[3].axhline(-v, color="k", lw=0.8, ls="--")
+        axes[3].legend(ncol=4, fontsize=8)
     axes[3].set_xlabel("t [s]")
     axes[1].legend(ncol=3, fontsize=8)
     for ax in axes:
