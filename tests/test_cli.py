@@ -53,3 +53,15 @@ def test_console_script_entry_point():
     )
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["epsilon_chosen_by_homatt"] is True
+
+
+def test_every_subcommand_help_opens_with_its_paragraph(capsys):
+    from homatt.cli import DESCRIPTIONS
+
+    for name, text in DESCRIPTIONS.items():
+        with pytest.raises(SystemExit) as stop:
+            main([name, "--help"])
+        assert stop.value.code == 0
+        out = " ".join(capsys.readouterr().out.split())
+        assert " ".join(text.split()[:12]) in out, name
+        assert len(text) > 100

@@ -320,6 +320,39 @@ def _cmd_verify(args) -> int:
     return 0
 
 
+#: the paragraph each ``homatt SUB --help`` opens with
+DESCRIPTIONS = {
+    "design": "Prints the gains and guarantees of a homogeneous attitude controller. From gains (--mu, --k1, "
+              "--k2, --epsilon): Theorem 3's epsilon bounds, rho and the settling-time bound of an initial error "
+              "(--xi0), or Corollary 2's with --fixed-time. From a vehicle's specs (--inertia, --torque-limit, "
+              "--max-angle, optionally --max-rate, --settling-time, a moving reference): the fastest certified "
+              "design whose torque stays within the limit over the whole initial set, checked in interval "
+              "arithmetic; --save writes it for homatt certify, verify and export-c.",
+    "export-c": "Writes the controller as a dependency-free C99 library (no malloc, only <math.h>) with the design "
+                "in a generated header and a test that make test runs against torques homatt computed.",
+    "certify": "Rechecks a saved design (homatt design --save) in 128-bit interval arithmetic: every condition of "
+               "Theorem 3, the initial set's level, the settling-time and torque bounds the file prints. Exits 1 "
+               "if a condition fails.",
+    "reproduce": "Runs the paper's Section 5 -- u_hom, u_1, u_2, u_fxt and Lee's controller in Case 1 and Case 2 "
+                 "(noise and delta_2 under both readings, several seeds), once freely and once saturated at the "
+                 "paper's 0.5 N m -- and writes Table 1 next to the paper's, Figs. 1-3, the claims checked one by "
+                 "one and summary.json.",
+    "simulate": "Runs one's own closed loop from a TOML scenario (--template prints a commented one: plant, "
+                "initial state, reference, controller or a design from specs, noise, perturbations, saturation) "
+                "and writes the trajectories, figures and a summary that says when a printed bound applies.",
+    "sampling": "Sweeps the control period: the floor of |xi|, the torque chattering and the energy of the explicit "
+                "(zero-order hold) and implicit digital laws against h, with the slopes homogeneity predicts; on "
+                "a Dask cluster, resumable.",
+    "robustness": "Sweeps the size of each perturbation (constant and random torques, measurement noise, delta_2 "
+                  "in both readings) per controller and fits the slope of the steady error against the "
+                  "prediction of homogeneity (Theorem 4); on a Dask cluster, resumable.",
+    "verify": "Checks Theorem 3 (or Corollary 2, or a saved design's bounds) by simulation on many initial errors "
+              "sampled over the ball |theta_e| <= pi (with the shell near pi) and |omega_e| <= omega_max: every "
+              "loop must settle within its bound with its norm never increasing; on a Dask cluster, one Parquet "
+              "file per chunk, resumable bit for bit.",
+}
+
+
 def _cmd_simulate(args) -> int:
     from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 
@@ -395,6 +428,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"homatt {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     fmt = {"formatter_class": _DefaultsFormatter}
+    _add_parser = sub.add_parser
+
+    def add_parser(name, **kwargs):  # every SUB --help opens with its paragraph of DESCRIPTIONS
+        return _add_parser(name, description=DESCRIPTIONS[name], **kwargs)
+
+    sub.add_parser = add_parser
 
     p = sub.add_parser("design", help="Theorem 3 / Corollary 2 design from gains, or a vehicle's certified design "
                        "from its specs (--inertia, --torque-limit, --max-angle)", **fmt)
