@@ -62,12 +62,15 @@ class Certificate:
 
     @property
     def passed(self) -> bool:
+        """True if every condition holds in interval arithmetic."""
         return bool(self.conditions) and all(c["passed"] for c in self.conditions)
 
     def failed(self) -> list:
+        """The conditions that did not hold (empty for a certified design)."""
         return [c for c in self.conditions if not c["passed"]]
 
     def as_dict(self) -> dict:
+        """The certificate as JSON-ready data: every condition with its interval and verdict."""
         return {"passed": self.passed, "method": self.method, "rho_lower": self.rho,
                 "settling_time_bound_upper": self.settling_time_bound, "torque_bound_upper": self.torque_bound,
                 "conditions": self.conditions}

@@ -61,6 +61,7 @@ def default_folder(prefix: str, settings: dict) -> str:
 
 
 def chunk_path(out: Path, chunk: int) -> Path:
+    """Path of chunk ``chunk``'s Parquet file in a study folder."""
     return Path(out) / "chunks" / f"chunk-{chunk:06d}.parquet"
 
 
@@ -102,6 +103,7 @@ def chunk_problem(out: Path, chunk: int, expected_rows: int):
 
 
 def connect(scheduler: str, timeout: float, command: str):
+    """A Dask client of the scheduler at ``address``, or a one-line error within ``timeout`` s."""
     distributed = require("distributed", command)
     from .errors import SchedulerUnreachableError
 

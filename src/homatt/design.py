@@ -297,6 +297,7 @@ class AttitudeDesign:
         return self.rho
 
     def summary(self) -> dict:
+        """The design's numbers (gains, epsilon bounds, rho, P) as a JSON-ready dict."""
         return {
             "mu": self.mu,
             "K1": self.K1.tolist(),
@@ -384,17 +385,21 @@ class FixedTimeDesign:
 
     @property
     def P(self) -> np.ndarray:
+        """The Lyapunov matrix of eq. (P), shared by both norms."""
         return self.inner.P
 
     @property
     def lyapunov_function(self) -> SwitchedNorm:
+        """The switched canonical norm of Corollary 2 (inner degree inside xi^T P xi < 1)."""
         return SwitchedNorm(self.inner.norm, self.outer.norm)
 
     @property
     def K(self) -> np.ndarray:
+        """The gain ``K = [-K1, -k2 I]`` (3, 6), shared by both degrees."""
         return self.inner.K
 
     def summary(self) -> dict:
+        """The design's numbers (both degrees, gains, rho, the uniform bound) as a JSON-ready dict."""
         return {
             "mu1": self.mu1,
             "mu2": self.mu2,

@@ -67,6 +67,7 @@ class RatePerturbation:
         object.__setattr__(self, "gain", _matrix3(self.gain, "RatePerturbation.gain"))
 
     def describe(self) -> str:
+        """One line saying what acts (for summaries)."""
         return f"delta_2 = [0; {np.round(self.gain, 6).tolist()} omega] as {self.mode}"
 
 
@@ -83,6 +84,7 @@ class ConstantTorque:
         object.__setattr__(self, "torque", t)
 
     def describe(self) -> str:
+        """One line saying what acts (for summaries)."""
         return f"constant body torque {self.torque.tolist()} N m"
 
 
@@ -100,6 +102,7 @@ class RandomTorque:
         object.__setattr__(self, "amplitude", float(a))
 
     def describe(self) -> str:
+        """One line saying what acts (for summaries)."""
         return f"random-direction body torque of norm {self.amplitude:g} N m, held per control period"
 
 
@@ -178,12 +181,15 @@ class TorqueDisturbance:
 
     @property
     def compiled(self) -> bool:
+        """True if the torque function is numba-compiled (it then runs inside the engine)."""
         return isinstance(self.function, CPUDispatcher)
 
     def record(self):
+        """The compiled-dispatch record of this disturbance (see homatt._jit.LawRegistry)."""
         return self._record
 
     def describe(self) -> str:
+        """One line saying what acts (for summaries)."""
         kind = "numba-jitted" if self.compiled else "Python"
         return f"user torque f(t, R, omega) ({kind})"
 

@@ -464,6 +464,7 @@ class HomogeneousNorm:
 
     @property
     def generator(self) -> np.ndarray:
+        """The dilation's generator G_d (n, n)."""
         return self.dilation.generator
 
     def __repr__(self) -> str:
@@ -616,6 +617,7 @@ class SwitchedNorm:
         self.n = inner.n
 
     def lyapunov_record(self) -> LyapunovRecord:
+        """The compiled record of the switched norm (for the engine's monitor)."""
         return LyapunovRecord(self.inner.tables, self.outer.tables, True)
 
     def __call__(self, x):

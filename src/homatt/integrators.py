@@ -71,6 +71,7 @@ class ExplicitRKMK:
         return f"ExplicitRKMK({self.name!r}, order {self.order}, {self.stages} stages)"
 
     def record(self) -> Tableau:
+        """The tableau as the engine's compiled record."""
         return self._record
 
     @property
@@ -84,9 +85,11 @@ class ExplicitRKMK:
         return np.arange(sub * n_steps + 1) * (dt / sub) if sub > 1 else np.arange(n_steps + 1) * dt
 
     def describe(self) -> str:
+        """One line naming the method and its order."""
         return f"{self.name} (Lie-group Runge-Kutta-Munthe-Kaas, order {self.order})"
 
     def energy_quadrature(self, sampling: str) -> str:
+        """How the control energy is summed over a step for a sampling mode (``zoh`` or ``stage``)."""
         if sampling == "zoh":
             return "exact sum of |M_k|^2 dt (zero-order hold)"
         weights = ", ".join(str(int(v)) for v in self._record.b_num)

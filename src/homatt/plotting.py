@@ -42,6 +42,7 @@ def _plt():
 
 
 def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
+    """Save a figure as ``stem.png`` and ``stem.pdf`` in ``out`` and close it."""
     paths = []
     for ext in ("png", "pdf"):
         p = Path(out_dir) / f"{stem}.{ext}"

@@ -32,6 +32,7 @@ class Jump:
     norm_after: float
 
     def as_dict(self) -> dict:
+        """The jump as JSON-ready data."""
         return {
             "time": self.time,
             "xi_before": np.asarray(self.xi_before).tolist(),
@@ -80,6 +81,7 @@ class SimulationResult:
 
     @property
     def xi(self) -> np.ndarray:
+        """``xi = [theta_e; omega_e]`` at every sample (T, 6)."""
         return np.concatenate([self.theta_e, self.omega_e], axis=-1)
 
     @property

@@ -49,6 +49,7 @@ def _case2(df, name: str, mode: str) -> float:
 
 
 def figure(df, slopes, path) -> None:
+    """The robustness figure: steady error against amplitude per kind, predicted slopes, floors and Case 2."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -158,6 +159,7 @@ def _g(v) -> str:
 
 
 def summary_markdown(df, slopes, summary) -> str:
+    """The sweep's summary.md: slopes against predictions, what diverged, the best controller per range."""
     s = summary["settings"]
     lines = ["# Robustness of the Section 5 loop: steady error against perturbation size", "",
              f"{summary['closed_loops']} closed loops ({len(s['controllers'])} controllers x {len(s['kinds'])} "

@@ -27,6 +27,7 @@ def _curve(df, scenario, name, column):
 
 
 def figure(df, slopes, path) -> None:
+    """The sampling figure: floor and torque chattering against the control period."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -63,6 +64,7 @@ def _g(v) -> str:
 
 
 def floors_markdown(df, slopes, summary) -> str:
+    """The sampling study's floors.md: floors and slopes against the control period."""
     s = summary["settings"]
     names = list(dict.fromkeys(df["controller"]))
     lines = ["# Digital implementation: floors, chattering and the largest usable control period", "",

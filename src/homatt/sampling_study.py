@@ -46,6 +46,7 @@ CONVERGED = 1e-3
 
 
 def sampling_settings(quick: bool = False, seeds: int | None = None, chunk_size: int = 64) -> dict:
+    """The settings of a sampling study (what its folder is keyed on)."""
     seeds = positive_integer(seeds if seeds is not None else (2 if quick else 4), "seeds")
     return {"steps": list(QUICK_STEPS if quick else STEPS), "dt": DT, "seeds": seeds,
             "controllers": list(CONTROLLERS), "scenarios": list(SCENARIOS),

@@ -513,6 +513,7 @@ def _write_table(res, stem: Path) -> None:
 
 
 def scenario_summary_lines(summary: dict, out) -> list:
+    """The lines ``homatt simulate`` prints at its end, one per seed."""
     lines = [f"homatt simulate: {summary['controller']}, {summary['t_final']:g} s, "
              f"{len(summary['runs'])} run(s) -> {out}"]
     for r in summary["runs"]:

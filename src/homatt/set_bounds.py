@@ -143,6 +143,7 @@ class VehicleSpecs:
         return (1.0 - self.torque_margin) * self.torque_limit
 
     def as_dict(self) -> dict:
+        """The specs as JSON-ready data."""
         return {"inertia": self.inertia.tolist(), "torque_limit": self.torque_limit.tolist(),
                 "max_angle": self.max_angle, "max_rate": self.max_rate, "reference_rate": self.reference_rate,
                 "reference_acceleration": self.reference_acceleration, "control_period": self.control_period,
@@ -243,6 +244,7 @@ class SetGuarantee:
     uniform_settling_time_bound: float | None = None
 
     def as_dict(self) -> dict:
+        """The guarantee as JSON-ready data."""
         out = {"level": self.level, "settling_time_bound": self.settling_time_bound, "u_bound": self.u_bound,
                "rate_error_bound": self.rate_error_bound, "torque_bound": self.torque_bound.tolist(),
                "torque_terms": {k: list(map(float, v)) for k, v in self.torque_terms.items()},

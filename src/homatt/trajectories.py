@@ -99,6 +99,7 @@ class Reference:
     """Base class of references (see module doc)."""
 
     def evaluate(self, t):  # pragma: no cover - abstract
+        """``(R_d, omega_d, domega_d)`` at times ``t``: shapes ``t.shape + (3, 3)``, ``(3,)``, ``(3,)``."""
         raise NotImplementedError
 
     def tabulate(self, times: np.ndarray):
@@ -202,6 +203,7 @@ class PolynomialRate:
         return self._eval(t, False)
 
     def derivative(self, t) -> np.ndarray:
+        """The derivative, a PolynomialRate."""
         return self._eval(t, True)
 
 

@@ -260,10 +260,12 @@ class VehicleDesign:
 
     @property
     def certified(self) -> bool:
+        """True if the certificate was computed and every condition holds."""
         return self.certificate is not None and bool(self.certificate.passed)
 
     @property
     def fixed_time(self) -> bool:
+        """True for a Corollary 2 (u_fxt) design."""
         return isinstance(self.design, FixedTimeDesign)
 
     def controller(self):
@@ -273,6 +275,7 @@ class VehicleDesign:
         return FixedTimeController(self.design) if self.fixed_time else HomogeneousController(self.design)
 
     def as_dict(self) -> dict:
+        """The design, specs, guarantee and certificate as JSON-ready data."""
         d = self.design
         inner = d.inner if self.fixed_time else d
         out = {

@@ -120,6 +120,8 @@ class Controller:
     norm = None
 
     def record(self):  # pragma: no cover - abstract
+        """The controller's parameter record: a NamedTuple of arrays and numbers that its compiled
+        law (registered in :data:`CONTROL_LAWS`) reads."""
         raise NotImplementedError(f"{type(self).__name__} must define record()")
 
     def evaluate(self, xi) -> np.ndarray:

@@ -295,10 +295,12 @@ class AttitudeControl(_Base):
 
     @property
     def lyapunov_value(self) -> float:
+        """The law's Lyapunov value at the last period's xi (NaN if it has none)."""
         return float(self._ws.last[0])
 
     @property
     def error_norm(self) -> float:
+        """``|xi|`` of the last period."""
         return float(self._ws.last[1])
 
     def _nbmClassifyParam(self, pName, ctx):
@@ -309,6 +311,7 @@ class AttitudeControl(_Base):
         return super()._nbmClassifyParam(pName, ctx)
 
     def Reset(self, CurrentSimNanos=0):
+        """Basilisk's Reset: checks the messages and the frame choice, clears the law's memory, binds and compiles."""
         for name in ("guidInMsg", "vehConfigInMsg"):
             if not getattr(self, name).isLinked():
                 raise RuntimeError(f"{self.ModelTag or 'AttitudeControl'}: {name} is not subscribed "

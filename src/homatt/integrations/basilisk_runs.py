@@ -95,6 +95,7 @@ class SpacecraftRun:
 
     @property
     def error_norm(self) -> np.ndarray:
+        """``|xi|`` at every sample."""
         return np.linalg.norm(self.xi, axis=-1)
 
     @property

@@ -234,21 +234,25 @@ class CParams:
         return a
 
     def torque(self, q, w, qd, wd, dwd):
+        """The C library's body torque for one state and reference sample."""
         M = (self.real * 3)()
         code = self.lib.homatt_torque(ctypes.byref(self.params), ctypes.byref(self.state), self._arr(q, 4),
                                       self._arr(w, 3), self._arr(qd, 4), self._arr(wd, 3), self._arr(dwd, 3), M)
         return code, np.array(M[:], dtype=float)
 
     def control(self, xi):
+        """``u(xi)`` of the C library for one xi (6,)."""
         u = (self.real * 3)()
         code = self.lib.homatt_control(ctypes.byref(self.params), ctypes.byref(self.state), self._arr(xi, 6), u)
         return code, np.array(u[:], dtype=float)
 
     @property
     def iterations(self) -> int:
+        """Newton iterations of the C library's last norm solve."""
         return int(self.state.last_iterations)
 
     def reset(self) -> None:
+        """Forget the C library's warm start."""
         self.lib.homatt_init(ctypes.byref(self.state))
 
 

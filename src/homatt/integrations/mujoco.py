@@ -77,6 +77,7 @@ class MujocoRigidBody:
         self.timestep = float(self.model.opt.timestep)
 
     def set_state(self, R, omega) -> None:
+        """Put the body at attitude R (body to inertial) and body rate omega."""
         R = validate_rotation(R, "R")
         omega = validate_vectors(omega, "omega")
         self._mj.mj_resetData(self.model, self.data)
