@@ -27,6 +27,26 @@ def test_torque_law_is_eq_att_control_with_a_full_inertia():
         np.testing.assert_allclose(homatt.torque_law(u, Rd, w, wd, dwd, J), expected, rtol=1e-13, atol=1e-13)
 
 
+def test_saturation_clips_each_axis_at_both_signs():
+    """Per-axis saturation |M_i| <= limit_i: the torque of eq. (att_control) clipped componentwise,
+    on torques that exceed the limit in both directions (a planted +limit for the lower side, or a
+    clip of the norm instead of the components, is caught)."""
+    rng = np.random.default_rng(1)
+    J = np.diag([0.01, 0.0082, 0.0148])
+    limit = np.array([0.05, 0.02, 0.08])
+    hits = np.zeros((3, 2), dtype=int)
+    for _ in range(200):
+        u, w, wd, dwd = (rng.normal(size=3) * 4 for _ in range(4))
+        Rd = Rotation.random(random_state=rng).as_matrix()
+        hat_wd = np.array([[0, -wd[2], wd[1]], [wd[2], 0, -wd[0]], [-wd[1], wd[0], 0]])
+        free = J @ (Rd.T @ u - hat_wd @ w + dwd) + np.cross(w, J @ w)
+        got = homatt.torque_law(u, Rd, w, wd, dwd, J, torque_limit=limit)
+        np.testing.assert_allclose(got, np.clip(free, -limit, limit), rtol=1e-13, atol=1e-15)
+        hits[:, 0] += free > limit
+        hits[:, 1] += free < -limit
+    assert (hits > 10).all(), hits  # every axis saturated often on both sides
+
+
 def test_epsilon_bounds_of_a_non_scalar_K1_by_hand():
     """K1 = diag(12, 1, 1), k2 = 1, mu = -1/3, c = 2: eps_tilde = 4 k2/(2 c lambda_max(K1) + k2^2)
     = 4/49 and eps_mu = 2 sqrt(4/3)/((7/3) sqrt(12)) = 2/7 (lambda_max, not lambda_min: the

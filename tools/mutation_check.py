@@ -99,7 +99,7 @@ MUTATIONS = [
      ["tests/test_oracles.py"]),
     ("saturation: lower limit +limit", "src/homatt/tracker.py",
      "        elif M[a] < -limit[a]:\n            M[a] = -limit[a]", "        elif M[a] < -limit[a]:\n            M[a] = limit[a]",
-     ["tests/test_simulate.py"]),
+     ["tests/test_oracles.py", "tests/test_simulate.py"]),
     ("error map: omega_e = R_d^T (w - wd)", "src/homatt/tracking_error.py",
      "xi[3 + a] = Rd[a, 0] * d0 + Rd[a, 1] * d1 + Rd[a, 2] * d2", "xi[3 + a] = Rd[0, a] * d0 + Rd[1, a] * d1 + Rd[2, a] * d2",
      ["tests/test_oracles.py"]),

@@ -183,6 +183,10 @@ def run_chunks(command: str, out: Path, settings: dict, n_chunks: int, rows_of, 
                     # messages of workers outliving the scheduler at shutdown are noise
                     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                        dashboard_address=None, silence_logs=50)
+                    if progress:
+                        print(f"homatt {command}: {n} local workers; each loads homatt's compiled kernels from "
+                              "the cache, or compiles them once after an install or a source change (about a "
+                              "minute before the first chunk)", file=sys.stderr)
                     client = distributed.Client(cluster)
                 try:
                     tag = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
