@@ -229,6 +229,10 @@ def test_mrp_feedback_baseline_and_gains():
 def test_bad_inputs_are_named():
     with pytest.raises(TypeError, match="controller must be a homatt Controller"):
         AttitudeControl("u_hom")
+    from homatt.controllers import PythonController
+
+    with pytest.raises(TypeError, match="PythonController calls Python"):
+        AttitudeControl(PythonController(lambda xi: -xi[:3] - xi[3:]))
     ctrls, _, _ = paper_controllers()
     with pytest.raises(ValueError, match="control_period must be a positive whole multiple"):
         fly(ctrls["u_2"], C.INERTIA, ConstantAttitude(), None, None, 1.0, control_period=0.0015)

@@ -280,6 +280,12 @@ class AttitudeControl(_Base):
         _require_basilisk()
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a homatt Controller, got {type(controller).__name__}")
+        from ..controllers.python import PythonController
+
+        if isinstance(controller, PythonController):
+            raise TypeError("a PythonController calls Python every period, which Basilisk's compiled module cannot: "
+                            "write the law as a compiled record (docs/architecture.md) or call AttitudeTracker "
+                            "from a plain SysModel")
         super().__init__()
         self.controller = controller
         self._record = controller.record()
