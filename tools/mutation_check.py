@@ -114,10 +114,10 @@ MUTATIONS = [
      "    t0 = M0 - (w1 * Jw2 - w2 * Jw1)", "    t0 = M0 + (w1 * Jw2 - w2 * Jw1)", ["tests/test_oracles.py"]),
     ("RKMK4: stage rate without J_r^-1", "src/homatt/integrators.py",
      "    return jr_inv_times(sig[0], sig[1], sig[2], ws[0], ws[1], ws[2])", "    return ws[0], ws[1], ws[2]",
-     ["tests/test_engine.py", "tests/test_oracles.py"]),
+     ["tests/test_plant_reference.py"]),
     ("RKMK4: R Exp -> Exp R", "src/homatt/integrators.py",
      "    exp_into(sig, E)\n    rotate_into(R, E, R_new)", "    exp_into(sig, E)\n    rotate_into(E, R, R_new)",
-     ["tests/test_engine.py", "tests/test_oracles.py"]),
+     ["tests/test_plant_reference.py", "tests/test_oracles.py"]),
     # ---- perturbations, noise, energy
     ("delta_2 acceleration: R_d instead of R_d^T", "src/homatt/engine.py",
      "a0 += Rd[0, 0] * g0 + Rd[1, 0] * g1 + Rd[2, 0] * g2", "a0 += Rd[0, 0] * g0 + Rd[0, 1] * g1 + Rd[0, 2] * g2",
