@@ -61,6 +61,23 @@ def test_rkmk4_is_fourth_order():
     assert all(12 < r < 20 for r in ratios), ratios  # 2^4 = 16
 
 
+def test_random_torque_changes_the_momentum_by_its_impulse():
+    """The torque-free body plus RandomTorque(a): over each 1 ms step the inertial angular momentum
+    R J omega changes by the impulse of a body torque of norm a held over the step (dH/dt = R M):
+    |dH| = a h to O(|omega| h), and the directions are spread over the sphere."""
+    from homatt import RandomTorque
+
+    J, a, h = C.INERTIA, 0.02, 1e-3
+    r = simulate(TorqueFree(J), J, ConstantAttitude(), np.eye(3), np.array([1.0, -3.0, 2.0]), 0.2, dt=h, norm=None,
+                 perturbation=RandomTorque(a), seed=3)
+    H = np.einsum("kab,bc,kc->ka", r.R, J, r.omega)
+    dH = np.diff(H, axis=0)
+    ratio = np.linalg.norm(dH, axis=1) / (a * h)
+    assert np.abs(ratio - 1).max() < 0.01, (ratio.min(), ratio.max())
+    directions = dH / np.linalg.norm(dH, axis=1, keepdims=True)
+    assert np.linalg.norm(directions.mean(axis=0)) < 0.2  # 200 draws uniform on the sphere: ~0.04
+
+
 def test_rotation_stays_on_so3_and_momentum_conserved():
     J = C.INERTIA
     R, w = free_body_run(1e-3, 10.0)

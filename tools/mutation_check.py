@@ -124,7 +124,7 @@ MUTATIONS = [
      ["tests/test_oracles.py", "tests/test_simulate.py"]),
     ("random torque dropped", "src/homatt/engine.py",
      "applied[a] += p[P_CONSTANT + a] + f[F_RANDOM + a]", "applied[a] += p[P_CONSTANT + a]",
-     ["tests/test_simulate.py", "tests/test_engine.py"]),
+     ["tests/test_plant_reference.py"]),
     ("rate noise uses the attitude draw", "src/homatt/sensors.py",
      "wm[a] = w[a] + noise[3 + a]", "wm[a] = w[a] + noise[a]", ["tests/test_simulate.py", "tests/test_engine.py"]),
     ("noise draw in [0, 2) instead of [-1, 1)", "src/homatt/sensors.py",
