@@ -68,7 +68,7 @@ def test_log_exactly_pi_is_deterministic_and_valid():
         np.testing.assert_array_equal(so3.log(R), th)
 
 
-@pytest.mark.parametrize("angle", [1e-300, 1e-200, 1e-100, 1e-30, 1e-16, 1e-8, 1e-4])
+@pytest.mark.parametrize("angle", [1e-300, 1e-200, 1e-100, 1e-30, 1e-16, 1e-8, 1e-4, 3e-3, 1e-2, 0.3])
 def test_log_small_angle_relative_accuracy(angle):
     rng = np.random.default_rng(11)
     axis = rng.normal(size=(50, 3))
