@@ -50,7 +50,7 @@ from .so3 import exp_into
 from .tracker import control_torque, tracker_step
 from .tracking_error import is_jump, tracking_error_into
 
-__all__ = ["Problem", "State", "advance", "advance_held", "advance_sampled", "scratch", "STATUS", "check_state", "hold_energy",
+__all__ = ["Problem", "State", "advance", "advance_held", "advance_sampled", "scratch", "STATUS", "check_state", "hold_energy", "held_energy",
            "P_COLUMNS", "F_COLUMNS", "C_COLUMNS", "REC_COLUMNS", "JUMP_COLUMNS"]
 
 #: trajectory status codes
@@ -178,6 +178,16 @@ def _v(X, P, k):
 def hold_energy(M, h):
     """``h |M|^2``: the control energy of a torque held for ``h`` (exact for a zero-order hold)."""
     return h * (M[0] * M[0] + M[1] * M[1] + M[2] * M[2])
+
+
+@jit
+def held_energy(M, dt):
+    """``sum_k dt_k |M_k|^2`` of torques ``M (N, 3)`` held over the steps ``dt (N,)``
+    (:func:`hold_energy` per step; for hosts that record a run, e.g. Basilisk)."""
+    total = 0.0
+    for k in range(dt.shape[0]):
+        total += hold_energy(M[k], dt[k])
+    return total
 
 
 @jit(hot=True)

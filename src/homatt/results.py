@@ -14,7 +14,17 @@ import numpy as np
 
 from ._checks import positive_number, real_number
 
-__all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary", "jumps_from_samples"]
+__all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary", "jumps_from_samples", "stays_below_from"]
+
+
+def stays_below_from(time, values, threshold: float) -> float:
+    """First sample time after which ``values < threshold`` holds to the end (inf if never)."""
+    above = np.flatnonzero(np.asarray(values) >= threshold)
+    if above.size == 0:
+        return float(time[0])
+    if above[-1] == len(time) - 1:
+        return float("inf")
+    return float(time[above[-1] + 1])
 
 
 @dataclass(frozen=True)
@@ -113,13 +123,7 @@ class SimulationResult:
 
     def settling_time(self, threshold: float) -> float:
         """First recorded time after which ``|xi| < threshold`` holds to the end (inf if never)."""
-        threshold = positive_number(threshold, "threshold")
-        above = np.flatnonzero(self.xi_norm >= threshold)
-        if above.size == 0:
-            return float(self.time[0])
-        if above[-1] == len(self.time) - 1:
-            return float("inf")
-        return float(self.time[above[-1] + 1])
+        return stays_below_from(self.time, self.xi_norm, positive_number(threshold, "threshold"))
 
     def first_time_below(self, threshold: float) -> float:
         """First recorded time with ``|xi| < threshold`` (inf if never)."""

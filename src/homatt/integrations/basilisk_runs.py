@@ -24,7 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controllers.base import Controller
+from ..engine import held_energy
 from ..plant import validate_inertia
+from ..results import stays_below_from
 from ..so3 import matrix_to_mrp, mrp_to_matrix, validate_rotation, validate_vectors
 from ..tracking_error import log_sign_flipped, tracking_error
 from .basilisk import INSTALL_HINT, AttitudeControl, ReferenceGenerator
@@ -110,17 +112,11 @@ class SpacecraftRun:
 
     def time_to(self, angle: float) -> float:
         """First time after which ``|theta_e|`` stays below ``angle`` (rad); inf if never."""
-        above = np.nonzero(self.error_angle >= angle)[0]
-        if len(above) == 0:
-            return float(self.time[0])
-        if above[-1] == len(self.time) - 1:
-            return math.inf
-        return float(self.time[above[-1] + 1])
+        return stays_below_from(self.time, self.error_angle, angle)
 
     def energy(self) -> float:
         """``int |M|^2 dt`` of the commanded torque (N^2 m^2 s), held over each sample."""
-        dt = np.diff(self.time)
-        return float((np.sum(self.torque[:-1] ** 2, axis=1) * dt).sum())
+        return float(held_energy(np.ascontiguousarray(self.torque[:-1]), np.ascontiguousarray(np.diff(self.time))))
 
 
 def fly(controller, inertia, reference, R0=None, omega0=None, t_final: float = 10.0, *, dt: float = 1e-3,
