@@ -525,7 +525,7 @@ def _build():
     bad("design_from_pd(kd 0)", lambda: homatt.design_from_pd(1.0, 0.0, [1, 1, 1], 1.0, 1.0, certify=False), "kd")
     bad("design_from_pd(too strong)", lambda: homatt.design_from_pd(100.0, 20.0, [1, 1, 1], 0.01, 1.0, certify=False),
         "torque_limit")
-    edge("design_for_vehicle(pointing)", lambda: homatt.design_for_vehicle([1, 1, 1], 1.0, 1.0, certify=False)
+    edge("design_for_vehicle(pointing)", lambda: homatt.design_for_vehicle([1, 1, 1], 1.0, 1.0, mu=-0.5, certify=False)
          .guarantee.settling_time_bound)
     bad("VehicleDesign.load(missing)", lambda: homatt.VehicleDesign.load(tmp / "none.json"), "design")
     for label, argv, word in [("design specs missing", ("design", "--inertia", "1,1,1"), "--torque-limit"),

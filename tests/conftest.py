@@ -1,8 +1,14 @@
 """Test-run settings.  ``HOMATT_NO_SKIP=1`` (set by ``.ci/run``) turns every skip -- a test's, or a
 module's ``importorskip`` at collection -- into a failure, so a broken or missing extra cannot hide
-behind a skip in CI; locally, without it, skips stay skips."""
+behind a skip in CI; locally, without it, skips stay skips.
+
+A run on several workers (``-n 2``) first fills the kernel cache with ``homatt compile``'s groups,
+two processes side by side, so that the workers load the kernels instead of each compiling the
+same ones (``HOMATT_NO_WARMUP=1`` skips it)."""
 
 import os
+import sys
+import time
 
 import pytest
 
@@ -28,3 +34,20 @@ def pytest_make_collect_report(collector):
     report = outcome.get_result()
     if NO_SKIP and report.skipped:
         _fail(report, f"module {collector.nodeid}")
+
+
+def pytest_sessionstart(session):
+    config = session.config
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return  # an xdist worker, or a run without workers
+    if os.environ.get("HOMATT_NO_WARMUP") == "1":
+        return
+    from homatt._jit import CACHE
+    from homatt.warmup import compile_kernels
+
+    if not CACHE:
+        return
+    start = time.perf_counter()
+    times = compile_kernels()
+    print(f"homatt compile: kernels cached in {time.perf_counter() - start:.1f} s ("
+          + ", ".join(f"{k} {v:.1f} s" for k, v in times.items()) + ")", file=sys.stderr, flush=True)

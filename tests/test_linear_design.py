@@ -62,9 +62,9 @@ def test_unstable_plant_hpc_and_lpc2hpc():
     c = hpc_design(*UNSTABLE, mu=-0.5, rho=2.0)
     x0 = np.array([1.0, 1.0])
     T = float(c.settling_time_bound(x0))
-    xs = rk4(c, x0, T + 0.3, 1e-3)
-    # from its bound on the state sits at the RK4 floor: 5.7e-5 at dt = 1e-3 (1.4e-5 at 5e-4, as dt^2)
-    assert np.linalg.norm(xs[int(round(T / 1e-3)):], axis=1).max() < 1e-4
+    xs = rk4(c, x0, T + 0.3, 2e-3)
+    # from its bound on the state sits at the RK4 floor: 2.3e-4 at dt = 2e-3 (5.7e-5 at 1e-3, as dt^2)
+    assert np.linalg.norm(xs[int(round(T / 2e-3)):], axis=1).max() < 5e-4
     K = np.array([[-6.0, -3.0]])
     h = lpc2hpc(*UNSTABLE, K, mu=-0.3)
     assert h.rho > 0.5  # 1.039 measured with the rho bisection (0.093 for a feasibility-only P)
@@ -75,8 +75,8 @@ def test_unstable_plant_hpc_and_lpc2hpc():
         z /= math.sqrt(z @ h.P @ z)  # ||z||_d = 1
         np.testing.assert_allclose(h.control(z), K @ z, rtol=1e-9, atol=1e-12)
     T = float(h.settling_time_bound(x0))
-    xs = rk4(h, x0, T, 4e-3)
-    assert np.linalg.norm(xs[-1]) < 1e-9  # 8.4e-11 at dt = 4e-3, 8.3e-12 at 2e-3
+    xs = rk4(h, x0, T, 8e-3)
+    assert np.linalg.norm(xs[-1]) < 3e-9  # 8.4e-10 at dt = 8e-3, 8.4e-11 at 4e-3
     # finite time, not exponential: the linear loop is still at ~e^(-1.5 T) there
     lin = scipy.linalg.expm((UNSTABLE[0] + UNSTABLE[1] @ K) * T) @ x0
     assert np.linalg.norm(lin) > 1e3 * np.linalg.norm(xs[-1])

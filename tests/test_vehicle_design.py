@@ -10,6 +10,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -167,6 +168,29 @@ def test_settling_target_meets_it_with_less_torque(satellite):
         design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, settling_time=5.0, mu=satellite.design.mu)
 
 
+def test_no_design_beats_the_time_optimal_bound(satellite):
+    """VehicleSpecs.time_optimal_bound = 2 sqrt(max_angle lambda_min / |tau|) is below the single-axis
+    bang-bang time 2 sqrt(max_angle J_ii / tau_i) that a controller can reach, and above nothing
+    the search certifies; a target below it is refused at once."""
+    sp = satellite.specs
+    T = sp.time_optimal_bound
+    assert T == pytest.approx(2 * math.sqrt(math.pi / 2 * 0.02 / (0.01 * math.sqrt(3))), rel=1e-14)  # 2.6935 s
+    assert all(T <= 2 * math.sqrt(sp.max_angle * j / 0.01) for j in SAT_J)
+    assert satellite.guarantee.settling_time_bound >= T
+    # the certified loop itself, from rest at 90 deg about each axis: it settles, no sooner than T
+    ctrl = satellite.controller()
+    for axis in np.eye(3):
+        run = homatt.simulate(ctrl, np.diag(SAT_J), homatt.ConstantAttitude(np.eye(3)), exp(sp.max_angle * axis),
+                              np.zeros(3), 20.0, control_period=sp.control_period, record_every=10)
+        settled = run.settling_time(1e-6)
+        assert T <= settled <= satellite.guarantee.settling_time_bound, (axis, settled)
+    start = time.perf_counter()
+    with pytest.raises(DesignInfeasibleError, match=r"settling_time: 2 s is below 2\.694 s"):
+        design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, settling_time=2.0)
+    assert time.perf_counter() - start < 1.0  # no search
+    assert VehicleSpecs(SAT_J, 0.01, 1.0, reference_rate=0.1).time_optimal_bound == 0.0  # pointing only
+
+
 def test_fixed_time_design():
     vd = design_for_vehicle(SAT_J, 0.01, math.radians(90), 0.05, fixed_time=True, mu=-1 / 3)
     assert vd.certified and vd.fixed_time
@@ -249,7 +273,8 @@ def test_cli_design_json_certify_and_infeasible(tmp_path):
     inf = subprocess.run(cmd[:-3] + ["--settling-time", "1"], capture_output=True, text=True, timeout=300)
     assert inf.returncode == 2
     line = inf.stderr.strip().splitlines()
-    assert len(line) == 1 and "settling_time" in line[0] and "allows" in line[0]
+    # 1 s is below what any controller within 0.01 N m can do (2.69 s): refused before the search
+    assert len(line) == 1 and "settling_time: 1 s is below 2.69" in line[0], line
 
 
 def test_bad_specs_are_named():

@@ -9,12 +9,16 @@ Cache
 -----
 Compiled kernels are written to numba's on-disk cache and loaded by later processes.  numba keys
 a cached kernel on its own source file only, so a kernel that calls a function defined in another
-file would be loaded stale after that file changed.  homatt therefore stamps every one of its
-kernels with one hash of *all* of its source files: any change anywhere in the package recompiles
-everything once, an unchanged installation never recompiles.  The cache lives in the package's
-``__pycache__`` (or numba's user-wide cache directory if that is not writable, or
-``NUMBA_CACHE_DIR`` if set).  ``HOMATT_NO_CACHE=1`` turns it off.  The first compilation in a
-process prints one line on stderr (``homatt: compiling ...``).
+file would be loaded stale after that file changed.  homatt therefore stamps each kernel with a
+hash of the sources it can be compiled from (:func:`module_stamp`): its module and the homatt
+modules that module imports, transitively, plus -- per specialisation -- the modules of the
+record classes in its signature and of the laws registered for them.  Editing or adding one
+module recompiles only the kernels that depend on it; an unchanged installation never
+recompiles.  The cache lives in the package's ``__pycache__`` (or numba's user-wide cache
+directory if that is not writable, or ``NUMBA_CACHE_DIR`` if set).  ``HOMATT_NO_CACHE=1`` turns it
+off.  ``homatt compile`` (:mod:`homatt.warmup`) fills it ahead, in parallel.  A process's first
+compilation says so on stderr (``homatt: compiling ...``), and each that took a second or more
+says how long (``HOMATT_QUIET_COMPILE=1`` silences both).
 
 Dispatch on parameter records
 -----------------------------
@@ -41,6 +45,7 @@ import inspect
 import os
 import sys
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -119,16 +124,77 @@ def jit(function=None, *, python_objects: bool = False, internal: bool = False, 
 
 
 # ------------------------------------------------------------------------------------ cache
-def _package_stamp() -> str:
-    digest = hashlib.sha256(numba.__version__.encode())
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
-        digest.update(str(path.relative_to(PACKAGE_DIR)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE_DIR.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _module_file(name: str) -> Path | None:
+    base = PACKAGE_DIR.parent.joinpath(*name.split("."))
+    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _imports_of(path: Path) -> set:
+    """The homatt modules a source file imports (anywhere in it, so a superset of what its
+    kernels use); ``from X import name`` counts ``X.name`` when that is a module, else ``X``."""
+    import ast
+
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_bytes(), str(path))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[:len(base) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            for alias in node.names:
+                sub = f"{target}.{alias.name}"
+                found.add(sub if _module_file(sub) is not None else target)
+    return {m for m in found if m.split(".")[0] == PACKAGE_DIR.name and _module_file(m) is not None}
+
+
+_STAMPS: dict = {}
+_GRAPH: dict = {}
+
+
+def _closure(name: str) -> list:
+    """``name`` and every homatt module it imports, directly or not (sorted)."""
+    seen, todo = set(), [name]
+    while todo:
+        m = todo.pop()
+        if m in seen:
+            continue
+        seen.add(m)
+        if m not in _GRAPH:
+            _GRAPH[m] = _imports_of(_module_file(m))
+        todo.extend(_GRAPH[m])
+    return sorted(seen)
+
+
+def module_stamp(name: str) -> str:
+    """Hash of the sources a kernel of module ``name`` can be compiled from: the module and its
+    homatt imports, transitively (and numba's version).  A kernel's cache entry is valid while
+    this is unchanged, so editing one module recompiles only the kernels that depend on it."""
+    if name not in _STAMPS:
+        digest = hashlib.sha256(numba.__version__.encode())
+        for m in _closure(name):
+            digest.update(m.encode())
+            digest.update(_module_file(m).read_bytes())
+        _STAMPS[name] = digest.hexdigest()
+    return _STAMPS[name]
 
 
 def _install_cache_locators() -> None:
-    """Put locators that stamp homatt's kernels with the package hash in front of numba's."""
+    """Put locators that stamp each homatt kernel with :func:`module_stamp` of its module in
+    front of numba's (numba's own stamp is the file's mtime and size alone)."""
     try:
         from numba.core import caching
     except ImportError:  # pragma: no cover - numba without the caching module
@@ -138,24 +204,46 @@ def _install_cache_locators() -> None:
     impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
     if impl is None or any(b is None for b in bases):  # pragma: no cover - other numba layout
         return
-    stamp = _package_stamp()
     root = str(PACKAGE_DIR)
 
     def make(base):
         class Locator(base):
             def get_source_stamp(self):
-                return stamp
+                return self._homatt_stamp
 
             @classmethod
             def from_function(cls, py_func, py_file):
                 if not os.path.abspath(py_file).startswith(root + os.sep):
                     return None
-                return super().from_function(py_func, py_file)
+                locator = super().from_function(py_func, py_file)
+                if locator is not None:
+                    locator._homatt_stamp = module_stamp(_module_name(Path(os.path.abspath(py_file))))
+                return locator
 
         Locator.__name__ = "Homatt" + base.__name__.lstrip("_")
         return Locator
 
     impl._locator_classes[0:0] = [make(b) for b in bases]
+
+
+def _signature_modules(numba_type, out: set) -> set:
+    """The homatt modules that a compile signature brings in beyond the kernel's own imports:
+    those of its record classes and of the laws registered for them (compiled in through the
+    registries' dispatch)."""
+    if isinstance(numba_type, (tuple, list)):
+        for t in numba_type:
+            _signature_modules(t, out)
+    elif isinstance(numba_type, types.BaseNamedTuple):
+        cls = numba_type.instance_class
+        out.add(getattr(cls, "__module__", ""))
+        for registry in LawRegistry.instances:
+            law = registry._laws.get(cls)
+            if law is not None:
+                out.add(getattr(getattr(law, "py_func", law), "__module__", ""))
+        _signature_modules(tuple(numba_type.types), out)
+    elif isinstance(numba_type, types.BaseTuple):
+        _signature_modules(tuple(numba_type.types), out)
+    return out
 
 
 def _foreign(numba_type) -> bool:
@@ -179,8 +267,14 @@ def _make_cache_class():
         return None
 
     class HomattCache(FunctionCache):
-        """numba's function cache, without the specialisations for users' types, and tolerant of
-        an index it cannot read (one written by another installation): that is a cache miss."""
+        """numba's function cache, without the specialisations for users' types, tolerant of an
+        index it cannot read (one written by another installation: a cache miss), and keyed also
+        on the sources of the records and laws a specialisation compiles in."""
+
+        def _index_key(self, sig, codegen):
+            modules = sorted(m for m in _signature_modules(sig.args if hasattr(sig, "args") else sig, set())
+                             if m.split(".")[0] == PACKAGE_DIR.name and _module_file(m) is not None)
+            return super()._index_key(sig, codegen) + (tuple(module_stamp(m) for m in modules),)
 
         def load_overload(self, sig, target_context):
             if _foreign(sig):
@@ -212,21 +306,34 @@ if CACHE:
 
 
 class _CompileNotice(numba.core.event.Listener):
-    """Prints one line the first time a homatt kernel is compiled in this process."""
+    """Says on stderr when this process first compiles homatt kernels, and after each outermost
+    compilation of homatt kernels that took a second or more, how long it took (numba's compile
+    events nest; the outermost one includes everything compiled for that call)."""
 
     said = False
 
+    def __init__(self):
+        self.depth = 0
+        self.start = None  # start of the outermost compilation, if it compiles homatt kernels
+
     def on_start(self, event):
+        self.depth += 1
         dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
         module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
-        if not self.said and module.startswith("homatt"):
-            type(self).said = True
-            where = "cached for later runs" if CACHE else "caching is off"
-            print(f"homatt: compiling numba kernels (once per installation; {where}) ...",
-                  file=sys.stderr, flush=True)
+        if self.depth == 1 and module.startswith("homatt"):
+            self.start = time.perf_counter()
+            if not type(self).said:
+                type(self).said = True
+                where = "cached for later runs; 'homatt compile' does it ahead" if CACHE else "caching is off"
+                print(f"homatt: compiling numba kernels ({where}) ...", file=sys.stderr, flush=True)
 
     def on_end(self, event):
-        pass
+        self.depth -= 1
+        if self.depth == 0 and self.start is not None:
+            took = time.perf_counter() - self.start
+            self.start = None
+            if took >= 1.0:
+                print(f"homatt: compiled in {took:.1f} s", file=sys.stderr, flush=True)
 
 
 if not JIT_DISABLED and os.environ.get("HOMATT_QUIET_COMPILE", "") in ("", "0"):
@@ -248,7 +355,11 @@ class LawRegistry:
     ``registry[type(record)]`` returns it for a Python record (the ``NUMBA_DISABLE_JIT`` path).
     """
 
+    #: every registry, for the cache keys of :class:`HomattCache`
+    instances: list = []
+
     def __init__(self, what: str, parameters: tuple):
+        LawRegistry.instances.append(self)
         self.what = what
         self.parameters = tuple(parameters)
         self._laws: dict = {}

@@ -8,7 +8,9 @@ and exits 2; a missing optional package exits 3.  Anything else is a bug and kee
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -320,8 +322,26 @@ def _cmd_verify(args) -> int:
     return 0
 
 
+def _cmd_compile(args) -> int:
+    from .warmup import GROUPS, compile_kernels
+
+    start = time.perf_counter()
+    jobs = args.jobs
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"--jobs must be an integer >= 1, got {jobs}")
+    print(f"homatt compile: {len(GROUPS)} groups of kernels ({', '.join(GROUPS)}) "
+          f"in {jobs or min(len(GROUPS), os.cpu_count() or 1)} processes ...", flush=True)
+    compile_kernels(jobs, report=lambda name, seconds: print(f"  {name}: {seconds:.1f} s", flush=True))
+    print(f"homatt compile: done in {time.perf_counter() - start:.1f} s (cached for every later process)")
+    return 0
+
+
 #: the paragraph each ``homatt SUB --help`` opens with
 DESCRIPTIONS = {
+    "compile": "Compiles the numba kernels of every built-in controller, disturbance, sensor and sampling mode "
+               "into the kernel cache, in parallel, so that the first run of any command (and every Dask worker "
+               "on this machine) loads them instead of compiling. Only needed once per installation and after "
+               "an upgrade; editing one module later recompiles only the kernels that depend on it.",
     "design": "Prints the gains and guarantees of a homogeneous attitude controller. From gains (--mu, --k1, "
               "--k2, --epsilon): Theorem 3's epsilon bounds, rho and the settling-time bound of an initial error "
               "(--xi0), or Corollary 2's with --fixed-time. From a vehicle's specs (--inertia, --torque-limit, "
@@ -488,6 +508,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the certificate as JSON")
     p.set_defaults(func=_cmd_certify)
 
+    p = sub.add_parser("compile", help="compile the kernels every command needs, in parallel, into the cache", **fmt)
+    p.add_argument("--jobs", type=int, default=None, help="processes (default: one per group, at most "
+                   "the number of cores)")
+    p.set_defaults(func=_cmd_compile)
+
     p = sub.add_parser("reproduce", help="reproduce the paper's Section 5 (figures, Table 1, claims)", **fmt)
     p.add_argument("--out", default="results", help="output folder (created; files in it are replaced)")
     p.add_argument("--seeds", type=int, default=8, help="Case 2 noise seeds (an integer >= 1)")
@@ -584,8 +609,6 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         # the reader went away (``homatt design | head``): nothing left to say; point stdout at
         # devnull so the interpreter's final flush does not raise again
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
 

@@ -115,6 +115,22 @@ class VehicleSpecs:
             arr.setflags(write=False)
 
     @property
+    def time_optimal_bound(self) -> float:
+        """A lower bound on the settling time of *any* controller within ``torque_limit`` over the
+        initial set, for pointing (no reference motion; else 0): ``2 sqrt(max_angle lambda_min(J) / |tau|)``.
+
+        Why: ``d|theta_e|/dt = theta_e^T omega_e / |theta_e|`` (``J_r^{-1}(theta) theta = theta``), so
+        ``||theta_e|'| <= |omega|``; the kinetic energy ``E`` has ``E' = omega^T u`` (the gyroscopic
+        term does no work), so ``|(sqrt E)'| <= |tau| / sqrt(2 lambda_min)`` and ``|omega(t)| <=
+        (|tau| / lambda_min) min(t, T - t)`` from rest at 0 to rest at T; the rotation
+        ``max_angle`` (a point of the set, at rest) then needs ``T^2 |tau| / (4 lambda_min) >= max_angle``.
+        ``|tau|`` is the Euclidean norm of the per-axis limits, so the bound is below the true minimum."""
+        if self.reference_windows is not None or self.reference_rate > 0.0 or self.reference_acceleration > 0.0:
+            return 0.0
+        lam = float(np.linalg.eigvalsh(self.inertia)[0])
+        return 2.0 * math.sqrt(self.max_angle * lam / float(np.linalg.norm(self.torque_limit)))
+
+    @property
     def inertia_constants(self) -> tuple[np.ndarray, np.ndarray]:
         """``(|J_i|, q_i)``: the norms of J's rows and :func:`gyroscopic_coefficients`."""
         if "_inertia_constants" not in self.__dict__:

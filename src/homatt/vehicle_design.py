@@ -454,6 +454,11 @@ def design_for_vehicle(inertia, torque_limit, max_angle, max_rate: float = 0.0, 
                   for m in degrees for z in DAMPING_RATIOS for e in EPSILON_FRACTIONS]
     else:
         shapes = [_Shape(m, z, e) for m in degrees for z in DAMPING_RATIOS for e in EPSILON_FRACTIONS]
+    if settling_time is not None and settling_time < specs.time_optimal_bound:
+        raise DesignInfeasibleError(
+            f"settling_time: {settling_time:g} s is below {specs.time_optimal_bound:.4g} s, the time any controller "
+            f"within torque_limit {_fmt(specs.torque_limit)} N m needs to turn this body by max_angle "
+            f"{specs.max_angle:g} rad and stop (VehicleSpecs.time_optimal_bound)")
     best, fastest, least = _search(specs, shapes, settling_time)
     if fastest is None:
         raise DesignInfeasibleError(

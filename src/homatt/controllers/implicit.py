@@ -112,7 +112,9 @@ def _level(lam, mu, K1, k2, P, h, x, z):
     return acc - 1.0
 
 
-@jit(hot=True)
+# not inlined (unlike _level): it is called twice in implicit_control, and each inlined copy
+# brought five of _level's -- 20 s more compile time for 5 % less run time
+@jit(internal=True)
 def _solve_level(mu, K1, k2, P, h, x, z, guess):
     """``ln r`` with ``z(r)^T P z(r) = 1`` (F decreases in ln r from +inf to -1); z at the root."""
     lo = guess - 0.5

@@ -1,0 +1,127 @@
+"""Compile ahead: the kernels every command needs, in parallel, into the shared kernel cache.
+
+``homatt compile`` (or :func:`compile_kernels`) runs a few tiny closed loops, tracker calls and norm
+evaluations -- one *group* per worker process, side by side -- so that numba compiles the kernels
+of every built-in controller, disturbance, sensor and sampling mode once and writes them to the
+on-disk cache (:mod:`homatt._jit`).  Later processes (a script, ``homatt verify``'s Dask workers
+on the same machine, the test suite's workers) load them instead of compiling.
+
+The groups are cut so that kernels they share are few: numba compiles a kernel once per process
+that needs it before it is cached, so two groups needing the same large kernel would both pay
+for it.  Nothing here is required: a kernel missing from the cache is compiled where it is first
+called, as always.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+import time
+
+__all__ = ["GROUPS", "compile_kernels"]
+
+
+def _paper():
+    from .experiments import constants as C
+    from .experiments.paper import paper_controllers
+    from .trajectories import paper_reference
+
+    controllers, design, fixed_time = paper_controllers()
+    return C, controllers, design, fixed_time, paper_reference(2.0)
+
+
+def _simulations() -> None:
+    """The closed-loop engine (held torque): every paper controller alone and in one mixed batch,
+    noise, perturbations, saturation, a Python torque, summaries with the monitor and stop."""
+    import numpy as np
+
+    from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
+    from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+    from .sensors import MeasurementNoise
+    from .simulate import simulate, simulate_batch
+
+    C, ctrls, d, fx, ref = _paper()
+    simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
+    n = 3
+    R0, w0 = np.broadcast_to(C.R0, (n, 3, 3)), np.broadcast_to(C.OMEGA0, (n, 3))
+    simulate_batch(ctrls["u_hom"], C.INERTIA, ref, R0, w0, 0.004, store="summary", norm=d.norm,
+                   stop_tolerance=1e-6)
+    simulate_batch(ctrls["u_fxt"], C.INERTIA, ref, R0, w0, 0.004, store="summary",
+                   norm=fx.lyapunov_function, stop_tolerance=1e-6)
+    mixed = list(ctrls.values())
+    m = len(mixed)
+    for limit in (None, 0.5):  # homatt reproduce's batch, unsaturated and saturated
+        simulate_batch(mixed, C.INERTIA, ref, np.broadcast_to(C.R0, (m, 3, 3)), np.broadcast_to(C.OMEGA0, (m, 3)),
+                       0.004, noise=[MeasurementNoise(0.05, 0.05)] * m,
+                       perturbation=[RatePerturbation(mode="torque")] * (m - 1) + [RatePerturbation()],
+                       seeds=list(range(m)), norm=d.norm, torque_limit=limit)
+    for c in (ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)):
+        simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
+    for p in (ConstantTorque([0.01, 0.0, 0.0]), RandomTorque(0.01)):
+        simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, perturbation=p)
+    simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004,
+             disturbance=TorqueDisturbance(lambda t, R, w: np.zeros(3)))
+
+
+def _trackers() -> None:
+    """The tracker of every controller, the norms, the SO(3) maps, and the loop sampled at the
+    integrator's stages."""
+    import numpy as np
+
+    from . import so3
+    from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
+    from .simulate import simulate
+    from .tracker import AttitudeTracker
+
+    C, ctrls, d, fx, ref = _paper()
+    for c in list(ctrls.values()) + [ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)]:
+        AttitudeTracker(c, C.INERTIA, ref)(0.0, C.R0, C.OMEGA0)
+    x = np.ones((2, 6))
+    d.norm(x), d.norm.project(x), fx.lyapunov_function(x)
+    v = np.full((2, 3), 0.3)
+    so3.log(so3.exp(v)), so3.right_jacobian(v), so3.matrix_to_quaternion(so3.exp(v))
+    simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, sampling="stage")
+
+
+#: name -> the function whose calls compile that group (its docstring says what); each group runs in its own process
+GROUPS = {
+    "simulations": _simulations,
+    "trackers": _trackers,
+}
+
+
+def _run_group(name: str) -> float:
+    os.environ.setdefault("HOMATT_QUIET_COMPILE", "1")
+    start = time.perf_counter()
+    GROUPS[name]()
+    return time.perf_counter() - start
+
+
+def compile_kernels(jobs: int | None = None, groups=None, report=None) -> dict:
+    """Compile the kernels of ``groups`` (default: all of :data:`GROUPS`) into the kernel cache,
+    ``jobs`` processes at a time (default: one per group, at most the number of cores).
+
+    ``report(name, seconds)`` is called as each group finishes.  Returns ``{name: seconds}``.
+    Raises ``ValueError`` for an unknown group, ``RuntimeError`` if the kernel cache is off."""
+    from ._jit import CACHE
+
+    if not CACHE:
+        raise RuntimeError("the kernel cache is off (HOMATT_NO_CACHE or NUMBA_DISABLE_JIT): nothing to compile into")
+    names = list(GROUPS) if groups is None else list(groups)
+    unknown = [g for g in names if g not in GROUPS]
+    if unknown:
+        raise ValueError(f"unknown kernel groups {unknown}; the groups are {list(GROUPS)}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+    jobs = jobs or max(1, min(len(names), os.cpu_count() or 1))
+    times: dict = {}
+    context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited threads or locks
+    with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
+        futures = {pool.submit(_run_group, name): name for name in names}
+        for future in concurrent.futures.as_completed(futures):
+            name = futures[future]
+            times[name] = future.result()
+            if report is not None:
+                report(name, times[name])
+    return times
