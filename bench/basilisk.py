@@ -21,7 +21,7 @@ from homatt import simulate  # noqa: E402
 from homatt.experiments import constants as C  # noqa: E402
 from homatt.experiments.paper import paper_controllers  # noqa: E402
 from homatt.integrations.basilisk_runs import fly, mrp_feedback_gains  # noqa: E402
-from homatt.trajectories import paper_reference  # noqa: E402
+from homatt.experiments.constants import paper_reference  # noqa: E402
 
 
 def _busy():  # a CPU-bound neighbour

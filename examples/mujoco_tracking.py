@@ -24,7 +24,7 @@ from homatt.experiments.paper import paper_controllers  # noqa: E402
 from homatt.integrations.mujoco import MujocoRigidBody  # noqa: E402
 from homatt.simulate import simulate  # noqa: E402
 from homatt.tracker import AttitudeTracker  # noqa: E402
-from homatt.trajectories import paper_reference  # noqa: E402
+from homatt.experiments.constants import paper_reference  # noqa: E402
 
 
 def compare(t_final: float = 10.0) -> dict:

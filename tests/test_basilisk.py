@@ -27,7 +27,8 @@ from homatt.experiments.paper import paper_controllers  # noqa: E402
 from homatt.integrations.basilisk import AttitudeControl, _invariant_law, guidance_to_state_into  # noqa: E402
 from homatt.integrations.basilisk_runs import Wheels, fly, mrp_feedback_gains  # noqa: E402
 from homatt.tracking_error import tracking_error  # noqa: E402
-from homatt.trajectories import ConstantAttitude, paper_reference  # noqa: E402
+from homatt.trajectories import ConstantAttitude  # noqa: E402
+from homatt.experiments.constants import paper_reference  # noqa: E402
 
 
 def _random_states(rng, n):

@@ -16,7 +16,7 @@ from homatt import (ConstantAttitude, FixedTimeController, HomogeneousController
                     RandomTorque, RatePerturbation, ShiFiniteTime, SimulationDivergedError, TorqueDisturbance,
                     design_attitude, design_fixed_time, simulate, simulate_batch, so3)
 from homatt.experiments import constants as C
-from homatt.trajectories import paper_reference
+from homatt.experiments.constants import paper_reference
 
 
 @pytest.fixture(scope="module")

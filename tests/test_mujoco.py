@@ -11,7 +11,7 @@ from homatt.experiments.paper import paper_controllers  # noqa: E402
 from homatt.integrations.mujoco import MujocoRigidBody, rigid_body_mjcf  # noqa: E402
 from homatt.simulate import simulate  # noqa: E402
 from homatt.tracker import AttitudeTracker  # noqa: E402
-from homatt.trajectories import paper_reference  # noqa: E402
+from homatt.experiments.constants import paper_reference  # noqa: E402
 
 
 @pytest.fixture(scope="module")

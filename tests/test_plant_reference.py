@@ -12,7 +12,8 @@ from homatt.controllers.base import CONTROL_LAWS, Controller
 from homatt.experiments import constants as C
 from homatt.plant import validate_inertia
 from homatt.simulate import simulate
-from homatt.trajectories import ConstantAttitude, FunctionReference, IntegratedReference, paper_reference
+from homatt.trajectories import ConstantAttitude, FunctionReference, IntegratedReference
+from homatt.experiments.constants import paper_reference
 
 
 class _FreeRecord(NamedTuple):

@@ -11,6 +11,7 @@ pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
 from homatt import robustness as rb  # noqa: E402
+from homatt.robustness_report import run_robustness  # noqa: E402
 from homatt.cli import main  # noqa: E402
 
 TOLERANCE = 0.05  # every fitted slope within 0.05 of docs/robustness.md's prediction, except:
@@ -36,7 +37,7 @@ LEE = "lee"
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("robustness")
     # three degrees keep the CI run short; the default sweep covers -1/2, -1/3, -1/5, 0
-    summary = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "-1/5", "0"], workers=2, progress=False)
+    summary = run_robustness(out=out, quick=True, degrees=["-1/3", "-1/5", "0"], workers=2, progress=False)
     return out, summary
 
 
@@ -87,7 +88,7 @@ def test_artefacts_and_resume(quick):
     text = (out / "summary.md").read_text()
     assert "Which controller is more accurate" in text and "Where the paper's Case 2 sits" in text
     assert json.loads((out / "summary.json").read_text())["closed_loops"] == summary["closed_loops"]
-    again = rb.run_robustness(out=out, quick=True, degrees=["-1/3", "-1/5", "0"], workers=1, progress=False)
+    again = run_robustness(out=out, quick=True, degrees=["-1/3", "-1/5", "0"], workers=1, progress=False)
     assert again["chunks_reused"] == again["chunks"]
     assert again["slopes"] == summary["slopes"]
 

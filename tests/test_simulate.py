@@ -9,7 +9,8 @@ from homatt.disturbances import MeasurementNoise, RatePerturbation, TorqueDistur
 from homatt.experiments import constants as C
 from homatt.results import SimulationResult
 from homatt.simulate import SimulationDivergedError, simulate, simulate_batch
-from homatt.trajectories import ConstantAttitude, paper_reference
+from homatt.trajectories import ConstantAttitude
+from homatt.experiments.constants import paper_reference
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,8 @@ from .sensors import MeasurementNoise
 from .simulate import SaveAt, simulate, simulate_batch, solve
 from .tracker import AttitudeTracker, torque_law
 from .tracking_error import tracking_error
-from .trajectories import ConstantAttitude, FunctionReference, IntegratedReference, PolynomialRate, paper_reference
+from .trajectories import ConstantAttitude, FunctionReference, IntegratedReference, PolynomialRate
+from .experiments.constants import paper_reference
 
 try:
     __version__ = version("homatt")

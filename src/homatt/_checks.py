@@ -14,7 +14,7 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["as_float_array", "real_number", "parse_number", "positive_number", "positive_integer",
+__all__ = ["as_float_array", "validate_inertia", "real_number", "parse_number", "positive_number", "positive_integer",
            "nonnegative_integer", "number_in"]
 
 
@@ -103,3 +103,19 @@ def nonnegative_integer(value, name: str) -> int:
     if out < 0:
         raise ValueError(f"{name} must be an integer >= 0, got {out}")
     return out
+
+
+def validate_inertia(J, name: str = "inertia") -> np.ndarray:
+    """Inertia as float64 ``(3, 3)`` or ``(..., 3, 3)``, symmetric positive definite; else ValueError."""
+    J = as_float_array(J, name, copy=True)
+    if J.ndim < 2 or J.shape[-2:] != (3, 3):
+        raise ValueError(f"{name} must have shape (3, 3) or (N, 3, 3), got {J.shape}")
+    if not np.isfinite(J).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    scale = np.abs(J).max()
+    if np.abs(J - np.swapaxes(J, -1, -2)).max() > 1e-12 * scale:
+        raise ValueError(f"{name} must be symmetric")
+    J = 0.5 * (J + np.swapaxes(J, -1, -2))
+    if scale == 0.0 or np.linalg.eigvalsh(J)[..., 0].min() <= 0:
+        raise ValueError(f"{name} must be positive definite (all principal moments > 0)")
+    return J

@@ -158,7 +158,7 @@ def _vehicle_design(args):
     if args.reference is not None:
         if args.reference != "paper":
             raise ValueError(f"--reference takes 'paper' (Section 5's omega_d over [0, 10] s), got {args.reference!r}")
-        from .trajectories import paper_reference
+        from .experiments.constants import paper_reference
 
         common.update(reference=paper_reference(horizon=12.0), reference_horizon=10.0)
     mu = None if args.mu is None else args.mu
@@ -406,7 +406,8 @@ def _cmd_sampling(args) -> int:
 
 def _cmd_robustness(args) -> int:
     from .chunked import default_folder
-    from .robustness import robustness_settings, run_robustness
+    from .robustness import robustness_settings
+    from .robustness_report import run_robustness
 
     degrees = None if args.degrees is None else [d.strip() for d in args.degrees.split(",") if d.strip()]
     summary = run_robustness(

@@ -11,25 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import jit
-from .so3 import as_float_array
+from ._checks import validate_inertia
 
 __all__ = ["RigidBody", "validate_inertia", "euler_acceleration"]
-
-
-def validate_inertia(J, name: str = "inertia") -> np.ndarray:
-    """Inertia as float64 ``(3, 3)`` or ``(..., 3, 3)``, symmetric positive definite; else ValueError."""
-    J = as_float_array(J, name, copy=True)
-    if J.ndim < 2 or J.shape[-2:] != (3, 3):
-        raise ValueError(f"{name} must have shape (3, 3) or (N, 3, 3), got {J.shape}")
-    if not np.isfinite(J).all():
-        raise ValueError(f"{name} contains NaN or inf")
-    scale = np.abs(J).max()
-    if np.abs(J - np.swapaxes(J, -1, -2)).max() > 1e-12 * scale:
-        raise ValueError(f"{name} must be symmetric")
-    J = 0.5 * (J + np.swapaxes(J, -1, -2))
-    if scale == 0.0 or np.linalg.eigvalsh(J)[..., 0].min() <= 0:
-        raise ValueError(f"{name} must be positive definite (all principal moments > 0)")
-    return J
 
 
 @jit(hot=True)

@@ -28,14 +28,12 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from pathlib import Path
 
 import numpy as np
 
 from ._checks import positive_integer, positive_number
-from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
 
-__all__ = ["KINDS", "run_robustness", "robustness_chunk", "sweep_rows", "robustness_settings", "predicted_slopes",
+__all__ = ["KINDS", "robustness_chunk", "sweep_rows", "robustness_settings", "predicted_slopes",
            "fit_slopes", "controller_degree"]
 
 KINDS = ("torque_constant", "torque_random", "noise", "delta2_acceleration", "delta2_torque")
@@ -176,7 +174,7 @@ def robustness_chunk(settings: dict, chunk: int) -> dict:
     from . import set_num_threads
     from .experiments import constants as C
     from .simulate import SaveAt, simulate_batch
-    from .trajectories import paper_reference
+    from .experiments.constants import paper_reference
 
     set_num_threads(1)
     rows = sweep_rows(settings)
@@ -299,46 +297,3 @@ def fit_slopes(df, floor_margin: float = FLOOR_MARGIN, ceiling: float = FIT_CEIL
                                a_high=float(a[use].max()))
                 out.append(row)
     return out
-
-
-# ---------------------------------------------------------------------------------- the run
-
-
-def run_robustness(out=None, quick: bool = False, seeds: int | None = None, points: int | None = None,
-                   t_final: float | None = None, window_start: float | None = None, degrees=None,
-                   workers: int | None = None, scheduler: str | None = None, scheduler_timeout: float = 10.0,
-                   chunk_size: int = 96, progress: bool = True, overwrite: bool = False) -> dict:
-    """Run (or resume) the sweep into ``out`` and write ``sweep.csv``, ``slopes.csv``,
-    ``summary.md``, ``summary.json`` and ``robustness.png``; returns the summary dict."""
-    from .files import atomic_write_text, output_dir, strict_json
-
-    settings = robustness_settings(quick, seeds, points, t_final, window_start, degrees, chunk_size)
-    workers, scheduler_timeout = cluster_arguments("robustness", workers, scheduler, scheduler_timeout)
-    out = output_dir(default_folder("robustness", settings) if out is None else out, "robustness folder")
-    n_rows = len(sweep_rows(settings))
-    size = settings["chunk_size"]
-    n_chunks = (n_rows + size - 1) // size
-    run = run_chunks("robustness", out, settings, n_chunks, lambda c: min(size, n_rows - c * size),
-                     robustness_chunk, what="robustness sweep", workers=workers, scheduler=scheduler,
-                     scheduler_timeout=scheduler_timeout, progress=progress, overwrite=overwrite)
-    df = read_chunks(out, n_chunks)
-    df.to_csv(out / "sweep.csv", index=False)
-    slopes = fit_slopes(df)
-    import pandas as pd
-
-    pd.DataFrame(slopes).to_csv(out / "slopes.csv", index=False)
-    from .robustness_report import figure, summary_markdown
-
-    summary = {
-        "settings": settings, "closed_loops": n_rows, "wall_time_s": run["wall_time_s"],
-        "chunks": n_chunks, "chunks_reused": run["chunks_reused"], "chunks_recomputed": run["chunks_recomputed"],
-        "diverged": int((df["status"] != 0).sum()),
-        "diverged_runs": diverged_runs(df),
-        "floors": {name: float(df[(df["controller"] == name) & (df["kind"] == "none")]["mean_xi"].mean())
-                   for name in settings["controllers"]},
-        "slopes": slopes,
-    }
-    atomic_write_text(out / "summary.md", summary_markdown(df, slopes, summary))
-    atomic_write_text(out / "summary.json", strict_json(summary))
-    figure(df, slopes, Path(out) / "robustness.png")
-    return summary

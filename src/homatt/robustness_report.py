@@ -1,4 +1,5 @@
-"""What ``homatt robustness`` writes for a reader: the figure and the plain-words summary."""
+"""``homatt robustness``'s run and what it writes for a reader: the sweep of :mod:`homatt.robustness`
+on the cluster, then the figure and the plain-words summary."""
 
 from __future__ import annotations
 
@@ -6,9 +7,13 @@ import math
 
 import numpy as np
 
-from .robustness import CASE2_NOISE, KINDS, seed_means
+from pathlib import Path
 
-__all__ = ["figure", "summary_markdown", "best_controller_ranges", "case2_position"]
+from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
+from .robustness import (CASE2_NOISE, KINDS, diverged_runs, fit_slopes, robustness_chunk, robustness_settings,
+                         seed_means, sweep_rows)
+
+__all__ = ["run_robustness", "figure", "summary_markdown", "best_controller_ranges", "case2_position"]
 
 TITLES = {
     "torque_constant": "constant body torque [N m]",
@@ -219,3 +224,44 @@ def summary_markdown(df, slopes, summary) -> str:
                          + "; ".join(parts) + ".")
     lines.append("")
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------- the run
+
+
+def run_robustness(out=None, quick: bool = False, seeds: int | None = None, points: int | None = None,
+                   t_final: float | None = None, window_start: float | None = None, degrees=None,
+                   workers: int | None = None, scheduler: str | None = None, scheduler_timeout: float = 10.0,
+                   chunk_size: int = 96, progress: bool = True, overwrite: bool = False) -> dict:
+    """Run (or resume) the sweep into ``out`` and write ``sweep.csv``, ``slopes.csv``,
+    ``summary.md``, ``summary.json`` and ``robustness.png``; returns the summary dict."""
+    from .files import atomic_write_text, output_dir, strict_json
+
+    settings = robustness_settings(quick, seeds, points, t_final, window_start, degrees, chunk_size)
+    workers, scheduler_timeout = cluster_arguments("robustness", workers, scheduler, scheduler_timeout)
+    out = output_dir(default_folder("robustness", settings) if out is None else out, "robustness folder")
+    n_rows = len(sweep_rows(settings))
+    size = settings["chunk_size"]
+    n_chunks = (n_rows + size - 1) // size
+    run = run_chunks("robustness", out, settings, n_chunks, lambda c: min(size, n_rows - c * size),
+                     robustness_chunk, what="robustness sweep", workers=workers, scheduler=scheduler,
+                     scheduler_timeout=scheduler_timeout, progress=progress, overwrite=overwrite)
+    df = read_chunks(out, n_chunks)
+    df.to_csv(out / "sweep.csv", index=False)
+    slopes = fit_slopes(df)
+    import pandas as pd
+
+    pd.DataFrame(slopes).to_csv(out / "slopes.csv", index=False)
+    summary = {
+        "settings": settings, "closed_loops": n_rows, "wall_time_s": run["wall_time_s"],
+        "chunks": n_chunks, "chunks_reused": run["chunks_reused"], "chunks_recomputed": run["chunks_recomputed"],
+        "diverged": int((df["status"] != 0).sum()),
+        "diverged_runs": diverged_runs(df),
+        "floors": {name: float(df[(df["controller"] == name) & (df["kind"] == "none")]["mean_xi"].mean())
+                   for name in settings["controllers"]},
+        "slopes": slopes,
+    }
+    atomic_write_text(out / "summary.md", summary_markdown(df, slopes, summary))
+    atomic_write_text(out / "summary.json", strict_json(summary))
+    figure(df, slopes, Path(out) / "robustness.png")
+    return summary

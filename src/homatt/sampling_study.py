@@ -85,7 +85,8 @@ def sampling_chunk(settings: dict, chunk: int) -> dict:
     from .experiments import constants as C
     from .simulate import SaveAt, simulate_batch
     from .so3 import exp
-    from .trajectories import ConstantAttitude, paper_reference
+    from .trajectories import ConstantAttitude
+    from .experiments.constants import paper_reference
 
     set_num_threads(1)
     scenario, k = _tasks(settings)[chunk]

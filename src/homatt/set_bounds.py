@@ -16,9 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from ._checks import as_float_array, number_in, positive_number, real_number
+from ._checks import as_float_array, number_in, positive_number, real_number, validate_inertia
 from .design import AttitudeDesign, FixedTimeDesign
-from .plant import validate_inertia
 from .so3 import hat
 
 __all__ = ["VehicleSpecs", "SetGuarantee", "initial_level", "sphere_constants", "gyroscopic_coefficients",

@@ -408,11 +408,3 @@ class FunctionReference(Reference):
         dw = _checked(self._dw(t), t.shape + (3,), "domega_d(t)")
         return R, w, dw
 
-
-def paper_reference(horizon: float = 30.0) -> IntegratedReference:
-    """Section 5: ``omega_d = [-0.2 t, -0.2 t + 3, t]``, ``R_d(0) = Exp([-0.1 pi, 0.95 pi, 0])``."""
-    from .experiments import constants
-    from .so3 import exp
-
-    return IntegratedReference(constants.omega_d, None, exp(constants.THETA_D0), horizon)
-

@@ -107,7 +107,7 @@ def _t_final(settings: dict, bound: np.ndarray) -> float:
 @functools.lru_cache(maxsize=4)
 def _reference(horizon: float):
     """The paper's reference, built once per worker process and horizon (5 s steps)."""
-    from .trajectories import paper_reference
+    from .experiments.constants import paper_reference
 
     return paper_reference(horizon=horizon)
 

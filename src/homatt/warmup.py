@@ -25,7 +25,7 @@ __all__ = ["GROUPS", "compile_kernels"]
 def _paper():
     from .experiments import constants as C
     from .experiments.paper import paper_controllers
-    from .trajectories import paper_reference
+    from .experiments.constants import paper_reference
 
     controllers, design, fixed_time = paper_controllers()
     return C, controllers, design, fixed_time, paper_reference(2.0)
@@ -92,7 +92,6 @@ GROUPS = {
 
 
 def _run_group(name: str) -> float:
-    os.environ.setdefault("HOMATT_QUIET_COMPILE", "1")
     start = time.perf_counter()
     GROUPS[name]()
     return time.perf_counter() - start
@@ -117,11 +116,19 @@ def compile_kernels(jobs: int | None = None, groups=None, report=None) -> dict:
     jobs = jobs or max(1, min(len(names), os.cpu_count() or 1))
     times: dict = {}
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited threads or locks
-    with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
-        futures = {pool.submit(_run_group, name): name for name in names}
-        for future in concurrent.futures.as_completed(futures):
-            name = futures[future]
-            times[name] = future.result()
-            if report is not None:
-                report(name, times[name])
+    quiet = os.environ.get("HOMATT_QUIET_COMPILE")
+    os.environ["HOMATT_QUIET_COMPILE"] = "1"  # the workers inherit it: this call reports instead
+    try:
+        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context) as pool:
+            futures = {pool.submit(_run_group, name): name for name in names}
+            for future in concurrent.futures.as_completed(futures):
+                name = futures[future]
+                times[name] = future.result()
+                if report is not None:
+                    report(name, times[name])
+    finally:
+        if quiet is None:
+            os.environ.pop("HOMATT_QUIET_COMPILE", None)
+        else:
+            os.environ["HOMATT_QUIET_COMPILE"] = quiet
     return times

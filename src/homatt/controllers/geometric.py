@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._checks import validate_inertia
 from .._jit import jit
 from ..design import gain_matrix
 from .base import CONTROL_LAWS, TORQUE_LAWS, Controller
@@ -121,7 +122,6 @@ class GeometricController(Controller):
 
     @classmethod
     def matching(cls, kp, kd, inertia) -> "GeometricController":
-        from ..plant import validate_inertia
 
         J = validate_inertia(inertia)
         if J.shape != (3, 3):

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..trajectories import PolynomialRate
+from ..so3 import exp
+from ..tracking_error import tracking_error
+from ..trajectories import IntegratedReference, PolynomialRate
 
 #: QDrone inertia, kg m^2.
 INERTIA = 1e-2 * np.diag([1.0, 0.82, 1.48])
@@ -35,7 +37,11 @@ domega_d = omega_d.derivative
 def initial_error() -> np.ndarray:
     """``xi(0)`` of the paper's simulations: R(0) = I, omega(0) = [0, -1, 0],
     R_d(0) = Exp([-0.1 pi, 0.95 pi, 0]), omega_d(0) = [0, 3, 0]."""
-    from ..so3 import exp
-    from ..tracking_error import tracking_error
 
     return tracking_error(R0, OMEGA0, exp(THETA_D0), omega_d(0.0))
+
+
+def paper_reference(horizon: float = 30.0) -> IntegratedReference:
+    """Section 5's reference: ``omega_d = [-0.2 t, -0.2 t + 3, t]``, ``R_d(0) = Exp([-0.1 pi, 0.95 pi, 0])``,
+    integrated over ``[0, horizon]`` s."""
+    return IntegratedReference(omega_d, None, exp(THETA_D0), horizon)

@@ -26,7 +26,7 @@ from ..design import design_attitude, design_fixed_time
 from ..disturbances import MeasurementNoise, RatePerturbation
 from ..files import atomic_write_text, output_dir, strict_json
 from ..simulate import simulate_batch
-from ..trajectories import paper_reference
+from .constants import paper_reference
 from . import constants as C
 
 __all__ = ["reproduce", "paper_controllers", "CONTROLLERS", "MODES"]

@@ -1,0 +1,116 @@
+"""The import graph against docs/architecture.md's layers: every import of a homatt module
+(at module level or inside a function) points to the same or a lower layer, the graph has no
+cycle, and every module is named in the document.  The graph is read here from the sources
+with ``ast``, not through homatt's own cache stamps."""
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "homatt"
+DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
+
+#: the numbered layers of docs/architecture.md ("Layers"); controllers/* are layer 5, anything
+#: not listed (vehicle_design, experiments, studies, hosts, cli, warmup, the package) is layer 8
+LAYERS = {
+    "_checks": 0, "errors": 0, "files": 0, "progress": 0,
+    "_jit": 1,
+    "so3": 2,
+    "homogeneous": 3,
+    "design": 4, "set_bounds": 4, "certificate": 4, "linear_design": 4,
+    "tracking_error": 6, "plant": 6, "integrators": 6, "sensors": 6, "disturbances": 6, "trajectories": 6,
+    "tracker": 6,
+    "engine": 7, "simulate": 7, "results": 7,
+}
+
+
+def layer(module: str) -> int:
+    short = module.removeprefix("homatt.")
+    if short.startswith("controllers"):
+        return 5
+    return LAYERS.get(short, 8)
+
+
+def module_of(path: Path) -> str:
+    parts = path.relative_to(SRC.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def is_module(name: str) -> bool:
+    base = SRC.parent.joinpath(*name.split("."))
+    return base.with_suffix(".py").is_file() or (base / "__init__.py").is_file()
+
+
+def imports(path: Path) -> set:
+    """homatt modules imported anywhere in ``path`` (``from X import y``: ``X.y`` if a module)."""
+    me = module_of(path)
+    package = me if path.name == "__init__.py" else me.rpartition(".")[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            names = [f"{target}.{a.name}" if is_module(f"{target}.{a.name}") else target for a in node.names]
+        else:
+            continue
+        out.update(n for n in names if n.split(".")[0] == "homatt" and is_module(n))
+    out.discard(me)
+    return out
+
+
+GRAPH = {module_of(p): imports(p) for p in sorted(SRC.rglob("*.py"))}
+
+
+def test_graph_is_read():
+    # a few edges known from the sources, so an empty graph cannot pass the tests below
+    assert "homatt.so3" in GRAPH["homatt.engine"] and "homatt._jit" in GRAPH["homatt.so3"]
+    assert "homatt.controllers.base" in GRAPH["homatt.controllers.homogeneous"]
+    assert len(GRAPH) > 40
+
+
+@pytest.mark.parametrize("module", sorted(GRAPH))
+def test_imports_point_downwards(module):
+    up = sorted(m for m in GRAPH[module] if layer(m) > layer(module))
+    assert not up, f"{module} (layer {layer(module)}) imports a higher layer: " + ", ".join(
+        f"{m} (layer {layer(m)})" for m in up)
+
+
+def test_no_import_cycle():
+    state: dict = {}
+    stack: list = []
+
+    def visit(m):
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(GRAPH.get(m, ())):
+            if state.get(n) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(n):] + [n]))
+            if n not in state:
+                visit(n)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(GRAPH):
+        if m not in state:
+            visit(m)
+
+
+def test_every_module_is_in_the_architecture_document():
+    text = DOC.read_text()
+    named = set(re.findall(r"`([A-Za-z0-9_./]+?)(?:\.py)?`", text))
+    missing = []
+    for m in GRAPH:
+        short = m.removeprefix("homatt.")
+        if is_module(m) and (SRC.parent.joinpath(*m.split(".")) / "__init__.py").is_file():
+            continue  # a package: its modules are named
+        leaf = short.rpartition(".")[2]
+        if not ({short, leaf, short.replace(".", "/"), f"{short.replace('.', '/')}/"} & named):
+            missing.append(m)
+    assert not missing, f"modules docs/architecture.md does not name: {missing}"
