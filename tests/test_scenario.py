@@ -10,7 +10,7 @@ import pytest
 import homatt
 from homatt.cli import main
 from homatt.experiments import constants as C
-from homatt.scenario import TEMPLATE, ScenarioError, load_scenario, run_scenario, scenario_summary_lines
+from homatt.scenario import _unknown_keys, TEMPLATE, ScenarioError, load_scenario, run_scenario, scenario_summary_lines
 
 
 def _short(text: str, t_final: float = 3.0) -> str:
@@ -143,7 +143,9 @@ def test_template_comments_are_valid_toml_when_uncommented():
             continue
         trial = lines[:i] + [line[2:]] + lines[i + 1:]
         data = tomllib.loads("\n".join(trial))  # raises on invalid TOML
-        assert m.group(1) in data.get("controller", {})
+        section = [ln.strip("[] ").split("]")[0] for ln in lines[:i] if ln.startswith("[")][-1]
+        assert m.group(1) in data[section], (section, line)
+        assert not _unknown_keys(data), (line, _unknown_keys(data))  # a key the schema knows
         tried += 1
     assert tried >= 9
 

@@ -5,11 +5,12 @@
 Each mutation below is one small, plausible mistake in a core formula (a coefficient of a series,
 a transpose, a dropped term, a wrong branch).  For each, the tool copies the repository's tracked
 files into a temporary folder, applies the mutation there, runs the named test files against that
-copy (``PYTHONPATH`` points at the copy's ``src``; ``HOMATT_NO_CACHE=1``, so every mutation compiles
-its own kernels and nothing stale is loaded) with ``pytest -x``, and restores the file.  A mutation
-is *killed* when a test fails, *survives* when all pass.  It prints a table and exits 1 if any
-mutation survives.  Not part of CI: each mutation recompiles the kernels its tests use (about a
-minute each on a 2-core machine).
+copy (``PYTHONPATH`` points at the copy's ``src``; one kernel cache for the whole check, in the
+temporary folder: a kernel's cache stamp covers the sources it is compiled from, so a mutation
+recompiles exactly the kernels that depend on the mutated module, and nothing stale is loaded)
+with ``pytest -x``, and restores the file.  A mutation is *killed* when a test fails, *survives*
+when all pass.  It prints a table and exits 1 if any mutation survives.  Not part of CI: each
+mutation recompiles the kernels that depend on its module.
 """
 
 from __future__ import annotations
@@ -157,7 +158,9 @@ def main(argv=None) -> int:
             dest = copy / rel
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / rel, dest)
-        env = dict(os.environ, PYTHONPATH=str(copy / "src"), HOMATT_NO_CACHE="1", PYTHONDONTWRITEBYTECODE="1")
+        env = dict(os.environ, PYTHONPATH=str(copy / "src"), NUMBA_CACHE_DIR=str(Path(tmp) / "kernels"),
+                   PYTHONDONTWRITEBYTECODE="1", HOMATT_NO_WARMUP="1")
+        env.pop("HOMATT_NO_CACHE", None)
         where = subprocess.run([sys.executable, "-c", "import homatt; print(homatt.__file__)"], cwd=copy, env=env,
                                capture_output=True, text=True).stdout.strip()
         if not where.startswith(str(copy)):

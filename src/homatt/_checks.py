@@ -14,7 +14,7 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["as_float_array", "validate_inertia", "real_number", "parse_number", "positive_number", "positive_integer",
+__all__ = ["as_float_array", "validate_inertia", "import_object", "real_number", "parse_number", "positive_number", "positive_integer",
            "nonnegative_integer", "number_in"]
 
 
@@ -119,3 +119,23 @@ def validate_inertia(J, name: str = "inertia") -> np.ndarray:
     if scale == 0.0 or np.linalg.eigvalsh(J)[..., 0].min() <= 0:
         raise ValueError(f"{name} must be positive definite (all principal moments > 0)")
     return J
+
+
+def import_object(spec, name: str):
+    """The object an import path ``"package.module:Name"`` names (``Name`` may be dotted), for a
+    user's part given in a scenario file or on the command line; ``ValueError`` naming ``name``
+    when the path is malformed, the module cannot be imported or has no such attribute."""
+    import importlib
+
+    if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
+        raise ValueError(f"{name} must be an import path 'package.module:Name', got {spec!r}")
+    module_name, attribute = spec.split(":")
+    try:
+        obj = importlib.import_module(module_name)
+    except Exception as exc:  # noqa: BLE001 - any failure of the user's module is reported the same way
+        raise ValueError(f"{name}: cannot import module {module_name!r} ({type(exc).__name__}: {exc})") from None
+    for part in attribute.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"{name}: module {module_name!r} has no {attribute!r}")
+        obj = getattr(obj, part)
+    return obj

@@ -571,10 +571,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default: verify-CONTROLLER-SAMPLES-HASH of the arguments); a folder "
                         "with the same arguments is resumed, one with other arguments refused")
     p.add_argument("--overwrite", action="store_true", help="replace a run with other arguments in --out")
-    p.add_argument("--controller", choices=["u_hom", "u_fxt", "lee"], default="u_hom",
+    p.add_argument("--controller", default="u_hom",
                    help="u_hom: Theorem 3's bound; u_fxt: Corollary 2's fixed-time bound; lee: Lee's geometric "
                         "controller (no bound: convergence within 20 s is checked; use --tolerance 1e-3, its floor "
-                        "on the paper's trajectory is ~1e-4)")
+                        "on the paper's trajectory is ~1e-4); or one's own, package.module:Name (a Controller, or "
+                        "a class or function making one without arguments; checked like lee)")
     p.add_argument("--tolerance", type=float, default=1e-5, help="|xi| at which a sample counts as converged")
     p.add_argument("--design", default=None, help="a saved vehicle design (homatt design --save): its body, set, "
                    "settling-time and torque bounds are checked instead of the paper's")

@@ -51,7 +51,8 @@ omega_coefficients = [[0.0, 3.0, 0.0], [-0.2, -0.2, 1.0]]         # omega_d(t) =
 # design = "specs"                   # u_hom / u_fxt gains from specs (replaces mu, K1, k2, epsilon):
 # max_angle = 180.0                  #   with these: initial set |theta_e(0)| <= max_angle [deg]
 # max_rate = 1.0                     #   and |omega_e(0)| <= max_rate [rad/s]; optional settling_time [s]
-type = "u_hom"                       # "u_hom", "u_fxt" (Corollary 2), "u_1" (Shi et al.), "u_2" (PD), "lee"
+type = "u_hom"                       # "u_hom", "u_fxt" (Corollary 2), "u_1" (Shi et al.), "u_2" (PD), "lee",
+                                     # or one's own: "package.module:Name" (the other keys its parameters)
 mu = "-1/3"                          # u_hom: degree in [-1, 1); u_fxt: mu2 in [-1, 0)
 K1 = 12.0                            # a number, 3 numbers (diagonal) or a 3x3 matrix
 k2 = 6.0
@@ -74,6 +75,7 @@ mode = "acceleration"                # "acceleration" or "torque" (docs/interpre
 [disturbance]
 constant_torque = [0.0, 0.0, 0.0]    # body torque [N m]
 random_torque = 0.0                  # norm of a body torque redrawn every control period [N m]
+# torque = "package.module:f"        # one's own body torque f(t, R, omega) -> (3,) [N m], numba-jitted or not
 """
 
 _SCHEMA = {
@@ -86,7 +88,7 @@ _SCHEMA = {
                    "settling_time", "torque_margin", "kR", "kOmega"},
     "noise": {"attitude", "rate"},
     "perturbation": {"factor", "mode"},
-    "disturbance": {"constant_torque", "random_torque"},
+    "disturbance": {"constant_torque", "random_torque", "torque"},
 }
 _CONTROLLER_KEYS = {"u_hom": {"mu", "K1", "k2", "epsilon"}, "u_fxt": {"mu", "mu1", "K1", "k2", "epsilon"},
                     "u_1": {"kp", "kd", "alpha"}, "u_2": {"kp", "kd"}, "lee": {"kR", "kOmega"}}
@@ -157,6 +159,8 @@ def _unknown_keys(data: dict, section: str = "") -> list:
         elif not section and key in _SCHEMA and key != "":
             if not isinstance(value, dict):
                 problems.append(f"key {key}: must be a [{key}] table")
+            elif key == "controller" and ":" in str(value.get("type", "")):
+                pass  # a user's controller by import path: its other keys are its own parameters
             else:
                 problems.extend(_unknown_keys(value, key))
     return problems
@@ -183,8 +187,10 @@ def load_scenario(source) -> dict:
     """Parse and check a scenario (a path, or TOML text); returns the objects :func:`run_scenario`
     runs: ``controller, inertia, reference, R0, omega0, t_final, options, seeds, description``."""
     from .controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
+    from ._checks import import_object
+    from .controllers.base import load_controller
     from .design import design_attitude, design_fixed_time
-    from .disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation
+    from .disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation, TorqueDisturbance
     from .plant import validate_inertia
     from .trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
 
@@ -262,11 +268,21 @@ def load_scenario(source) -> dict:
 
     ctl = data.get("controller", {})
     ctype = ctl.get("type", "u_hom")
-    if "design" in ctl:
+    user = isinstance(ctype, str) and ":" in ctype
+    if user:  # "package.module:Name" and its parameters (TOML arrays as float arrays)
+        params = {k: (np.asarray(v, dtype=np.float64) if isinstance(v, list) else v)
+                  for k, v in ctl.items() if k != "type"}
+        try:
+            controller, design = load_controller(ctype, params, "controller.type"), None
+        except ValueError as exc:
+            raise ScenarioError(f"scenario key {exc}") from None
+        ctype = None
+    elif "design" in ctl:
         controller, design = _specs_controller(ctl, ctype, inertia, limit, period, reference, t_final)
         ctype = None
     elif ctype not in _CONTROLLER_KEYS:
-        raise ScenarioError(f"scenario key controller.type: one of {', '.join(_CONTROLLER_KEYS)}, got {ctype!r}")
+        raise ScenarioError(f"scenario key controller.type: one of {', '.join(_CONTROLLER_KEYS)} or an import path "
+                            f"'package.module:Name' of one's own controller, got {ctype!r}")
     extra = set() if ctype is None else set(ctl) - _CONTROLLER_KEYS[ctype] - {"type"}
     if extra:
         keys = ", ".join(f"controller.{k}" for k in sorted(extra))
@@ -336,7 +352,15 @@ def load_scenario(source) -> dict:
         raise ScenarioError(f"scenario key disturbance.random_torque: must be >= 0, got {rt:g}")
     if rt > 0:
         parts.append(RandomTorque(rt))
-    options = {"dt": dt, "control_period": period, "sampling": sampling,
+    user_torque = None
+    if "torque" in dist:
+        try:
+            f = import_object(dist["torque"], "disturbance.torque")
+            user_torque = TorqueDisturbance(f)
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(f"scenario key {exc}" if str(exc).startswith("disturbance.torque")
+                                else f"scenario key disturbance.torque: {exc}") from None
+    options = {"dt": dt, "control_period": period, "sampling": sampling, "disturbance": user_torque,
                "torque_limit": None if limit is None else limit.tolist(), "noise": noise,
                "perturbation": tuple(parts) if parts else None}
     return {"controller": controller, "design": design, "inertia": inertia, "reference": reference, "R0": R0,
@@ -455,7 +479,8 @@ def _run_loaded(scn, source, out, progress):
         res = simulate(scn["controller"], scn["inertia"], scn["reference"], scn["R0"], scn["omega0"],
                        scn["t_final"], dt=opts["dt"], control_period=opts["control_period"],
                        sampling=opts["sampling"], torque_limit=opts["torque_limit"], noise=opts["noise"],
-                       perturbation=opts["perturbation"], seed=seed, progress=progress)
+                       perturbation=opts["perturbation"], disturbance=opts["disturbance"], seed=seed,
+                       progress=progress)
         stem = f"seed{seed}"
         res.save(out / f"{stem}.npz")
         _write_table(res, out / stem)
@@ -465,7 +490,8 @@ def _run_loaded(scn, source, out, progress):
         saturated = opts["torque_limit"] is not None and bool(
             (peak >= np.broadcast_to(np.asarray(opts["torque_limit"], float), (3,)) * (1 - 1e-12)).any())
         why_not = [w for w, on in (("saturation was active", saturated), ("measurement noise", opts["noise"]),
-                                   ("perturbations act", opts["perturbation"])) if on]
+                                   ("perturbations act", opts["perturbation"]),
+                                   ("a torque of one's own acts", opts["disturbance"])) if on]
         runs.append({
             "seed": seed,
             "energy_0_to_end": res.control_energy(scn["t_final"]),

@@ -92,7 +92,15 @@ def _setup(controller: str, design: dict | None = None):
 
         return _Setup((GeometricController.matching(C.K1, C.K2, C.INERTIA), None,
                        (lambda xi0: np.full(len(xi0), np.nan)), C.INERTIA, _reference, None))
-    raise ValueError(f"controller must be 'u_hom', 'u_fxt' or 'lee', got {controller!r}")
+    if isinstance(controller, str) and ":" in controller:
+        # one's own controller by import path: no bound of the paper's; convergence within the
+        # horizon is what is checked, as for Lee's (the workers import the same path)
+        from .controllers.base import load_controller
+
+        return _Setup((load_controller(controller, None, "--controller"), None, (lambda xi0: np.full(len(xi0), np.nan)),
+                       C.INERTIA, _reference, None))
+    raise ValueError(f"controller must be 'u_hom', 'u_fxt', 'lee' or an import path 'package.module:Name', "
+                     f"got {controller!r}")
 
 
 #: horizon of a verification without a settling bound (Lee's controller) [s]
@@ -358,15 +366,22 @@ def _histogram(out: Path, df, bound: str = "Theorem 3 bound") -> None:
 
     fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
     r = df["ratio"][np.isfinite(df["ratio"])]
-    # the axis always reaches the bound (ratio 1), drawn as a line, so how far below it the
-    # samples sit is visible
-    hi = float(r.max()) if len(r) else 1.0
-    ax.hist(r, bins=np.linspace(0.0, max(hi, 1.0) * 1.02, 61), color="C3", alpha=0.8, label="samples")
-    ax.axvline(1.0, color="k", lw=1, label=bound)
+    if len(r):
+        # the axis always reaches the bound (ratio 1), drawn as a line, so how far below it the
+        # samples sit is visible
+        hi = float(r.max())
+        ax.hist(r, bins=np.linspace(0.0, max(hi, 1.0) * 1.02, 61), color="C3", alpha=0.8, label="samples")
+        ax.axvline(1.0, color="k", lw=1, label=bound)
+        ax.set_xlabel(f"convergence time / {bound}")
+        ax.set_title(f"{df.shape[0]} initial errors: worst ratio {hi:.3f} (bound = 1)")
+    else:  # no settling-time bound (Lee's controller): the convergence times themselves
+        t = df["converged_time"][np.isfinite(df["converged_time"])]
+        hi = float(t.max()) if len(t) else 1.0
+        ax.hist(t, bins=np.linspace(0.0, hi * 1.02, 61), color="C3", alpha=0.8, label="samples")
+        ax.set_xlabel("convergence time [s] (this controller has no settling-time bound)")
+        ax.set_title(f"{df.shape[0]} initial errors: slowest {hi:.3g} s")
     ax.legend(loc="upper right")
-    ax.set_xlabel(f"convergence time / {bound}")
     ax.set_ylabel("samples")
     ax.set_yscale("log")
-    ax.set_title(f"{df.shape[0]} initial errors: worst ratio {hi:.3f} (bound = 1)")
     fig.savefig(out / "ratio_histogram.png", dpi=130)
     plt.close(fig)

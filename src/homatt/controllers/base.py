@@ -27,10 +27,11 @@ import math
 
 import numpy as np
 
+from .._checks import import_object
 from .._jit import LawRegistry, jit, run_chunked
 from ..so3 import validate_vectors
 
-__all__ = ["Controller", "CONTROL_LAWS", "control_law", "MEMORY", "control_rows", "TORQUE_LAWS", "is_torque_law",
+__all__ = ["Controller", "load_controller", "CONTROL_LAWS", "control_law", "MEMORY", "control_rows", "TORQUE_LAWS", "is_torque_law",
            "torque_law_of"]
 
 #: doubles of per-trajectory memory every law may use
@@ -147,3 +148,26 @@ class Controller:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name})"
+
+
+def load_controller(spec: str, parameters: dict | None = None, name: str = "controller") -> Controller:
+    """A user's controller named by import path ``"package.module:Name"``: a :class:`Controller`
+    instance, or a class or factory called with ``parameters`` that returns one (``homatt simulate``'s
+    ``[controller] type = "..."``, ``homatt verify --controller ...``).  ``ValueError`` naming
+    ``name`` otherwise."""
+    obj = import_object(spec, name)
+    parameters = dict(parameters or {})
+    if isinstance(obj, Controller):
+        if parameters:
+            raise ValueError(f"{name}: {spec} is a controller instance; it takes no parameters "
+                             f"(got {', '.join(sorted(parameters))})")
+        return obj
+    if not callable(obj):
+        raise ValueError(f"{name}: {spec} is neither a homatt Controller nor a class or function making one")
+    try:
+        made = obj(**parameters)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: {spec}({', '.join(sorted(parameters))}) failed: {exc}") from None
+    if not isinstance(made, Controller):
+        raise ValueError(f"{name}: {spec}(...) returned a {type(made).__name__}, not a homatt Controller")
+    return made
