@@ -2,7 +2,7 @@
 
 Oracles: Basilisk's own RigidBodyKinematics (MRP <-> DCM), Basilisk's attTrackingError (the
 guidance message built from navigation and reference messages), the torque law transcribed here
-from the paper's eq. (att_control) with the PD u = -K1 theta_e - k2 omega_e, and homatt's
+from the paper's eq. (23) with the PD u = -K1 theta_e - k2 omega_e, and homatt's
 simulator for the closed loop (an independent integrator: RKMK4 on SO(3) against Basilisk's RK4
 on MRPs)."""
 
@@ -143,7 +143,7 @@ def _module_torque(controller, guidance, inertia, wheels=None):
 
 def test_mu0_torque_equals_the_published_pd_torque():
     """u_hom with mu = 0 is the PD u = -K1 theta_e - k2 omega_e; the torque written here from the
-    paper's eq. (att_control) in reference-frame components, plus the wheels' gyroscopic term."""
+    paper's eq. (23) in reference-frame components, plus the wheels' gyroscopic term."""
     rng = np.random.default_rng(4)
     controller = HomogeneousController(design_attitude(0.0, 12.0, 6.0))
     J = np.array([[0.012, 0.001, -0.0005], [0.001, 0.009, 0.0003], [-0.0005, 0.0003, 0.015]])

@@ -44,7 +44,9 @@ def test_case1_input_output_response_agrees_with_simulate(case1_response):
         every = int(round(1e-3 / dt))
         n_h = res.xi_norm[::every]
         jump = int(np.floor(res.jumps[0].time / 1e-3))
-        assert res.jumps and 0.03 < res.jumps[0].time < 0.06
+        # |theta_e| reaches pi in (0.04268, 0.04269] s (dt = 1e-5); logged at the end of the step
+        # that crosses it
+        assert res.jumps and 0.04268 < res.jumps[0].time <= 0.04269 + dt + 1e-12
         assert np.abs(n_ctl[:jump] - n_h[:jump]).max() < 1e-10
         worst[dt] = (np.abs(n_ctl - n_h) / n_h).max()
         if dt == 1e-3:

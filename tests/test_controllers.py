@@ -103,7 +103,7 @@ def test_controller_input_validation(design):
 
 
 def test_torque_law_gives_domega_e_equal_u(design):
-    """Proof of Theorem 3: with M of eq. (att_control), d omega_e/dt = u exactly."""
+    """Proof of Theorem 3: with M of eq. (23), d omega_e/dt = u exactly."""
     rng = np.random.default_rng(6)
     n = 20
     R_d = so3.exp(rng.normal(size=(n, 3)))
@@ -139,7 +139,7 @@ def test_tracker_call_and_validation(design):
 
 def test_u_fxt_switches_degree_on_the_unit_level_set():
     """Corollary 2: u_fxt is u_hom of degree mu2 inside xi^T P xi < 1 and of degree mu1 outside;
-    checked on both sides of the switch (xi^T P xi = 0.6, 1.5, 4) against eq. (hom_con_Q) with the
+    checked on both sides of the switch (xi^T P xi = 0.6, 1.5, 4) against eq. (20) with the
     canonical norm solved here by brentq on Definition 1 (an oracle independent of homatt's solver)."""
     import math
 

@@ -50,7 +50,7 @@ def test_rho_from_first_principles(d):
 def test_paper_printed_rho_and_settling_time_differ_and_why(d):
     """interpretation item 5: the paper prints rho = 0.3865 and T = 10.99 s.
 
-    homatt computes rho = 0.42157 from eq. (tilde_rho) with the stated parameters.  No
+    homatt computes rho = 0.42157 from eq. (22) with the stated parameters.  No
     admissible reading reproduces 0.3865: using the printed 0.083 for K1^{-1} changes rho only in
     the 5th digit, and matching it through c would need c = 10.9 > 2 = max lambda_max(J_r^-1 +
     J_r^-T).  The settling bound is ||xi(0)||_d^(1/3) * 3 / rho = 9.824 s; even with the printed

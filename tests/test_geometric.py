@@ -43,7 +43,7 @@ def test_law_equals_the_published_formula_on_random_states():
         out = tracker.step_with_reference(R, Om, Rd, Omd, dOmd)
         M = lee_torque(R, Om, Rd, Omd, dOmd, J, kR, kW)
         worst = max(worst, np.abs(out.torque - M).max() / np.abs(M).max())
-        # the equivalent u reproduces the torque through eq. (att_control)
+        # the equivalent u reproduces the torque through eq. (23)
         np.testing.assert_allclose(homatt.torque_law(out.u, Rd, Om, Omd, dOmd, J), out.torque, rtol=1e-11, atol=1e-12)
     assert worst < 1e-12, worst
 

@@ -14,7 +14,7 @@ from homatt.experiments import constants as C
 
 
 def test_torque_law_is_eq_att_control_with_a_full_inertia():
-    """M = J [R_d^T u - omega_d^ omega + domega_d] + omega x J omega, typed from eq. (att_control)
+    """M = J [R_d^T u - omega_d^ omega + domega_d] + omega x J omega, typed from eq. (23)
     (a planted drop of omega x J omega, or R_d in place of R_d^T, changes M by O(1))."""
     rng = np.random.default_rng(0)
     A = rng.normal(size=(3, 3))
@@ -28,7 +28,7 @@ def test_torque_law_is_eq_att_control_with_a_full_inertia():
 
 
 def test_saturation_clips_each_axis_at_both_signs():
-    """Per-axis saturation |M_i| <= limit_i: the torque of eq. (att_control) clipped componentwise,
+    """Per-axis saturation |M_i| <= limit_i: the torque of eq. (23) clipped componentwise,
     on torques that exceed the limit in both directions (a planted +limit for the lower side, or a
     clip of the norm instead of the components, is caught)."""
     rng = np.random.default_rng(1)

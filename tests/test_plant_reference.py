@@ -25,7 +25,7 @@ class _FreeRecord(NamedTuple):
 @numba.njit
 def _free_law(p, xi, u, memory):  # a plain numba function (it may allocate)
     # with R_d = I and omega_d = 0, omega_e = omega: u = -J^{-1}(omega x J omega) makes the torque of
-    # eq. (att_control) zero, so the engine integrates the torque-free body
+    # eq. (23) zero, so the engine integrates the torque-free body
     w = xi[3:6]
     Jw = p.J @ w
     c = np.array([w[1] * Jw[2] - w[2] * Jw[1], w[2] * Jw[0] - w[0] * Jw[2], w[0] * Jw[1] - w[1] * Jw[0]])

@@ -104,7 +104,7 @@ def test_every_admissible_design_has_a_positive_rate(mu, k1, k2):
 @given(arrays(np.float64, 3, elements=st.floats(-3, 3)), vec3, vec3, vec3, vec3)
 @FAST
 def test_torque_law_makes_domega_e_equal_u(theta_d, w, w_d, dw_d, u):
-    """Proof of Theorem 3: with M of eq. (att_control), d omega_e/dt = u exactly."""
+    """Proof of Theorem 3: with M of eq. (23), d omega_e/dt = u exactly."""
     R_d = so3.exp(theta_d)
     M = homatt.torque_law(u, R_d, w, w_d, dw_d, C.INERTIA)
     dw = homatt.RigidBody(C.INERTIA).angular_acceleration(w, M)

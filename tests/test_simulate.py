@@ -31,10 +31,13 @@ def case1_hom(design, reference):
 def test_case1_jump_detected_and_norm_decreases_across_it(case1_hom):
     assert len(case1_hom.jumps) == 1
     j = case1_hom.jumps[0]
-    assert 0.03 < j.time < 0.06
-    # theta_e -> -theta_e at |theta_e| = pi, omega_e continuous
-    assert abs(np.linalg.norm(j.xi_before[:3]) - np.pi) < 0.01
-    np.testing.assert_allclose(j.xi_after[:3], -j.xi_before[:3], atol=0.02)
+    # |theta_e| reaches pi in (0.0435, 0.0436] s (dt = 1e-4); logged at the end of the 1 ms step
+    # that crosses it
+    assert j.time == pytest.approx(0.044, abs=1e-12)
+    # theta_e -> -theta_e at |theta_e| = pi, omega_e continuous (measured: 1.5e-3 below pi,
+    # |theta_after + theta_before| 5.8e-4: both one step's motion)
+    assert abs(np.linalg.norm(j.xi_before[:3]) - np.pi) < 3e-3
+    np.testing.assert_allclose(j.xi_after[:3], -j.xi_before[:3], atol=1.5e-3)
     assert j.xi_before[:3] @ j.xi_before[3:] > 0  # leaving the ball: theta . omega > 0
     assert j.norm_after < j.norm_before  # V(Pi xi) <= V(xi), Theorem 3
 

@@ -2,8 +2,8 @@
 and the sampled loop simulated over the set (docs/design.md).
 
 Oracles written here, not homatt's: the canonical homogeneous norm by root finding on
-``||expm(-s G) xi||_P = 1`` (scipy), u_hom from eq. (hom_con_Q) and the torque from eq.
-(att_control) typed from the paper, the rate of convergence from the pencil's definition.
+``||expm(-s G) xi||_P = 1`` (scipy), u_hom from eq. (20) and the torque from eq.
+(23) typed from the paper, the rate of convergence from the pencil's definition.
 """
 
 import json
@@ -38,13 +38,13 @@ def norm_oracle(G, P, xi):
 
 
 def u_hom_oracle(design, xi):
-    """eq. (hom_con_Q): u = ||xi||_d^(1+mu) K d(-ln ||xi||_d) xi."""
+    """eq. (20): u = ||xi||_d^(1+mu) K d(-ln ||xi||_d) xi."""
     r = norm_oracle(design.G_d, design.P, xi)
     return r ** (1 + design.mu) * design.K @ scipy.linalg.expm(-math.log(r) * design.G_d) @ xi
 
 
 def torque_oracle(J, u, R_d, omega, omega_d, domega_d):
-    """eq. (att_control): M = J [R_d^T u - omega_d^ omega + domega_d] + omega x J omega."""
+    """eq. (23): M = J [R_d^T u - omega_d^ omega + domega_d] + omega x J omega."""
     return J @ (R_d.T @ u - np.cross(omega_d, omega) + domega_d) + np.cross(omega, J @ omega)
 
 
@@ -85,7 +85,7 @@ def test_initial_level_limits():
 @pytest.mark.parametrize("which", ["satellite", "paper"])
 def test_torque_bound_holds_on_the_invariant_set(which, satellite, paper_vehicle):
     """Random states of {||xi||_d <= r0}, random R_d and reference (within the specs): eq.
-    (att_control) typed here never exceeds the printed per-axis bound."""
+    (23) typed here never exceeds the printed per-axis bound."""
     vd, ref = (satellite, None) if which == "satellite" else paper_vehicle
     d, sp, g = vd.design, vd.specs, vd.guarantee
     rng = np.random.default_rng(11)

@@ -216,7 +216,7 @@ def _theorem3(I: _Arb, mu: float, K1: np.ndarray, k2: float, eps: float, c: floa
         mW[3 + i][3 + i] -= e * cc
     Pm, Gm, mWm = I.mat(P), I.mat(G), I.mat(mW)
     ok, piv = I.positive_definite(Pm)
-    conds.append(_condition("P_positive_definite" + tag, "P = [[I, eps I], [eps I, K1^-1]] > 0 (eq. (P))",
+    conds.append(_condition("P_positive_definite" + tag, "P = [[I, eps I], [eps I, K1^-1]] > 0 (eq. (21))",
                             piv, 0.0, ok, I))
     PG = Pm * Gm + Gm.transpose() * Pm
     ok, piv = I.positive_definite(PG)
@@ -226,7 +226,7 @@ def _theorem3(I: _Arb, mu: float, K1: np.ndarray, k2: float, eps: float, c: floa
     ok_den, den = I.lam_max_upper(PG, Pm)
     rho = I.num(num) / I.num(den)
     conds.append(_condition("rho_tilde" + tag, "rho_tilde >= lambda_min(-W, P)/lambda_max(P G_d + G_d^T P, P) > 0 "
-                            "(eq. (tilde_rho), pencils checked by Cholesky)", rho, 0.0,
+                            "(eq. (22), pencils checked by Cholesky)", rho, 0.0,
                             ok_num and ok_den and num > 0 and rho > 0, I))
     Pi_commutes = all(float(G[i][j].mid()) == 0.0 for i in range(3) for j in range(3, 6))
     conds.append(_condition("jump_commutes" + tag, "G_d Pi = Pi G_d, Pi = diag(-I, I) (Theorem 1, "

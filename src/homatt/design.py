@@ -5,12 +5,12 @@ Everything here is a pure function of the parameters (no state, no simulation).
 Theorem 3 (paper Section 4.3): for ``mu in [-1, 1)``, ``K = [-K_1, -k_2 I_3]`` with
 ``K_1 > 0`` and ``k_2 > 0``,
 
-* ``G_d = diag((1 - mu) I_3, I_3)``, ``P = [[I_3, eps I_3], [eps I_3, K_1^{-1}]]`` (eq. (P));
+* ``G_d = diag((1 - mu) I_3, I_3)``, ``P = [[I_3, eps I_3], [eps I_3, K_1^{-1}]]`` (eq. (21));
 * ``0 < eps < min(eps_mu, eps_tilde)`` with
   ``eps_mu = 2 (1 - mu)^{1/2} / ((2 - mu) lambda_max(K_1)^{1/2})`` and
   ``eps_tilde = 4 k_2 / (2 c lambda_max(K_1) + k_2^2)``,
   ``c = max_{|theta| <= pi} lambda_max(J_r^{-1}(theta) + J_r^{-T}(theta))``;
-* ``rho_tilde`` of eq. (tilde_rho) (with ``K_2 = k_2 I_3``, ``docs/interpretation.md`` item 4): the ratio of the
+* ``rho_tilde`` of eq. (22) (with ``K_2 = k_2 I_3``, ``docs/interpretation.md`` item 4): the ratio of the
   smallest eigenvalue of the pencil ``(-W, P)`` to the largest of ``(P G_d + G_d^T P, P)``, where
   ``-W = [[2 eps K_1, eps k_2 I], [eps k_2 I, 2 k_2 K_1^{-1} - eps c I]]``;
 * settling time ``||xi(0)||_d^{-mu} / (-mu rho_tilde)`` for ``mu < 0`` (``docs/interpretation.md`` item 6).
@@ -131,7 +131,7 @@ def _jacobian_bound_cached() -> float:
 
 
 def epsilon_bounds(mu: float, K1, k2: float, c: float | None = None) -> tuple[float, float]:
-    """``(eps_mu, eps_tilde)`` of Theorem 3 (eq. (P)); admissible ``eps`` lies in ``(0, min)``."""
+    """``(eps_mu, eps_tilde)`` of Theorem 3 (eq. (21)); admissible ``eps`` lies in ``(0, min)``."""
     K1 = gain_matrix(K1)
     c = jacobian_bound() if c is None else float(c)
     lam = float(np.linalg.eigvalsh(K1)[-1])
@@ -155,7 +155,7 @@ def _lyapunov_matrix(K1: np.ndarray, eps: float) -> np.ndarray:
 
 
 def convergence_rate(mu: float, K1, k2: float, eps: float, c: float | None = None) -> float:
-    """``rho_tilde`` of eq. (tilde_rho) (``K_2 = k_2 I_3``).
+    """``rho_tilde`` of eq. (22) (``K_2 = k_2 I_3``).
 
     Numerator ``lambda_min(P^{-1/2} (-W) P^{-1/2})`` and denominator
     ``lambda_max(P^{1/2} G P^{-1/2} + P^{-1/2} G^T P^{1/2})`` are the extreme eigenvalues of the
@@ -245,7 +245,7 @@ class AttitudeDesign:
         if not 0.0 < self.epsilon < min(e_mu, e_t):
             bad(f"epsilon = {self.epsilon:g} is outside (0, min(eps_mu, eps_tilde)) = (0, {min(e_mu, e_t):.6g})")
         if not math.isclose(self.rho, convergence_rate(self.mu, K1, self.k2, self.epsilon, self.c), rel_tol=1e-9):
-            bad("rho is not eq. (tilde_rho) of these parameters")
+            bad("rho is not eq. (22) of these parameters")
         if not (np.array_equal(self.norm.generator, self.G_d) and np.array_equal(self.norm.P, self.P)):
             bad("norm is not the canonical homogeneous norm of (G_d, P)")
 
@@ -385,7 +385,7 @@ class FixedTimeDesign:
 
     @property
     def P(self) -> np.ndarray:
-        """The Lyapunov matrix of eq. (P), shared by both norms."""
+        """The Lyapunov matrix of eq. (21), shared by both norms."""
         return self.inner.P
 
     @property

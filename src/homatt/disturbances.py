@@ -2,7 +2,7 @@
 
 * :class:`RatePerturbation` -- ``delta_2 = [0; G omega]`` (paper: ``G = 0.01 diag(2, 2, 1)``),
   ``docs/interpretation.md`` item 10: ``mode="acceleration"`` adds ``G omega`` to
-  ``d omega_e/dt`` (literal eq. (att_err_pert)); ``mode="torque"`` adds ``G omega`` to the torque
+  ``d omega_e/dt`` (literal eq. (31)); ``mode="torque"`` adds ``G omega`` to the torque
   applied to the body.
 * :class:`ConstantTorque` -- a constant body-frame torque (a matched disturbance).
 * :class:`RandomTorque` -- a body torque of fixed amplitude whose direction is drawn uniformly on

@@ -1,9 +1,9 @@
 """Linear dilations, the canonical homogeneous norm, its gradient and the homogeneous projector.
 
 Paper Section 3.1: a linear dilation ``d(s) = expm(s G)`` with an anti-Hurwitz generator ``G``
-(eq. (dilation)) is monotone with respect to ``||x||_P = sqrt(x^T P x)`` when ``P > 0`` and
-``P G + G^T P > 0`` (eq. (monoticity)).  The canonical homogeneous norm (Definition 1) is
-``||x||_d = e^{s}`` where ``||d(-s) x||_P = 1``; its gradient is eq. (c_h_n_der) and the
+(eq. (2)) is monotone with respect to ``||x||_P = sqrt(x^T P x)`` when ``P > 0`` and
+``P G + G^T P > 0`` (eq. (3)).  The canonical homogeneous norm (Definition 1) is
+``||x||_d = e^{s}`` where ``||d(-s) x||_P = 1``; its gradient is eq. (4) and the
 projector on the unit sphere is ``pi_d(x) = d(-ln||x||_d) x``.
 
 Solver
@@ -67,7 +67,7 @@ def validate_spd(M, name: str = "P") -> np.ndarray:
 
 
 class Dilation:
-    """Linear dilation ``d(s) = expm(s G)`` (paper eq. (dilation)); ``G`` must be anti-Hurwitz.
+    """Linear dilation ``d(s) = expm(s G)`` (paper eq. (2)); ``G`` must be anti-Hurwitz.
 
     A diagonal ``G`` (weighted dilation) takes the exact path ``d(s) = diag(e^{g_i s})``.
     """
@@ -117,7 +117,7 @@ class Dilation:
         return np.einsum("...ij,...j->...i", self.matrix(s), x)
 
     def is_monotone(self, P) -> bool:
-        """True if ``P > 0`` and ``P G + G^T P > 0`` (eq. (monoticity))."""
+        """True if ``P > 0`` and ``P G + G^T P > 0`` (eq. (3))."""
         try:
             P = validate_spd(P)
         except ValueError:
@@ -435,7 +435,7 @@ class HomogeneousNorm:
     generator : (n, n) array or :class:`Dilation`
         Anti-Hurwitz generator ``G`` of ``d(s) = expm(s G)``.
     P : (n, n) array
-        Symmetric positive definite with ``P G + G^T P > 0`` (eq. (monoticity)); otherwise
+        Symmetric positive definite with ``P G + G^T P > 0`` (eq. (3)); otherwise
         ``ValueError``.
 
     All methods take ``x`` of shape ``(..., n)`` and are vectorised over the leading dimensions.
@@ -454,7 +454,7 @@ class HomogeneousNorm:
         if lam[0] <= 0.0:
             raise ValueError(
                 "the dilation is not monotone for this P: P G + G^T P must be positive definite "
-                f"(smallest generalised eigenvalue {lam[0]:.6g} <= 0), eq. (monoticity)"
+                f"(smallest generalised eigenvalue {lam[0]:.6g} <= 0), eq. (3)"
             )
         self.P = P
         self.P.setflags(write=False)
@@ -580,7 +580,7 @@ class HomogeneousNorm:
         return y
 
     def gradient(self, x) -> np.ndarray:
-        """Gradient of ``||x||_d``, eq. (c_h_n_der): ``||x||_d y^T P d(-s) / (y^T P G y)``,
+        """Gradient of ``||x||_d``, eq. (4): ``||x||_d y^T P d(-s) / (y^T P G y)``,
         ``y = pi_d(x)``, ``s = ln||x||_d``.  Undefined (``ValueError``) at ``x = 0``."""
         x = self._check(x)
         s, r, y = self.solve(x)

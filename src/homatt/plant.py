@@ -1,8 +1,8 @@
-"""The plant: a rigid body, paper eq. (dyn).
+"""The plant: a rigid body, paper eq. (1).
 
 ``dR/dt = R hat(omega)``, ``J domega/dt = -omega x J omega + M`` (M the body-frame torque, N m;
 J the inertia about the centre of mass in the body frame, kg m^2).  :func:`euler_acceleration` is
-Euler's equation (dyn2), compiled; the integrator (:mod:`homatt.integrators`) calls it at every
+Euler's equation (1b), compiled; the integrator (:mod:`homatt.integrators`) calls it at every
 stage and :meth:`RigidBody.angular_acceleration` is its batched wrapper.
 """
 
@@ -18,7 +18,7 @@ __all__ = ["RigidBody", "validate_inertia", "euler_acceleration"]
 
 @jit(hot=True)
 def euler_acceleration(J, Jinv, w0, w1, w2, M0, M1, M2):
-    """``J^{-1} (M - omega x J omega)`` on scalars (eq. (dyn2); the innermost loop of every run)."""
+    """``J^{-1} (M - omega x J omega)`` on scalars (eq. (1b); the innermost loop of every run)."""
     Jw0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
     Jw1 = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
     Jw2 = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
@@ -40,7 +40,7 @@ def _acceleration_rows(J, Jinv, w, M, out):
 
 
 class RigidBody:
-    """Free rigid body with inertia ``J`` (kg m^2), eq. (dyn); ``J`` may be one ``(3, 3)`` or one
+    """Free rigid body with inertia ``J`` (kg m^2), eq. (1); ``J`` may be one ``(3, 3)`` or one
     per trajectory ``(N, 3, 3)``."""
 
     def __init__(self, inertia):

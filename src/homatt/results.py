@@ -29,7 +29,7 @@ def stays_below_from(time, values, threshold: float) -> float:
 
 @dataclass(frozen=True)
 class Jump:
-    """A reset ``theta_e -> -theta_e`` at ``|theta_e| = pi`` (eq. (att_err)), seen between samples.
+    """A reset ``theta_e -> -theta_e`` at ``|theta_e| = pi`` (eq. (19)), seen between samples.
 
     ``time`` is the first sample after the sign flip of Log; ``xi_before``/``xi_after`` are the
     true errors at the samples around it, ``norm_before``/``norm_after`` their homogeneous norms.

@@ -3,7 +3,7 @@ torque and settling bounds of ``docs/design.md``), and the specs they are stated
 
 ``||xi||_d`` never increases along the closed loop (jumps included), so a state starting in
 ``S0 = {|theta_e| <= a, |omega_e| <= b}`` stays in ``{||xi||_d <= r0}``, ``r0 = max_{S0} ||xi||_d``
-(:func:`initial_level`); on that set eq. (hom_con_Q) and eq. (att_control) are bounded in closed
+(:func:`initial_level`); on that set eq. (20) and eq. (23) are bounded in closed
 form (:func:`set_guarantee`).  Floating point here; :mod:`homatt.certificate` checks the same
 inequalities in interval arithmetic.
 """
@@ -271,7 +271,7 @@ class SetGuarantee:
 
 def reference_coefficients(J: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(|c|, |g|)``, each ``(n, 3)``: with ``v = R_d^T omega_e`` the feed-forward part of eq.
-    (att_control), ``F = -J (omega_d x v) + J domega_d + (omega_d + v) x J (omega_d + v)``, is
+    (23), ``F = -J (omega_d x v) + J domega_d + (omega_d + v) x J (omega_d + v)``, is
     ``c + G v + v x J v`` with ``c = omega_d x J omega_d + J domega_d`` and
     ``G = hat(omega_d) J - J hat(omega_d) - hat(J omega_d)``; ``|g_i|`` is the norm of G's row i."""
     w, dw = samples[:, :3], samples[:, 3:]

@@ -3,11 +3,11 @@
 Conventions (used throughout homatt)
 ------------------------------------
 * ``R`` maps body-frame vectors to the inertial frame; ``omega`` is the body angular velocity,
-  ``dR/dt = R hat(omega)`` (paper eq. (dyn1)).
+  ``dR/dt = R hat(omega)`` (paper eq. (1a)).
 * ``hat(x)`` is the skew matrix of the paper's Notation section, ``hat(x) y = x x y``.
 * ``exp(x) = Exp(x)`` is the matrix exponential of ``hat(x)`` (Rodrigues' formula, paper eq.
-  (exp_log)); ``log(R) = Log(R)`` returns the rotation vector ``theta`` with ``|theta| <= pi``.
-* ``right_jacobian(x)`` is ``J_r`` of the Appendix, eq. (J_r): ``d/dt Exp(x) = Exp(x)
+  (37)); ``log(R) = Log(R)`` returns the rotation vector ``theta`` with ``|theta| <= pi``.
+* ``right_jacobian(x)`` is ``J_r`` of the Appendix, eq. (38): ``d/dt Exp(x) = Exp(x)
   hat(J_r(x) dx/dt)``.  The paper's appendix calls it the "left" Jacobian; its formula and the
   kinematics ``d theta_e/dt = J_r^{-1}(theta_e) omega_e`` are those of the right Jacobian
   (``docs/interpretation.md``, "Conventions").
@@ -224,7 +224,7 @@ def log_into(R, out):
 
 @jit(hot=True)
 def jr_inv_times(s0, s1, s2, w0, w1, w2):
-    """``J_r^{-1}(s) w = w + s x w / 2 + c(|s|) s x (s x w)`` on scalars (eq. (J_r))."""
+    """``J_r^{-1}(s) w = w + s x w / 2 + c(|s|) s x (s x w)`` on scalars (eq. (38))."""
     c = jr_inv_coefficient(angle3(s0, s1, s2))
     a0 = s1 * w2 - s2 * w1
     a1 = s2 * w0 - s0 * w2
@@ -236,7 +236,7 @@ def jr_inv_times(s0, s1, s2, w0, w1, w2):
 
 @jit
 def jacobian_into(x, out, inverse):
-    """``out (3, 3) <- J_r(x)``, or ``J_r^{-1}(x)`` if ``inverse`` (eq. (J_r))."""
+    """``out (3, 3) <- J_r(x)``, or ``J_r^{-1}(x)`` if ``inverse`` (eq. (38))."""
     t = angle3(x[0], x[1], x[2])
     if inverse:
         a = 0.5
@@ -525,7 +525,7 @@ def exp(x) -> np.ndarray:
 def log(R) -> np.ndarray:
     """Log: rotation matrix ``(..., 3, 3)`` -> rotation vector ``theta`` with ``|theta| <= pi``.
 
-    Absolute error ~1e-16 on (0, pi] (the acos/sin formula of eq. (exp_log) loses 1e-8..1e-4 near
+    Absolute error ~1e-16 on (0, pi] (the acos/sin formula of eq. (37) loses 1e-8..1e-4 near
     pi), relative error ~1e-16 for angles down to 1e-300.  Sign rule at pi: see :func:`log_into`.
     Input is validated (shape, NaN/inf, rotation defect; see :func:`validate_rotation`).
     """
@@ -547,12 +547,12 @@ def _jacobian(x, inverse: bool) -> np.ndarray:
 
 
 def right_jacobian(x) -> np.ndarray:
-    """Right Jacobian ``J_r(x) = I - (1-cos t)/t^2 hat(x) + (t - sin t)/t^3 hat(x)^2``, eq. (J_r)."""
+    """Right Jacobian ``J_r(x) = I - (1-cos t)/t^2 hat(x) + (t - sin t)/t^3 hat(x)^2``, eq. (38)."""
     return _jacobian(x, False)
 
 
 def right_jacobian_inv(x) -> np.ndarray:
-    """Inverse right Jacobian ``J_r^{-1}(x) = I + hat(x)/2 + c(t) hat(x)^2``, eq. (J_r).
+    """Inverse right Jacobian ``J_r^{-1}(x) = I + hat(x)/2 + c(t) hat(x)^2``, eq. (38).
 
     ``c(t) = 1/t^2 - (1 + cos t)/(2 t sin t)`` is evaluated as ``(1 - (t/2)cot(t/2))/t^2``, finite
     and accurate on ``[0, pi]`` (``c(pi) = 1/pi^2``) and on to ``2 pi``, where ``J_r`` is singular:

@@ -1,8 +1,8 @@
-"""The torque law (paper eq. (att_control)) and the real-time :class:`AttitudeTracker`.
+"""The torque law (paper eq. (23)) and the real-time :class:`AttitudeTracker`.
 
 One control period: measured (R, omega) and the reference at t -> xi (error map) -> u(xi)
 (controller) -> torque ``M = J [R_d^T u - hat(omega_d) omega + domega_d] + omega x J omega``,
-then per-axis saturation.  With this M, ``d omega_e/dt = u`` exactly for the rigid body (dyn)
+then per-axis saturation.  With this M, ``d omega_e/dt = u`` exactly for the rigid body (eq. (1))
 (proof of Theorem 3).  :func:`tracker_step` is that period, compiled; the simulator calls it at
 every control instant and :class:`AttitudeTracker` once per call, so a flight loop and a
 simulation run the same code.
@@ -29,7 +29,7 @@ __all__ = ["torque_law", "torque_law_into", "tracker_step", "control_torque", "A
 
 @jit(hot=True)
 def torque_law_into(u, Rd, w, wd, dwd, J, limit, M):
-    """Eq. (att_control), then ``|M_i| <= limit_i`` (``limit`` inf: no saturation)."""
+    """Eq. (23), then ``|M_i| <= limit_i`` (``limit`` inf: no saturation)."""
     a0 = Rd[0, 0] * u[0] + Rd[1, 0] * u[1] + Rd[2, 0] * u[2] - (wd[1] * w[2] - wd[2] * w[1]) + dwd[0]
     a1 = Rd[0, 1] * u[0] + Rd[1, 1] * u[1] + Rd[2, 1] * u[2] - (wd[2] * w[0] - wd[0] * w[2]) + dwd[1]
     a2 = Rd[0, 2] * u[0] + Rd[1, 2] * u[1] + Rd[2, 2] * u[2] - (wd[0] * w[1] - wd[1] * w[0]) + dwd[2]
@@ -56,7 +56,7 @@ def saturate(M, limit):
 def control_torque(controller, memory, J, limit, xi, w, Rd, wd, dwd, M, u):
     """The control period from a known error ``xi``: ``u`` (law), ``M`` (torque law +
     saturation); returns the law's Lyapunov value at xi (NaN if none).  A controller whose law
-    gives the torque itself (``controllers.base.TORQUE_LAWS``, e.g. Lee's) skips eq. (att_control)."""
+    gives the torque itself (``controllers.base.TORQUE_LAWS``, e.g. Lee's) skips eq. (23)."""
     if is_torque_law(controller):
         V = torque_law_of(controller, xi, w, Rd, wd, dwd, J, M, u, memory)
         saturate(M, limit)
@@ -128,7 +128,7 @@ def _track_rows(controller, J, limit, R, w, Rd, wd, dwd, M, xi, u, V, memory, Re
 
 
 def torque_law(u, R_d, omega, omega_d, domega_d, inertia, torque_limit=None) -> np.ndarray:
-    """Eq. (att_control): ``M = J [R_d^T u - omega_d x omega + domega_d] + omega x J omega``.
+    """Eq. (23): ``M = J [R_d^T u - omega_d x omega + domega_d] + omega x J omega``.
 
     Batched (broadcast): u, omega, omega_d, domega_d ``(..., 3)``, R_d ``(..., 3, 3)``; inertia
     ``(3, 3)``.  ``omega`` is the (measured) body rate."""

@@ -1,11 +1,11 @@
 """The error map: (R, omega) and the reference (R_d, omega_d) -> xi = [theta_e; omega_e], and jumps.
 
-Paper Section 4.2, eq. (err_def): ``R_e = R R_d^T = Exp(theta_e)`` with ``|theta_e| <= pi`` and
+Paper Section 4.2, eq. (17): ``R_e = R R_d^T = Exp(theta_e)`` with ``|theta_e| <= pi`` and
 ``omega_e = R_d (omega - omega_d)``; then ``dR_e/dt = R_e hat(omega_e)`` and
 ``d theta_e/dt = J_r^{-1}(theta_e) omega_e``.  R maps body to inertial frame, omega and omega_d
 are body-frame angular velocities.
 
-A jump of the impulsive model (eq. (att_err): ``theta_e -> -theta_e`` when ``|theta_e|`` reaches
+A jump of the impulsive model (eq. (19): ``theta_e -> -theta_e`` when ``|theta_e|`` reaches
 pi moving outwards) shows up between two samples of the rotation-matrix plant as a sign flip of
 Log: between nearby samples theta_e moves by O(dt), across a jump by ~2 pi.  :func:`is_jump` is
 the one test for it, used by the engine at every step and by :func:`log_sign_flipped` on sampled

@@ -13,7 +13,7 @@ Everything here rests on three facts of Theorem 3 (``docs/design.md`` derives ea
    along K1's weakest eigenvector), which decreases in ``s``.
 2. **Torque.**  On ``E(r0)``, ``u_hom = r^{1+mu} K z`` with ``z^T P z = 1`` and ``r <= r0``, so
    ``|u| <= r0^{1+mu} sigma``, ``sigma^2 = lambda_max(K P^{-1} K^T)``, and
-   ``|omega_e| <= r0 w``, ``w^2 = lambda_max((P^{-1})_{omega omega})``.  Eq. (att_control),
+   ``|omega_e| <= r0 w``, ``w^2 = lambda_max((P^{-1})_{omega omega})``.  Eq. (23),
    ``M = J [R_d^T u - omega_d x omega + domega_d] + omega x J omega`` with
    ``omega = omega_d + R_d^T omega_e``, then gives per body axis i (R_d arbitrary)
    ``|M_i| <= |J_i| (|u| + W |omega_e| + A) + q_i (W + |omega_e|)^2``, with ``|J_i|`` the norm

@@ -1,12 +1,12 @@
-"""Virtual controls u(xi) = d omega_e/dt for the error system (paper eq. (att_err)).
+"""Virtual controls u(xi) = d omega_e/dt for the error system (paper eq. (19)).
 
 Every controller maps ``xi = [theta_e; omega_e]`` of shape ``(..., 6)`` to ``u`` of shape
 ``(..., 3)``, vectorised over the leading dimensions; ``controller(xi)`` validates its input,
 ``controller.evaluate(xi)`` does not.  Each is one module: a parameter record and its compiled law
 (:mod:`homatt.controllers.base` says how to add one).
 
-* :class:`HomogeneousController` -- ``u_hom`` of Theorem 3, eq. (hom_con_Q);
-* :class:`FixedTimeController` -- ``u_fxt`` of Corollary 2, eq. (fxt);
+* :class:`HomogeneousController` -- ``u_hom`` of Theorem 3, eq. (20);
+* :class:`FixedTimeController` -- ``u_fxt`` of Corollary 2, eq. (30);
 * :class:`ShiFiniteTime` -- ``u_1`` of Shi et al. (Section 5), interpretation items 1-2;
 * :class:`LinearPD` -- ``u_2`` (Section 5), the mu = 0 member of the homogeneous family;
 * :class:`ImplicitHomogeneousController`, :class:`ImplicitFixedTimeController` -- the implicit

@@ -1,7 +1,7 @@
 """What a controller is: a frozen parameter record and one compiled law.
 
 A controller maps ``xi = [theta_e; omega_e]`` to the virtual control ``u = d omega_e/dt`` of the
-error system (paper eq. (att_err)).  In homatt it is a :class:`Controller` subclass that
+error system (paper eq. (19)).  In homatt it is a :class:`Controller` subclass that
 
 1. builds its parameter record once, a ``typing.NamedTuple`` of float64 arrays and numbers
    (:meth:`Controller.record`), and

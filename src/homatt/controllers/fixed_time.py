@@ -1,4 +1,4 @@
-"""u_fxt of Corollary 2, eq. (fxt): u_hom of degree mu1 > 0 outside ``xi^T P xi = 1``, of degree
+"""u_fxt of Corollary 2, eq. (30): u_hom of degree mu1 > 0 outside ``xi^T P xi = 1``, of degree
 mu2 < 0 inside (the paper's ``d`` read as ``d_1`` and ``d_2``: ``docs/interpretation.md`` item 7).
 
 The law is u_hom's with its degree switch on (:mod:`homatt.controllers.homogeneous`)."""

@@ -9,7 +9,7 @@ Its torque needs the reference and the inertia, so it is a torque law (``TORQUE_
 u(xi): from homatt's error ``theta_e`` (``R = Exp(theta_e) R_d``), ``R_d^T R = Exp(phi)`` with
 ``phi = R_d^T theta_e``, so ``e_R = (sin|phi|/|phi|) phi`` and ``R^T R_d v = Exp(-phi) v`` (Rodrigues).
 The law also writes the equivalent virtual control
-``u = R_d [J^{-1}(M - Omega x J Omega) + Omega_d x Omega - dOmega_d]``, for which eq. (att_control)
+``u = R_d [J^{-1}(M - Omega x J Omega) + Omega_d x Omega - dOmega_d]``, for which eq. (23)
 gives this same M.  Conventions as homatt's: R body to inertial, Omega in the body frame.
 """
 
@@ -79,7 +79,7 @@ def _law(p, xi, w, Rd, wd, dwd, J, M, u, memory):
     M[0] += g0
     M[1] += g1
     M[2] += g2
-    # the equivalent virtual control: J^{-1}(M - Omega x J Omega) by cofactors, then eq. (att_control) inverted
+    # the equivalent virtual control: J^{-1}(M - Omega x J Omega) by cofactors, then eq. (23) inverted
     r0, r1, r2 = M[0] - g0, M[1] - g1, M[2] - g2
     det = (J[0, 0] * (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]) - J[0, 1] * (J[1, 0] * J[2, 2] - J[1, 2] * J[2, 0])
            + J[0, 2] * (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]))

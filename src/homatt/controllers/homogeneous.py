@@ -1,4 +1,4 @@
-"""u_hom of Theorem 3, eq. (hom_con_Q): ``u = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi``.
+"""u_hom of Theorem 3, eq. (20): ``u = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi``.
 
 Its record and law also carry the degree switch of Corollary 2 (u_fxt,
 :mod:`homatt.controllers.fixed_time`): one law for the homogeneous family, one compiled engine
@@ -59,7 +59,7 @@ def _law(p, xi, u, memory):
 
 
 class HomogeneousController(Controller):
-    """``u_hom = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi`` (Theorem 3, eq. (hom_con_Q)).
+    """``u_hom = ||xi||_d^{1+mu} K d(-ln ||xi||_d) xi`` (Theorem 3, eq. (20)).
 
     With ``mu = 0`` and the paper's ``P`` it equals the linear PD ``K xi`` exactly.  The
     controller's Lyapunov function (:attr:`norm`) is the design's canonical homogeneous norm.

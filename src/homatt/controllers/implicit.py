@@ -1,7 +1,7 @@
 """Implicit (consistent) digital u_hom and u_fxt: the control held over the next period is the
 continuous law evaluated at the state it produces (``docs/discretization.md``).
 
-Near ``xi = 0`` the error system under the torque law (eq. (att_control)) is a double integrator
+Near ``xi = 0`` the error system under the torque law (eq. (23)) is a double integrator
 per axis, ``d theta_e/dt = omega_e``, ``d omega_e/dt = u``; with ``u`` held for one control period
 ``h`` its exact discretization is ``x+ = Phi x + Gamma u``, ``Phi = [[I, h I], [0, I]]``,
 ``Gamma = [h^2/2 I; h I]``.  The explicit (zero-order-hold) controller applies ``u_hom(x_k)``; the

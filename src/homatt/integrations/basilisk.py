@@ -19,7 +19,7 @@ The mapping onto homatt's convention (derived in ``docs/basilisk.md``): ``[RB] =
 (:func:`homatt.so3.mrp_to_matrix`), ``R_d = C(sigma_RN)^T`` (or ``I``), ``R = R_d [RB]``,
 ``omega = omega_BR_B + omega_RN_B``, ``omega_d = [RB] omega_RN_B``, ``domega_d = [RB]
 domega_RN_B``; then homatt's own compiled period (:func:`homatt.tracker.tracker_step`: error map,
-law, eq. (att_control) torque law), plus ``omega x G_s h_s`` with the wheel momenta
+law, eq. (23) torque law), plus ``omega x G_s h_s`` with the wheel momenta
 ``h_s,i = J_s,i (Omega_i + g_i . omega)``, then per-axis saturation.  ``theta_e = Log(R R_d^T)``
 always has ``|theta_e| <= pi``: Basilisk's MRP shadow-set switch at ``|sigma_BR| = 1`` is the
 paper's jump ``theta_e -> -theta_e`` at ``|theta_e| = pi``.
@@ -122,7 +122,7 @@ def guidance_torque(controller, ws, sigma_BR, omega_BR_B, omega_RN_B, domega_RN_
     V = tracker_step(controller, ws.memory, ws.J, ws.no_limit, ws.R, ws.w, ws.Rd, ws.wd, ws.dwd, ws.M, ws.xi, ws.u,
                      ws.Re)
     # wheel momentum: the body's angular momentum is J omega + G_s h_s, so the gyroscopic term of
-    # eq. (att_control) becomes omega x (J omega + G_s h_s)
+    # eq. (23) becomes omega x (J omega + G_s h_s)
     h0 = h1 = h2 = 0.0
     w0, w1, w2 = ws.w[0], ws.w[1], ws.w[2]
     for i in range(n_wheels):

@@ -2,7 +2,7 @@
 
 The C sources (``homatt/flight/homatt.c``, ``homatt.h``) are a port of
 :class:`homatt.AttitudeTracker`'s step (error map, canonical homogeneous norm, u_hom / u_fxt,
-eq. (att_control), saturation); the package never calls them.  :func:`export_c` writes them with a
+eq. (23), saturation); the package never calls them.  :func:`export_c` writes them with a
 generated ``homatt_params.h`` (the design's numbers, the inertia and the limit), a
 ``homatt_cases.h`` of states and the torques homatt computes for them (``make test`` checks the
 library against those), a Makefile and a README.  :func:`build_shared` compiles the library

@@ -7,7 +7,7 @@ Conventions (as everywhere in homatt): ``R`` maps body to inertial frame, ``omeg
 rate (rad/s), ``R_e = R R_d^T = Exp(theta_e)``, ``omega_e = R_d (omega - omega_d)``,
 ``xi = [theta_e; omega_e]``, SI units.
 
-* :func:`tracking_system` -- the rigid body (paper eq. (dyn)) closed by an
+* :func:`tracking_system` -- the rigid body (paper eq. (1)) closed by an
   :class:`~homatt.tracker.AttitudeTracker`.  State ``x = [q_w, q_x, q_y, q_z, omega]`` (unit
   quaternion, scalar first, of R; body rate), input an external body torque ``tau_ext`` (N m)
   added to the tracker's torque, outputs ``[xi, M]`` (the tracking error and the tracker's
@@ -15,7 +15,7 @@ rate (rad/s), ``R_e = R R_d^T = Exp(theta_e)``, ``omega_e = R_d (omega - omega_d
   continuous-time closed loop; homatt's own ``simulate(..., sampling="stage")`` integrates the
   same loop with RKMK4 (``tests/test_control.py`` compares the two).
 * :func:`linearized_error_system` -- ``d theta_e/dt = J_r^{-1}(theta_e) omega_e``,
-  ``d omega_e/dt = u(xi) + R_d J^{-1} tau_ext`` (the error system under eq. (att_control))
+  ``d omega_e/dt = u(xi) + R_d J^{-1} tau_ext`` (the error system under eq. (23))
   linearized at ``xi = 0``: ``A = [[0, I], [du/dtheta_e, du/domega_e]]``,
   ``B = [[0], [R_d J^{-1}]]``, ``C = I``.  It exists only for a controller differentiable at 0:
   u_2 (LinearPD) and u_hom with ``mu = 0``; for ``mu < 0`` the law is not Lipschitz at the
@@ -134,7 +134,7 @@ def _law_jacobian(controller: Controller) -> np.ndarray:
 
 
 def linearized_error_system(controller: Controller, inertia, R_d=None, *, name: str = "homatt_error_linear"):
-    """The error dynamics under eq. (att_control) linearized at ``xi = 0``, as ``control.StateSpace``.
+    """The error dynamics under eq. (23) linearized at ``xi = 0``, as ``control.StateSpace``.
 
     ``A = [[0, I], [K_theta, K_omega]]`` with ``[K_theta, K_omega] = du/dxi (0)`` (for u_2 and for
     u_hom with ``mu = 0`` this is ``[-K1, -k2 I]``, so the poles are those of
