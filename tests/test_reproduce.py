@@ -1,6 +1,9 @@
-"""`homatt reproduce` end to end on a short run (2 seeds, 6 s): every artefact is written."""
+"""`homatt reproduce` end to end on a short run (the 8 seeds of the default, 6 s instead of 10): every
+artefact is written, and every number of Table 1 -- which depend on the first 4 s alone -- is the
+one docs/results and the README print."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -10,7 +13,7 @@ from homatt.cli import main
 @pytest.fixture(scope="module")
 def outdir(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro")
-    assert main(["reproduce", "--out", str(out), "--seeds", "2", "--t-final", "6", "--quiet"]) == 0
+    assert main(["reproduce", "--out", str(out), "--seeds", "8", "--t-final", "6", "--quiet"]) == 0
     return out
 
 
@@ -34,6 +37,18 @@ def test_summary_content(outdir):
     printed = {"u_hom": 0.1044, "u_1": 0.1298, "u_2": 0.1522, "u_fxt": 0.2817, "lee": 0.0990}
     for n, v in printed.items():
         assert abs(s["energy"]["case1"][n] - v) <= 5e-5, n
+    # Case 2 (means of the 8 seeds), both readings of delta_2, as docs/results/table1.md prints them
+    printed2 = {"case2_acceleration": {"u_hom": 0.1156, "u_1": 0.1487, "u_2": 0.1511, "u_fxt": 0.2876, "lee": 0.1010},
+                "case2_torque": {"u_hom": 0.1448, "u_1": 0.2007, "u_2": 0.1902, "u_fxt": 0.3564, "lee": 0.2069}}
+    spread = {"case2_acceleration": {"u_hom": 0.0007, "u_2": 0.0036}, "case2_torque": {"u_hom": 0.0005, "u_2": 0.0034}}
+    for case, values in printed2.items():
+        for n, v in values.items():
+            assert abs(s["energy"][case][n] - v) <= 5e-5, (case, n)
+        for n, v in spread[case].items():
+            assert abs(s["energy_std"][case][n] - v) <= 5e-5, (case, n)
+    # and the committed summary is exactly what this code computes (the run is deterministic)
+    committed = json.loads((Path(__file__).parents[1] / "docs" / "results" / "summary.json").read_text())
+    assert s["energy"] == committed["energy"]
     assert s["time_below"]["0.001"] == pytest.approx({"u_hom": 1.914, "u_1": 2.247, "u_2": 3.232, "u_fxt": 1.307,
                                                       "lee": 4.229}, abs=1e-9)
     assert s["time_below"]["1e-06"] == pytest.approx({"u_hom": 1.992, "u_1": 2.401, "u_2": None, "u_fxt": 1.389,

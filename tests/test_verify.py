@@ -60,7 +60,8 @@ def test_replay_reproduces_a_sample(full_run):
     k = int(df["converged_time"].idxmax())
     res = replay_sample(out, int(df.loc[k, "sample"]))
     np.testing.assert_allclose(res.xi[0], df.loc[k, [c for c in df.columns if c.startswith("xi0_")]].to_numpy(dtype=float), atol=1e-12)
-    assert abs(res.first_time_below(1e-5) - df.loc[k, "converged_time"]) < 1.5e-3
+    # the replay runs the same engine on the same grid: the same step, not merely a close one
+    assert res.first_time_below(1e-5) == df.loc[k, "converged_time"]
 
 
 @pytest.mark.slow
@@ -225,7 +226,7 @@ def test_verify_checks_a_saved_vehicle_design(tmp_path):
     theta = np.linalg.norm(df[["xi0_theta_x", "xi0_theta_y", "xi0_theta_z"]].to_numpy(), axis=1)
     assert theta.max() <= math.radians(90) * (1 + 1e-12)
     res = replay_sample(tmp_path / "v", 0)
-    assert abs(res.first_time_below(1e-5) - df.sort_values("sample").iloc[0]["converged_time"]) < 1.5e-3
+    assert res.first_time_below(1e-5) == df.sort_values("sample").iloc[0]["converged_time"]
 
 
 @pytest.mark.slow
