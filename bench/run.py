@@ -153,7 +153,7 @@ def bench_single(quick: bool) -> dict:
 
 
 def bench_batch(quick: bool) -> dict:
-    from homatt import HomogeneousController, MeasurementNoise, paper_reference, simulate_batch, so3
+    from homatt import HomogeneousController, MeasurementNoise, SaveAt, paper_reference, simulate_batch, so3
     from homatt.experiments import constants as C
 
     rng = np.random.default_rng(0)
@@ -165,8 +165,8 @@ def bench_batch(quick: bool) -> dict:
     ctrl = HomogeneousController(paper_design())
     res = {"N": N, "t_final": T}
     for label, kw in (("noise_free", {}), ("noisy", {"noise": MeasurementNoise()})):
-        simulate_batch(ctrl, C.INERTIA, reference, R0[:8], w0[:8], 0.01, store="summary", **kw)
-        t = best_time(lambda: simulate_batch(ctrl, C.INERTIA, reference, R0, w0, T, store="summary", **kw), 2)
+        simulate_batch(ctrl, C.INERTIA, reference, R0[:8], w0[:8], 0.01, saveat=SaveAt.summary(), **kw)
+        t = best_time(lambda: simulate_batch(ctrl, C.INERTIA, reference, R0, w0, T, saveat=SaveAt.summary(), **kw), 2)
         res[f"{label}_traj_steps_per_s"] = N * round(T / 1e-3) / t
     return res
 

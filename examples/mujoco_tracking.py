@@ -38,7 +38,7 @@ def compare(t_final: float = 10.0) -> dict:
         mj = body.run(tracker, C.R0, C.OMEGA0, t_final, control_period=1e-3, norm=design.norm)
         t_mj = time.perf_counter() - t0
         t0 = time.perf_counter()
-        hm = simulate(ctrls[name], C.INERTIA, reference, C.R0, C.OMEGA0, t_final, norm=design.norm)
+        hm = simulate(ctrls[name], C.INERTIA, reference, C.R0, C.OMEGA0, t_final, monitor=design.norm)
         t_hm = time.perf_counter() - t0
         until = int(np.flatnonzero(hm.xi_norm < 1e-3)[0]) if np.any(hm.xi_norm < 1e-3) else len(hm.time)
         diff = np.abs(mj.xi_norm - hm.xi_norm)

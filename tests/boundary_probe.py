@@ -312,7 +312,7 @@ def _build():
     R0b = np.stack([np.eye(3)] * 3)
     w0b = np.zeros((3, 3))
     for label, kw, word in [("lengths", dict(R0=R0b, omega0=np.zeros((2, 3))), "same N"), ("seeds length", dict(seeds=[1, 2]), "seeds"),
-                            ("controllers length", dict(controller=[u2, u2]), "controller"), ("noise length", dict(noise=[None]), "noise"),
+                            ("controllers length", dict(controller=[u2, u2]), "controller"), ("sensor length", dict(sensor=[None]), "sensor"),
                             ("inertia count", dict(inertia=np.stack([C.INERTIA] * 2)), "inertia"), ("store", dict(store="all"), "store"),
                             ("stop_tolerance", dict(stop_tolerance=-1.0), "stop_tolerance"), ("saveat", dict(saveat=3), "saveat"),
                             ("on_divergence", dict(on_divergence="ignore"), "on_divergence"), ("threads 0", dict(threads=0), "threads"),
@@ -320,7 +320,7 @@ def _build():
         args = dict(controller=u2, inertia=C.INERTIA, reference=ref, R0=R0b, omega0=w0b, t_final=0.05)
         args.update(kw)
         bad(f"simulate_batch({label})", lambda args=args: homatt.simulate_batch(**args), word)
-    edge("simulate_batch(summary)", lambda: homatt.simulate_batch(u2, C.INERTIA, ref, R0b, w0b, 0.05, store="summary").summary.final_xi)
+    edge("simulate_batch(summary)", lambda: homatt.simulate_batch(u2, C.INERTIA, ref, R0b, w0b, 0.05, saveat=homatt.SaveAt.summary()).summary.final_xi)
     for label, kw, word in [("every -1", dict(every=-1), "every"), ("jumps 1.5", dict(jumps=1.5), "jumps"), ("window nan", dict(window_start=np.nan), "window_start"),
                             ("window -1", dict(window_start=-1.0), "window_start")]:
         bad(f"SaveAt({label})", lambda kw=kw: homatt.SaveAt(**kw), word)
@@ -481,13 +481,13 @@ def _build():
     hom = homatt.HomogeneousController(d3)
     cref = homatt.ConstantAttitude()
     bad("simulate(norm of dimension 3)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 0.01,
-                                                                 norm=homatt.HomogeneousNorm(np.eye(3), np.eye(3))),
+                                                                 monitor=homatt.HomogeneousNorm(np.eye(3), np.eye(3))),
         "6-dimensional")
     bad("simulate(t_final 1e12)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 1e12), "t_final")
     bad("simulate(dt 1e-300)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 1.0, dt=1e-300),
         "dt")
     bad("simulate(record_every 1e30)", lambda: homatt.simulate(hom, C.INERTIA, cref, np.eye(3), np.zeros(3), 0.01,
-                                                               record_every=10**30), "record_every")
+                                                               saveat=homatt.SaveAt(every=10**30)), "every")
     bad("design_attitude(K1 10**400)", lambda: homatt.design_attitude(-1 / 3, 10**400, 6), "K1")
     bad("design_attitude(K1 1e308)", lambda: homatt.design_attitude(-1 / 3, 1e308, 6), "K1")
     bad("design_attitude(K1 1e-308)", lambda: homatt.design_attitude(-1 / 3, 1e-308, 6), "K1")

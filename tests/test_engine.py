@@ -12,7 +12,7 @@ import numba
 import numpy as np
 import pytest
 
-from homatt import (ConstantAttitude, FixedTimeController, HomogeneousController, LinearPD, MeasurementNoise,
+from homatt import (ConstantAttitude, SaveAt, FixedTimeController, HomogeneousController, LinearPD, MeasurementNoise,
                     RandomTorque, RatePerturbation, ShiFiniteTime, SimulationDivergedError, TorqueDisturbance,
                     design_attitude, design_fixed_time, simulate, simulate_batch, so3)
 from homatt.experiments import constants as C
@@ -45,12 +45,12 @@ def test_batch_is_n_single_runs_bit_for_bit(design, reference):
              (RatePerturbation(mode="torque"), RandomTorque(0.01)), None]
     seeds = [0, 5, 9, 1, 2, 3]
     R0, w0 = _batch_inputs()
-    kw = dict(noise=noises, perturbation=perts, seeds=seeds, norm=design.norm)
+    kw = dict(sensor=noises, disturbances=perts, seeds=seeds, monitor=design.norm)
     b1 = simulate_batch(ctrls, C.INERTIA, reference, R0, w0, 0.6, threads=1, **kw)
     b2 = simulate_batch(ctrls, C.INERTIA, reference, R0, w0, 0.6, threads=2, **kw)
     for i in range(len(ctrls)):
-        s = simulate(ctrls[i], C.INERTIA, reference, R0[i], w0[i], 0.6, noise=noises[i], perturbation=perts[i],
-                     seed=seeds[i], norm=design.norm)
+        s = simulate(ctrls[i], C.INERTIA, reference, R0[i], w0[i], 0.6, sensor=noises[i], disturbances=perts[i],
+                     seed=seeds[i], monitor=design.norm)
         for b in (b1, b2):
             for name in ("R", "omega", "theta_e", "omega_e", "torque", "homogeneous_norm", "energy_sq"):
                 np.testing.assert_array_equal(getattr(b[i], name), getattr(s, name), err_msg=f"{i} {name}")
@@ -61,17 +61,17 @@ def test_progress_segments_and_summary_do_not_change_a_bit(design, reference):
     """A single run cut into segments (the progress display) and the summary-only run of the same
     loop give exactly the full run's final state, energy and norm checks."""
     u = HomogeneousController(design)
-    kw = dict(noise=MeasurementNoise(), perturbation=RatePerturbation(mode="torque"), seed=4)
+    kw = dict(sensor=MeasurementNoise(), disturbances=RatePerturbation(mode="torque"), seed=4)
     seen = []
     full = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 2.0, **kw)
     cut = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 2.0, progress=lambda d, t: seen.append(d), **kw)
     assert len(seen) >= 10 and seen[-1] == 2000
     np.testing.assert_array_equal(cut.xi, full.xi)
-    summ = simulate_batch(u, C.INERTIA, reference, C.R0[None], C.OMEGA0[None], 2.0, store="summary",
-                          noise=kw["noise"], perturbation=kw["perturbation"], seeds=[4]).summary
+    summ = simulate_batch(u, C.INERTIA, reference, C.R0[None], C.OMEGA0[None], 2.0, saveat=SaveAt.summary(),
+                          sensor=kw["sensor"], disturbances=kw["disturbances"], seeds=[4]).summary
     np.testing.assert_array_equal(summ.final_xi[0], full.xi[-1])
     assert summ.energy_sq[0] == full.energy_sq[-1]
-    dec = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 2.0, record_every=7, **kw)
+    dec = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 2.0, saveat=SaveAt(every=7), **kw)
     np.testing.assert_array_equal(dec.xi[:-1], full.xi[::7][: len(dec.xi) - 1])
     np.testing.assert_array_equal(dec.xi[-1], full.xi[-1])
 
@@ -95,7 +95,7 @@ def test_measured_state_is_what_the_noise_model_says(design):
     R0 = so3.exp(np.array([0.3, -0.1, 0.2]))
     w0 = np.array([0.1, 0.2, -0.3])
     noise = MeasurementNoise(0.03, 0.04)
-    simulate(probe, C.INERTIA, ref, R0, w0, 0.001, noise=noise, seed=7, norm=None)
+    simulate(probe, C.INERTIA, ref, R0, w0, 0.001, sensor=noise, seed=7, monitor=None)
     n = noise.draw(7, 1)[0]
     expected = np.concatenate([so3.log(so3.exp(n[:3]) @ R0), w0 + n[3:]])
     np.testing.assert_allclose(seen[0], expected, atol=1e-15)
@@ -107,7 +107,7 @@ def test_divergence_status_time_and_trajectory(reference):
     with pytest.raises(SimulationDivergedError, match="t = 0 s in trajectory 1: the body turns 1e"):
         simulate_batch(u, C.INERTIA, reference, np.stack([np.eye(3)] * 2), np.array([[0, 1.0, 0], [1e6, 0, 0]]), 0.1)
     b = simulate_batch(u, C.INERTIA, reference, np.stack([np.eye(3)] * 2), np.array([[0, 1.0, 0], [1e6, 0, 0]]),
-                       0.1, on_divergence="flag", store="summary")
+                       0.1, on_divergence="flag", saveat=SaveAt.summary())
     assert b.summary.status.tolist() == [0, 2] and b.summary.status_time[1] == 0.0
     assert b.summary.final_time[0] == pytest.approx(0.1)
 
@@ -122,9 +122,9 @@ def test_jitted_and_python_torque_disturbances_agree(design, reference):
 
     jf = numba.njit(f)
     u = HomogeneousController(design)
-    a = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, disturbance=TorqueDisturbance(f))
-    b = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, disturbance=TorqueDisturbance(jf))
-    c = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, perturbation=RatePerturbation(gain, "torque"))
+    a = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, disturbances=TorqueDisturbance(f))
+    b = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, disturbances=TorqueDisturbance(jf))
+    c = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, disturbances=RatePerturbation(gain, "torque"))
     np.testing.assert_array_equal(a.omega, b.omega)
     np.testing.assert_allclose(a.omega, c.omega, atol=1e-13)
 
@@ -132,7 +132,7 @@ def test_jitted_and_python_torque_disturbances_agree(design, reference):
 def test_bad_disturbance_output_is_reported(design, reference):
     bad = TorqueDisturbance(lambda t, R, w: np.array([np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match="TorqueDisturbance"):
-        simulate(HomogeneousController(design), C.INERTIA, reference, C.R0, C.OMEGA0, 0.01, disturbance=bad)
+        simulate(HomogeneousController(design), C.INERTIA, reference, C.R0, C.OMEGA0, 0.01, disturbances=bad)
 
 
 def test_disable_jit_runs_the_same_code(tmp_path):

@@ -150,7 +150,7 @@ def test_closed_loop_driven_by_the_c_law(libs):
     for kind in ("double", "float"):
         lib = CParams(libs[kind], DESIGN, C.INERTIA, single=kind == "float")
         ctrl = homatt.PythonController(lambda xi, lib=lib: lib.control(xi)[1], name=f"c-{kind}")
-        out[kind] = homatt.simulate(ctrl, C.INERTIA, ref, C.R0, C.OMEGA0, 6.0, norm=None)
+        out[kind] = homatt.simulate(ctrl, C.INERTIA, ref, C.R0, C.OMEGA0, 6.0, monitor=None)
     d = out["double"]
     assert abs(d.control_energy(4.0) - own.control_energy(4.0)) <= 1e-10 * own.control_energy(4.0)
     assert d.first_time_below(1e-3) == own.first_time_below(1e-3)

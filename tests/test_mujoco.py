@@ -39,7 +39,7 @@ def test_case1_mujoco_agrees_with_homatt(setup, name):
     ctrls, design, ref = setup
     tr = AttitudeTracker(ctrls[name], C.INERTIA, ref)
     mj = MujocoRigidBody(C.INERTIA).run(tr, C.R0, C.OMEGA0, 4.0, norm=design.norm)
-    hm = simulate(ctrls[name], C.INERTIA, ref, C.R0, C.OMEGA0, 4.0, norm=design.norm)
+    hm = simulate(ctrls[name], C.INERTIA, ref, C.R0, C.OMEGA0, 4.0, monitor=design.norm)
     until = np.flatnonzero(hm.xi_norm < 1e-3)[0]
     tolerance = {"u_hom": 1e-12, "u_1": 5e-10, "u_2": 1e-12}[name]
     assert np.abs(mj.xi_norm - hm.xi_norm)[:until].max() < tolerance

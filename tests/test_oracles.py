@@ -67,8 +67,8 @@ def test_delta2_as_acceleration_adds_G_omega_to_domega_e():
     G = 0.3 * np.array([[2.0, 0.5, 0.0], [0.1, 2.0, 0.3], [0.0, -0.2, 1.0]])
     zero = homatt.PythonController(lambda xi: np.zeros(3), name="zero")
     res = homatt.simulate(zero, C.INERTIA, homatt.ConstantAttitude(Rd), np.eye(3), np.array([0.3, -0.2, 0.5]), 0.2,
-                          dt=1e-4, sampling="stage", perturbation=homatt.RatePerturbation(G, mode="acceleration"),
-                          norm=None)
+                          dt=1e-4, sampling="stage", disturbances=homatt.RatePerturbation(G, mode="acceleration"),
+                          monitor=None)
     dt = res.time[1] - res.time[0]
     d_omega_e = (res.omega_e[2:] - res.omega_e[:-2]) / (2 * dt)
     omega = res.omega_e[1:-1] @ Rd  # omega = R_d^T omega_e, row-wise

@@ -47,7 +47,7 @@ class TorqueFree(Controller):
 
 
 def free_body_run(h, T, J=C.INERTIA, w0=(1.0, -3.0, 2.0)):
-    r = simulate(TorqueFree(J), J, ConstantAttitude(), np.eye(3), np.array(w0, float), T, dt=h, norm=None)
+    r = simulate(TorqueFree(J), J, ConstantAttitude(), np.eye(3), np.array(w0, float), T, dt=h, monitor=None)
     assert np.abs(r.torque).max() < 1e-15  # the engine saw (to rounding) no torque
     return r.R[-1], r.omega[-1]
 
@@ -69,8 +69,8 @@ def test_random_torque_changes_the_momentum_by_its_impulse():
     from homatt import RandomTorque
 
     J, a, h = C.INERTIA, 0.02, 1e-3
-    r = simulate(TorqueFree(J), J, ConstantAttitude(), np.eye(3), np.array([1.0, -3.0, 2.0]), 0.2, dt=h, norm=None,
-                 perturbation=RandomTorque(a), seed=3)
+    r = simulate(TorqueFree(J), J, ConstantAttitude(), np.eye(3), np.array([1.0, -3.0, 2.0]), 0.2, dt=h, monitor=None,
+                 disturbances=RandomTorque(a), seed=3)
     H = np.einsum("kab,bc,kc->ka", r.R, J, r.omega)
     dH = np.diff(H, axis=0)
     ratio = np.linalg.norm(dH, axis=1) / (a * h)

@@ -119,7 +119,7 @@ def test_lyapunov_function_never_increases_along_a_run(design, theta0, omega0):
     error floor the hold leaves (~1e-7; below it the sampled loop chatters): the run stops at
     |xi| < 1e-5, as ``homatt verify`` does."""
     res = homatt.simulate_batch(homatt.HomogeneousController(design), C.INERTIA, homatt.ConstantAttitude(),
-                                so3.exp(theta0)[None], omega0[None], 10.0, store="summary", stop_tolerance=1e-5)
+                                so3.exp(theta0)[None], omega0[None], 10.0, saveat=homatt.SaveAt.summary(), stop_tolerance=1e-5)
     assert np.isfinite(res.summary.converged_time[0])
     assert res.summary.max_norm_increase[0] <= 1e-9
     assert res.summary.max_jump_ratio[0] <= 1.0

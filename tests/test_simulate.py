@@ -8,7 +8,7 @@ from homatt.controllers import FixedTimeController, HomogeneousController, Linea
 from homatt.disturbances import MeasurementNoise, RatePerturbation, TorqueDisturbance
 from homatt.experiments import constants as C
 from homatt.results import SimulationResult
-from homatt.simulate import SimulationDivergedError, simulate, simulate_batch
+from homatt.simulate import SaveAt, SimulationDivergedError, simulate, simulate_batch
 from homatt.trajectories import ConstantAttitude
 from homatt.experiments.constants import paper_reference
 
@@ -97,7 +97,7 @@ def test_u_fxt_reaches_zero_before_corollary2_bound(omega_scale):
 
 
 def test_seeded_noise_is_bit_identical_and_seed_dependent(design, reference):
-    kw = dict(noise=MeasurementNoise(), perturbation=RatePerturbation(mode="torque"))
+    kw = dict(sensor=MeasurementNoise(), disturbances=RatePerturbation(mode="torque"))
     a = simulate(HomogeneousController(design), C.INERTIA, reference, C.R0, C.OMEGA0, 0.5, seed=3, **kw)
     b = simulate(HomogeneousController(design), C.INERTIA, reference, C.R0, C.OMEGA0, 0.5, seed=3, **kw)
     c = simulate(HomogeneousController(design), C.INERTIA, reference, C.R0, C.OMEGA0, 0.5, seed=4, **kw)
@@ -113,11 +113,11 @@ def test_batch_equals_single_runs(design, reference):
     seeds = [0, 5, 9]
     R0 = np.stack([np.eye(3), so3.exp(np.array([0.5, 0, 0])), so3.exp(np.array([0, -1.0, 2.0]))])
     w0 = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 3]])
-    b = simulate_batch(ctrls, C.INERTIA, reference, R0, w0, 0.4, noise=noises, perturbation=perts, seeds=seeds,
-                       norm=design.norm)
+    b = simulate_batch(ctrls, C.INERTIA, reference, R0, w0, 0.4, sensor=noises, disturbances=perts, seeds=seeds,
+                       monitor=design.norm)
     for i in range(3):
-        s = simulate(ctrls[i], C.INERTIA, reference, R0[i], w0[i], 0.4, noise=noises[i],
-                     perturbation=perts[i], seed=seeds[i], norm=design.norm)
+        s = simulate(ctrls[i], C.INERTIA, reference, R0[i], w0[i], 0.4, sensor=noises[i],
+                     disturbances=perts[i], seed=seeds[i], monitor=design.norm)
         np.testing.assert_allclose(b[i].omega, s.omega, rtol=0, atol=1e-13)
         np.testing.assert_allclose(b[i].torque, s.torque, rtol=0, atol=1e-12)
         np.testing.assert_allclose(b[i].homogeneous_norm, s.homogeneous_norm, rtol=1e-13)
@@ -128,13 +128,13 @@ def test_perturbation_readings_differ_and_enter_as_stated(design, reference):
     kw = dict(seed=1)
     u = LinearPD(12, 6)
     base = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, **kw)
-    acc = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, perturbation=RatePerturbation(mode="acceleration"), **kw)
-    tq = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, perturbation=RatePerturbation(mode="torque"), **kw)
+    acc = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, disturbances=RatePerturbation(mode="acceleration"), **kw)
+    tq = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3, disturbances=RatePerturbation(mode="torque"), **kw)
     assert not np.allclose(acc.omega, base.omega) and not np.allclose(tq.omega, acc.omega)
     # a user torque equal to the torque reading gives the same run
     gain = 0.01 * np.diag([2.0, 2.0, 1.0])
     user = simulate(u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3,
-                    disturbance=TorqueDisturbance(lambda t, R, w: w @ gain.T), **kw)
+                    disturbances=TorqueDisturbance(lambda t, R, w: w @ gain.T), **kw)
     np.testing.assert_allclose(user.omega, tq.omega, atol=1e-13)
 
 
@@ -183,8 +183,8 @@ def test_divergence_is_reported_not_nan(reference):
         ({"t_final": 0.0}, ValueError, "t_final"),
         ({"control_period": 1.5e-3}, ValueError, "multiple"),
         ({"sampling": "continuous"}, ValueError, "sampling"),
-        ({"perturbation": "torque"}, TypeError, "perturbation"),
-        ({"record_every": 0}, ValueError, "record_every"),
+        ({"disturbances": "torque"}, TypeError, "disturbances"),
+        ({"saveat": "every 10"}, TypeError, "saveat"),
     ],
 )
 def test_bad_input_rejected(design, reference, kwargs, exc, match):
@@ -192,6 +192,33 @@ def test_bad_input_rejected(design, reference, kwargs, exc, match):
     args.update(kwargs)
     with pytest.raises(exc, match=match):
         simulate(**args)
+
+
+def test_former_keyword_names_still_work_with_a_warning(design, reference):
+    """noise/perturbation/disturbance/norm/record_every/store: FutureWarning, same result as the
+    one name each part has now; a part given under both names, or an unknown keyword, is refused."""
+    u = HomogeneousController(design)
+    args = (u, C.INERTIA, reference, C.R0, C.OMEGA0, 0.3)
+    now = simulate(*args, sensor=MeasurementNoise(), disturbances=(RatePerturbation(mode="torque"), torque),
+                   monitor=design.norm, saveat=SaveAt(every=3), seed=2)
+    with pytest.warns(FutureWarning) as record:
+        old = simulate(*args, noise=MeasurementNoise(), perturbation=RatePerturbation(mode="torque"),
+                       disturbance=torque, norm=design.norm, record_every=3, seed=2)
+    said = sorted(str(w.message).split("(")[1].split("=")[0] for w in record)
+    assert said == ["disturbance", "noise", "norm", "perturbation", "record_every"], said
+    assert "simulate(noise=...) is deprecated: use sensor=" in " ".join(str(w.message) for w in record)
+    np.testing.assert_array_equal(old.xi, now.xi)
+    np.testing.assert_array_equal(old.homogeneous_norm, now.homogeneous_norm)
+    with pytest.warns(FutureWarning, match="store"):
+        s = simulate_batch(u, C.INERTIA, reference, C.R0[None], C.OMEGA0[None], 0.3, store="summary")
+    assert s.summary.final_xi.shape == (1, 6)
+    with pytest.raises(TypeError, match="sensor once"), pytest.warns(FutureWarning):
+        simulate(*args, sensor=MeasurementNoise(), noise=MeasurementNoise())
+    with pytest.raises(TypeError, match="unexpected keyword argument 'nosie'"):
+        simulate(*args, nosie=MeasurementNoise())
+
+
+torque = TorqueDisturbance(lambda t, R, w: np.array([0.0, 0.001, 0.0]))
 
 
 def test_negative_noise_amplitude_rejected():
@@ -212,13 +239,13 @@ def test_per_trajectory_inertia_with_early_stop_matches_single_runs(design, refe
     R0 = np.stack([np.eye(3), so3.exp(np.array([0.2, 0, 0])), so3.exp(np.array([0, 0.1, 0.3]))])
     w0 = np.array([[0.0, -1, 0], [0.1, 0, 0], [0, 0, 0.2]])
     u = HomogeneousController(design)
-    b = simulate_batch(u, J, reference, R0, w0, 3.0, stop_tolerance=1e-2, norm=design.norm)
+    b = simulate_batch(u, J, reference, R0, w0, 3.0, stop_tolerance=1e-2, monitor=design.norm)
     assert len(set(np.round(b.summary.converged_time, 6))) > 1  # they stop at different times
     for i in range(3):
-        s = simulate_batch(u, J[i], reference, R0[i:i + 1], w0[i:i + 1], 3.0, stop_tolerance=1e-2, norm=design.norm)
+        s = simulate_batch(u, J[i], reference, R0[i:i + 1], w0[i:i + 1], 3.0, stop_tolerance=1e-2, monitor=design.norm)
         assert b.summary.converged_time[i] == s.summary.converged_time[0]
         np.testing.assert_allclose(b.summary.final_xi[i], s.summary.final_xi[0], atol=1e-12)
     # the summary-only engine (compiled when numba is there) gives the same summaries
-    c = simulate_batch(u, J, reference, R0, w0, 3.0, stop_tolerance=1e-2, norm=design.norm, store="summary")
+    c = simulate_batch(u, J, reference, R0, w0, 3.0, stop_tolerance=1e-2, monitor=design.norm, saveat=SaveAt.summary())
     np.testing.assert_array_equal(c.summary.converged_time, b.summary.converged_time)
     np.testing.assert_allclose(c.summary.final_xi, b.summary.final_xi, atol=1e-12)

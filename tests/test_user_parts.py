@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import homatt
-from homatt.experiments import constants as C
 from homatt.scenario import ScenarioError, load_scenario, run_scenario
 
 MODULE = textwrap.dedent('''
@@ -64,7 +63,7 @@ def test_scenario_runs_a_users_controller_and_torque(user_module, tmp_path):
     ref = homatt.ConstantAttitude(np.eye(3))
     direct = homatt.simulate(homatt.LinearPD(8.0, 4.0), np.diag([0.01, 0.0082, 0.0148]), ref,
                              homatt.so3.exp([0.3, -0.2, 0.1]), np.zeros(3), 0.5,
-                             disturbance=homatt.TorqueDisturbance(lambda t, R, w: np.array([0.001, 0.0, 0.0])))
+                             disturbances=homatt.TorqueDisturbance(lambda t, R, w: np.array([0.001, 0.0, 0.0])))
     saved = homatt.SimulationResult.load(tmp_path / "out" / "seed0.npz")
     np.testing.assert_array_equal(saved.omega, direct.omega)
     assert summary["runs"][0]["bound_applies"] is False  # u_2 promises no settling time

@@ -181,7 +181,7 @@ def test_no_design_beats_the_time_optimal_bound(satellite):
     ctrl = satellite.controller()
     for axis in np.eye(3):
         run = homatt.simulate(ctrl, np.diag(SAT_J), homatt.ConstantAttitude(np.eye(3)), exp(sp.max_angle * axis),
-                              np.zeros(3), 20.0, control_period=sp.control_period, record_every=10)
+                              np.zeros(3), 20.0, control_period=sp.control_period, saveat=homatt.SaveAt(every=10))
         settled = run.settling_time(1e-6)
         assert T <= settled <= satellite.guarantee.settling_time_bound, (axis, settled)
     start = time.perf_counter()

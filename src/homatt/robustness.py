@@ -187,8 +187,8 @@ def robustness_chunk(settings: dict, chunk: int) -> dict:
     batch = simulate_batch(
         [controllers[r[0]] for r in part], C.INERTIA, paper_reference(horizon=t_final + 1.0),
         np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)), t_final, dt=settings["dt"],
-        control_period=settings["control_period"], noise=list(noises), perturbation=list(perts),
-        seeds=[r[3] for r in part], norm=None, on_divergence="flag", threads=1,
+        control_period=settings["control_period"], sensor=list(noises), disturbances=list(perts),
+        seeds=[r[3] for r in part], monitor=None, on_divergence="flag", threads=1,
         saveat=SaveAt.summary(window_start=settings["window_start"], histogram=True),
     )
     s = batch.summary

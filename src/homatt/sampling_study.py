@@ -108,8 +108,8 @@ def sampling_chunk(settings: dict, chunk: int) -> dict:
     every = max(1, int(round(1e-3 / dt)))
     batch = simulate_batch(
         [controllers[r[0]] for r in rows], C.INERTIA, reference, np.broadcast_to(R0, (N, 3, 3)),
-        np.broadcast_to(w0, (N, 3)), t_final, dt=dt, control_period=h, noise=noise, perturbation=pert,
-        seeds=[r[1] for r in rows], norm=None, on_divergence="flag", threads=1,
+        np.broadcast_to(w0, (N, 3)), t_final, dt=dt, control_period=h, sensor=noise, disturbances=pert,
+        seeds=[r[1] for r in rows], monitor=None, on_divergence="flag", threads=1,
         saveat=SaveAt(every=every, jumps=4, window_start=window),
     )
     s = batch.summary

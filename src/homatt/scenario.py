@@ -478,9 +478,9 @@ def _run_loaded(scn, source, out, progress):
     for seed in scn["seeds"]:
         res = simulate(scn["controller"], scn["inertia"], scn["reference"], scn["R0"], scn["omega0"],
                        scn["t_final"], dt=opts["dt"], control_period=opts["control_period"],
-                       sampling=opts["sampling"], torque_limit=opts["torque_limit"], noise=opts["noise"],
-                       perturbation=opts["perturbation"], disturbance=opts["disturbance"], seed=seed,
-                       progress=progress)
+                       sampling=opts["sampling"], torque_limit=opts["torque_limit"], sensor=opts["noise"],
+                       disturbances=(opts["perturbation"] or ()) + ((opts["disturbance"],) if opts["disturbance"] else ()) or None,
+                       seed=seed, progress=progress)
         stem = f"seed{seed}"
         res.save(out / f"{stem}.npz")
         _write_table(res, out / stem)

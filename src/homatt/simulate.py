@@ -77,8 +77,8 @@ class SaveAt:
     def __post_init__(self):
         for name in ("every", "jumps"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
-                raise ValueError(f"SaveAt.{name} must be an integer >= 0, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or not 0 <= v <= 2**62:
+                raise ValueError(f"SaveAt.{name} must be an integer in [0, 2^62], got {v!r}")
         ws = self.window_start
         if isinstance(ws, bool) or not isinstance(ws, numbers.Real) or math.isnan(ws) or ws < 0:
             raise ValueError(f"SaveAt.window_start must be a time >= 0 (s) or inf, got {ws!r}")
@@ -409,33 +409,30 @@ def _assemble(state: State, problem: Problem, trackers, sensors, dist, seeds, se
 
 
 def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *, dt: float = 1e-3,
-                   control_period: float | None = None, sampling: str = "zoh", torque_limit=None, noise=None,
-                   perturbation=None, disturbance: TorqueDisturbance | None = None, seeds=None,
-                   controller_inertia=None, norm="controller", record_every: int = 1, store: str = "full",
-                   stop_tolerance: float | None = None, integrator: ExplicitRKMK = RKMK4, saveat: SaveAt | None = None,
-                   on_divergence: str = "raise", threads: int | None = None, progress=None) -> BatchResult:
+                   control_period: float | None = None, sampling: str = "zoh", torque_limit=None, sensor=None,
+                   disturbances=None, seeds=None, controller_inertia=None, monitor="controller",
+                   saveat: SaveAt | None = None, stop_tolerance: float | None = None,
+                   integrator: ExplicitRKMK = RKMK4, on_divergence: str = "raise", threads: int | None = None,
+                   progress=None, **renamed) -> BatchResult:
     """Simulate N closed loops at once: ``R0 (N, 3, 3)``, ``omega0 (N, 3)``.
 
     ``controller``: one :class:`~homatt.controllers.Controller` or one per trajectory;
     ``inertia``: the plant's ``(3, 3)`` or ``(N, 3, 3)``; ``controller_inertia``: the torque
-    law's (default: the plant's); ``noise`` (:class:`~homatt.sensors.MeasurementNoise`) and
-    ``perturbation`` (a disturbance of :mod:`homatt.disturbances`, or a tuple of them) one for
-    all or one per trajectory; ``disturbance``: a :class:`~homatt.disturbances.TorqueDisturbance`
-    for all; ``norm``: the monitored Lyapunov function (see :func:`solve`'s ``monitor``);
-    ``store="summary"`` keeps only summaries (``record_every`` k keeps every k-th sample);
-    ``saveat`` overrides both.  The rest as in :func:`solve`.
+    law's (default: the plant's); ``sensor`` (:class:`~homatt.sensors.MeasurementNoise`) one for
+    all or one per trajectory; ``disturbances``: what acts on the body -- any of
+    :mod:`homatt.disturbances` (delta_2 in either reading, constant and random torques, a
+    :class:`~homatt.disturbances.TorqueDisturbance`) or a tuple of them, one for all or one per
+    trajectory; ``monitor``: the Lyapunov function recorded along the run (see :func:`solve`);
+    ``saveat``: what to keep (:class:`SaveAt`: every k-th sample, or summaries only).  The rest
+    as in :func:`solve`.  The former names ``noise``, ``perturbation``, ``disturbance``, ``norm``,
+    ``record_every`` and ``store`` still work for this release, with a ``FutureWarning``.
     """
+    sensor, disturbances, monitor, saveat = _former_names("simulate_batch", renamed, sensor, disturbances, monitor,
+                                                          saveat)
     if not hasattr(reference, "evaluate"):
         raise TypeError("reference must have evaluate(t) -> (R_d, omega_d, domega_d)")
-    if store not in ("full", "summary"):
-        raise ValueError(f"store must be 'full' or 'summary', got {store!r}")
-    if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral) or \
-            not 1 <= record_every <= 2**62:
-        raise ValueError(f"record_every must be an integer in [1, 2^62], got {record_every!r}")
     if saveat is None:
-        saveat = SaveAt.summary() if store == "summary" else SaveAt(every=int(record_every))
-    if disturbance is not None and not isinstance(disturbance, TorqueDisturbance):
-        raise TypeError(f"disturbance must be a TorqueDisturbance, got {type(disturbance).__name__}")
+        saveat = SaveAt()
     R0 = validate_rotation(R0, "R0")
     n = R0.shape[0] if R0.ndim == 3 else 1
     plant = RigidBody(inertia)
@@ -454,23 +451,70 @@ def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *
         if key not in cache:
             cache[key] = AttitudeTracker(c, Ji, reference, torque_limit)
         trackers.append(cache[key])
-    noise = _per_trajectory(noise, n, (MeasurementNoise,), "noise")
-    perturbations = _per_trajectory(perturbation, n, (RatePerturbation, ConstantTorque, RandomTorque), "perturbation",
-                                    combine=True)
-    if disturbance is not None:
-        perturbations = [tuple(p if isinstance(p, (list, tuple)) else ([] if p is None else [p])) + (disturbance,)
-                         for p in perturbations]
     return solve(plant, trackers, R0, omega0, t_final, integrator=integrator, dt=dt, control_period=control_period,
-                 sampling=sampling, sensor=noise, disturbances=perturbations, saveat=saveat,
-                 stop_tolerance=stop_tolerance, monitor=norm, seeds=seeds, on_divergence=on_divergence,
+                 sampling=sampling, sensor=sensor, disturbances=disturbances, saveat=saveat,
+                 stop_tolerance=stop_tolerance, monitor=monitor, seeds=seeds, on_divergence=on_divergence,
                  threads=threads, progress=progress)
 
 
+#: the front ends' former keyword names -> the one name each part has now (``solve``'s)
+FORMER_NAMES = {"noise": "sensor", "perturbation": "disturbances", "disturbance": "disturbances",
+                "norm": "monitor", "record_every": "saveat", "store": "saveat"}
+
+
+def _former_names(function: str, renamed: dict, sensor, disturbances, monitor, saveat):
+    """Map the deprecated keywords of :func:`simulate` / :func:`simulate_batch` onto the current
+    ones (``FutureWarning``); an unknown keyword or a part given under both names is a TypeError."""
+    if not renamed:
+        return sensor, disturbances, monitor, saveat
+    import warnings
+
+    unknown = sorted(set(renamed) - set(FORMER_NAMES))
+    if unknown:
+        raise TypeError(f"{function}() got an unexpected keyword argument {unknown[0]!r}")
+    for old in renamed:
+        warnings.warn(f"{function}({old}=...) is deprecated: use {FORMER_NAMES[old]}= (one name per part of the "
+                      "loop); the old name goes in homatt 0.4", FutureWarning, stacklevel=3)
+    if "noise" in renamed:
+        if sensor is not None:
+            raise TypeError(f"{function}(): give the sensor once (sensor= or the deprecated noise=)")
+        sensor = renamed["noise"]
+    if "perturbation" in renamed or "disturbance" in renamed:
+        if disturbances is not None:
+            raise TypeError(f"{function}(): give the disturbances once (disturbances=, or the deprecated "
+                            "perturbation= / disturbance=)")
+        user = renamed.get("disturbance")
+        if user is not None and not isinstance(user, TorqueDisturbance):
+            raise TypeError(f"disturbance must be a TorqueDisturbance, got {type(user).__name__}")
+        disturbances = renamed.get("perturbation")
+        if user is not None:  # the user torque acts on every trajectory, beside its perturbations
+            if isinstance(disturbances, list):
+                disturbances = [tuple(p if isinstance(p, (list, tuple)) else ([] if p is None else [p])) + (user,)
+                                for p in disturbances]
+            else:
+                p = disturbances
+                disturbances = tuple(p if isinstance(p, (list, tuple)) else ([] if p is None else [p])) + (user,)
+    if "norm" in renamed:
+        if monitor != "controller":
+            raise TypeError(f"{function}(): give the monitor once (monitor= or the deprecated norm=)")
+        monitor = renamed["norm"]
+    if "record_every" in renamed or "store" in renamed:
+        if saveat is not None:
+            raise TypeError(f"{function}(): give saveat once (saveat=, or the deprecated record_every= / store=)")
+        store, every = renamed.get("store", "full"), renamed.get("record_every", 1)
+        if store not in ("full", "summary"):
+            raise ValueError(f"store must be 'full' or 'summary', got {store!r}")
+        if isinstance(every, bool) or not isinstance(every, numbers.Integral) or not 1 <= every <= 2**62:
+            raise ValueError(f"record_every must be an integer in [1, 2^62], got {every!r}")
+        saveat = SaveAt.summary() if store == "summary" else SaveAt(every=int(every))
+    return sensor, disturbances, monitor, saveat
+
+
 def simulate(controller, inertia, reference, R0, omega0, t_final: float, *, dt: float = 1e-3,
-             control_period: float | None = None, sampling: str = "zoh", torque_limit=None, noise=None,
-             perturbation=None, disturbance: TorqueDisturbance | None = None, seed: int | None = 0,
-             controller_inertia=None, norm="controller", record_every: int = 1,
-             integrator: ExplicitRKMK = RKMK4, progress=None) -> SimulationResult:
+             control_period: float | None = None, sampling: str = "zoh", torque_limit=None, sensor=None,
+             disturbances=None, seed: int | None = 0, controller_inertia=None, monitor="controller",
+             saveat: SaveAt | None = None, integrator: ExplicitRKMK = RKMK4, progress=None,
+             **renamed) -> SimulationResult:
     """Simulate one closed loop on ``[0, t_final]`` and return its :class:`SimulationResult`.
 
     Parameters
@@ -492,13 +536,18 @@ def simulate(controller, inertia, reference, R0, omega0, t_final: float, *, dt: 
         Zero-order-hold sampled controller, or evaluated at every integrator stage.
     torque_limit : float or (3,), optional
         Per-axis saturation of the controller's torque.
-    noise, perturbation, disturbance : optional
-        See :mod:`homatt.sensors` and :mod:`homatt.disturbances`; ``seed`` seeds the noise and
+    sensor : :class:`~homatt.sensors.MeasurementNoise`, optional
+        What the controller measures (default: the true state); ``seed`` seeds the noise and the
         random torques (same seed, same result).
-    norm : ``"controller"``, HomogeneousNorm, SwitchedNorm or None
+    disturbances : optional
+        What acts on the body: any of :mod:`homatt.disturbances` (delta_2 in either reading,
+        constant and random torques, a :class:`~homatt.disturbances.TorqueDisturbance`) or a tuple.
+    monitor : ``"controller"``, HomogeneousNorm, SwitchedNorm or None
         Lyapunov function recorded along the run and at jumps (default: the controller's own).
-    record_every : int
-        Keep every k-th sample (the jump detector and the energy still see every step).
+    saveat : :class:`SaveAt`, optional
+        What to keep: ``SaveAt(every=k)`` every k-th sample (the jump detector and the energy
+        still see every step).  The former names ``noise``, ``perturbation``, ``disturbance``,
+        ``norm`` and ``record_every`` still work for this release, with a ``FutureWarning``.
     progress : bool or callable ``(done_steps, total_steps)``, optional
         True shows a progress bar on stderr.
 
@@ -511,11 +560,15 @@ def simulate(controller, inertia, reference, R0, omega0, t_final: float, *, dt: 
         raise ValueError("simulate takes one initial state: R0 (3, 3), omega0 (3,); use simulate_batch")
     if isinstance(controller, (list, tuple)):
         raise TypeError("simulate takes one controller; use simulate_batch for several")
+    if "store" in renamed:
+        raise TypeError("simulate() got an unexpected keyword argument 'store'")
+    sensor, disturbances, monitor, saveat = _former_names("simulate", renamed, sensor, disturbances, monitor, saveat)
+    if saveat is not None and isinstance(saveat, SaveAt) and saveat.every == 0:
+        raise ValueError("simulate keeps the trajectory: saveat must save samples (use simulate_batch for summaries)")
     batch = simulate_batch(
         controller, inertia, reference, R0[None], omega0[None], t_final, dt=dt,
-        control_period=control_period, sampling=sampling, torque_limit=torque_limit, noise=noise,
-        perturbation=perturbation, disturbance=disturbance, seeds=[seed],
-        controller_inertia=controller_inertia, norm=norm, record_every=record_every, integrator=integrator,
-        progress=progress,
+        control_period=control_period, sampling=sampling, torque_limit=torque_limit, sensor=sensor,
+        disturbances=disturbances, seeds=[seed], controller_inertia=controller_inertia, monitor=monitor,
+        saveat=saveat, integrator=integrator, progress=progress,
     )
     return batch[0]

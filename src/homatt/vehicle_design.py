@@ -580,7 +580,7 @@ def check_by_simulation(vdesign: VehicleDesign, reference=None, samples: int = 1
 
     ``reference`` defaults to a constant attitude (pointing); pass the one the design's reference
     bounds describe."""
-    from .simulate import simulate_batch
+    from .simulate import SaveAt, simulate_batch
     from .so3 import exp
     from .trajectories import ConstantAttitude
 
@@ -595,7 +595,7 @@ def check_by_simulation(vdesign: VehicleDesign, reference=None, samples: int = 1
     R0 = exp(xi0[:, :3]) @ R_d
     w0 = w_d + xi0[:, 3:] @ R_d
     res = simulate_batch(vdesign.controller(), specs.inertia, reference, R0, w0, t_final, dt=dt, control_period=h,
-                         store="summary", stop_tolerance=tolerance, on_divergence="flag")
+                         saveat=SaveAt.summary(), stop_tolerance=tolerance, on_divergence="flag")
     s = res.summary
     peak = s.max_abs_torque.max(axis=0)
     worst = float(s.converged_time.max())

@@ -169,7 +169,7 @@ def _initial_states(xi0: np.ndarray, reference):
 def verify_chunk(settings: dict, chunk: int) -> dict:
     """Run one chunk; returns its columns (also what a worker writes to Parquet)."""
     from ._jit import set_num_threads
-    from .simulate import simulate_batch
+    from .simulate import SaveAt, simulate_batch
 
     set_num_threads(1)  # one thread per worker process: the cluster provides the parallelism
 
@@ -180,7 +180,7 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
     reference = reference_of(_horizon(t_final))
     R0, w0 = _initial_states(xi0, reference)
     res = simulate_batch(
-        controller, inertia, reference, R0, w0, float(t_final), store="summary", norm=norm,
+        controller, inertia, reference, R0, w0, float(t_final), saveat=SaveAt.summary(), monitor=norm,
         stop_tolerance=settings["tolerance"],
     )
     sm = res.summary
@@ -235,7 +235,7 @@ def replay_sample(out_dir, sample: int):
     t_final = _t_final(settings, bound)
     reference = reference_of(_horizon(t_final))
     R0, w0 = _initial_states(xi0[idx:idx + 1], reference)
-    return simulate(controller, inertia, reference, R0[0], w0[0], float(t_final), norm=norm)
+    return simulate(controller, inertia, reference, R0[0], w0[0], float(t_final), monitor=norm)
 
 
 def default_out(settings: dict) -> str:

@@ -39,29 +39,29 @@ def _simulations() -> None:
     from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
     from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
     from .sensors import MeasurementNoise
-    from .simulate import simulate, simulate_batch
+    from .simulate import SaveAt, simulate, simulate_batch
 
     C, ctrls, d, fx, ref = _paper()
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
     n = 3
     R0, w0 = np.broadcast_to(C.R0, (n, 3, 3)), np.broadcast_to(C.OMEGA0, (n, 3))
-    simulate_batch(ctrls["u_hom"], C.INERTIA, ref, R0, w0, 0.004, store="summary", norm=d.norm,
+    simulate_batch(ctrls["u_hom"], C.INERTIA, ref, R0, w0, 0.004, saveat=SaveAt.summary(), monitor=d.norm,
                    stop_tolerance=1e-6)
-    simulate_batch(ctrls["u_fxt"], C.INERTIA, ref, R0, w0, 0.004, store="summary",
-                   norm=fx.lyapunov_function, stop_tolerance=1e-6)
+    simulate_batch(ctrls["u_fxt"], C.INERTIA, ref, R0, w0, 0.004, saveat=SaveAt.summary(),
+                   monitor=fx.lyapunov_function, stop_tolerance=1e-6)
     mixed = list(ctrls.values())
     m = len(mixed)
     for limit in (None, 0.5):  # homatt reproduce's batch, unsaturated and saturated
         simulate_batch(mixed, C.INERTIA, ref, np.broadcast_to(C.R0, (m, 3, 3)), np.broadcast_to(C.OMEGA0, (m, 3)),
-                       0.004, noise=[MeasurementNoise(0.05, 0.05)] * m,
-                       perturbation=[RatePerturbation(mode="torque")] * (m - 1) + [RatePerturbation()],
-                       seeds=list(range(m)), norm=d.norm, torque_limit=limit)
+                       0.004, sensor=[MeasurementNoise(0.05, 0.05)] * m,
+                       disturbances=[RatePerturbation(mode="torque")] * (m - 1) + [RatePerturbation()],
+                       seeds=list(range(m)), monitor=d.norm, torque_limit=limit)
     for c in (ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)):
         simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
     for p in (ConstantTorque([0.01, 0.0, 0.0]), RandomTorque(0.01)):
-        simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, perturbation=p)
+        simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, disturbances=p)
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004,
-             disturbance=TorqueDisturbance(lambda t, R, w: np.zeros(3)))
+             disturbances=TorqueDisturbance(lambda t, R, w: np.zeros(3)))
 
 
 def _trackers() -> None:

@@ -94,7 +94,7 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
         # first rate (and ETA) is the run's, not the compiler's
         simulate_batch(controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)),
                        np.broadcast_to(C.OMEGA0, (N, 3)), 1e-3, dt=1e-3, control_period=1e-3, sampling=sampling,
-                       noise=noises, perturbation=perts, seeds=seed_list, norm=design.norm, torque_limit=limit)
+                       sensor=noises, disturbances=perts, seeds=seed_list, monitor=design.norm, torque_limit=limit)
         bar = progress
         if progress is True:  # labelled bars: the two batches of reproduce, not "homatt simulate"
             from ..progress import as_callback
@@ -102,8 +102,8 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
             bar, close = as_callback(True, f"homatt reproduce: {label}", "chunks")
         batch = simulate_batch(
             controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)),
-            t_final, dt=1e-3, control_period=1e-3, sampling=sampling, noise=noises, perturbation=perts,
-            seeds=seed_list, norm=design.norm, progress=bar, torque_limit=limit,
+            t_final, dt=1e-3, control_period=1e-3, sampling=sampling, sensor=noises, disturbances=perts,
+            seeds=seed_list, monitor=design.norm, progress=bar, torque_limit=limit,
         )
         if progress is True:
             close()
