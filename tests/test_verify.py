@@ -233,8 +233,21 @@ def test_verify_checks_a_saved_vehicle_design(tmp_path):
 def test_verify_runs_lees_controller(tmp_path):
     """`homatt verify --controller lee`: no settling bound of the paper's, so every sample must
     converge (to 1e-3: its held feed-forward floor on the paper's trajectory is ~1e-4) within 20 s."""
-    s = run_verification(samples=120, chunk_size=60, out=tmp_path / "lee", controller="lee", workers=2,
-                         progress=False, tolerance=1e-3)
+    import socket
+    import warnings
+
+    held = socket.socket()  # another cluster's dashboard port: homatt's cluster must not mind
+    try:
+        held.bind(("127.0.0.1", 8787))
+        held.listen()
+    except OSError:
+        pass  # already taken, which is the case tested
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        s = run_verification(samples=120, chunk_size=60, out=tmp_path / "lee", controller="lee", workers=2,
+                             progress=False, tolerance=1e-3)
+    held.close()
+    assert not [w for w in seen if "in use" in str(w.message)], [str(w.message) for w in seen]
     assert s["samples"] == 120 and s["converged"] == 120 and s["violations_time"] == 0
     assert s["worst_ratio_time_over_bound"] is None
     from homatt.verify import summary_lines

@@ -178,11 +178,12 @@ def run_chunks(command: str, out: Path, settings: dict, n_chunks: int, rows_of, 
                     client, cluster = connect(scheduler, scheduler_timeout, command), None
                 else:
                     n = workers or os.cpu_count() or 1
-                    # no dashboard (no "port in use" when another cluster runs); workers log only
+                    # the scheduler's HTTP server on a free port (dashboard_address=None still takes
+                    # 8787, and says "port in use" when another cluster holds it); workers log only
                     # CRITICAL: a task's own error reaches us through fut.result(), and the heartbeat
                     # messages of workers outliving the scheduler at shutdown are noise
                     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                       dashboard_address=None, silence_logs=50)
+                                                       dashboard_address=":0", silence_logs=50)
                     if progress:
                         print(f"homatt {command}: {n} local workers; each loads homatt's compiled kernels from "
                               "the cache, or compiles them once after an install or a source change (about a "
