@@ -1,5 +1,7 @@
 """Canonical homogeneous norm: definition, homogeneity, extreme ranges, gradient, reference solver."""
 
+import math
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -120,6 +122,19 @@ def test_extreme_magnitudes_attitude_no_overflow(norm, magnitude):
     X[:, 3:] = X[:, 3:] / magnitude * (1.0 / magnitude)
     r = norm(X)
     assert np.all(np.isfinite(r)) and np.all(r > 0)
+
+
+@pytest.mark.parametrize("magnitude", [1e-200, 1e-100, 1e-10, 1e10, 1e100, 1e200])
+def test_attitude_norm_relative_error_1e13_at_extreme_magnitudes(norm, magnitude):
+    """The docstring's accuracy for the attitude generator, from 1e-200 to 1e200: the oracle is the
+    expm bisection at a moderate x and homogeneity, ||d(s) x||_d = e^s ||x||_d, with s = 3 m ln 2 so
+    that d(s) = diag(2^(4m) I, 2^(3m) I) (weights 4/3 and 1) and e^s = 2^(3m) scale exactly."""
+    X = random_xi(12, 21, spread=1.0)
+    ref = np.array([bisection_reference(G_ATT, P_ATT, x) for x in X])
+    m = round(math.log2(magnitude) / 3)
+    Xs = np.hstack([np.ldexp(X[:, :3], 4 * m), np.ldexp(X[:, 3:], 3 * m)])
+    rel = np.asarray(norm(Xs)) / np.ldexp(ref, 3 * m) - 1.0
+    assert np.abs(rel).max() <= 1e-13, np.abs(rel).max()  # measured: 4.9e-14 at worst (1e200)
 
 
 def test_one_block_zero(norm):
