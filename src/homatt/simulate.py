@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -467,8 +468,6 @@ def _former_names(function: str, renamed: dict, sensor, disturbances, monitor, s
     ones (``FutureWarning``); an unknown keyword or a part given under both names is a TypeError."""
     if not renamed:
         return sensor, disturbances, monitor, saveat
-    import warnings
-
     unknown = sorted(set(renamed) - set(FORMER_NAMES))
     if unknown:
         raise TypeError(f"{function}() got an unexpected keyword argument {unknown[0]!r}")

@@ -8,7 +8,8 @@ return is checked (shape, NaN/inf, rotation) on every evaluation.
 * :class:`ConstantAttitude` -- fixed R_d, omega_d = 0;
 * :class:`IntegratedReference` -- R_d from accurate integration of ``dR_d/dt = R_d hat(omega_d)``;
 * :class:`PolynomialRate` -- ``omega_d(t)`` as a polynomial in t (exact derivative);
-* :func:`paper_reference` -- Section 5's trajectory;
+* :func:`homatt.experiments.constants.paper_reference` -- Section 5's trajectory (an
+  ``IntegratedReference``; also ``homatt.paper_reference``);
 * :class:`FunctionReference` -- all three given by user callables.
 
 A simulation tabulates its reference once, on the integrator's grid, before the loop
@@ -35,7 +36,6 @@ __all__ = [
     "IntegratedReference",
     "PolynomialRate",
     "FunctionReference",
-    "paper_reference",
     "REFERENCE_LAWS",
     "reference_at",
 ]
