@@ -48,6 +48,11 @@ def pytest_sessionstart(session):
     if not CACHE:
         return
     start = time.perf_counter()
-    times = compile_kernels()
+    try:
+        times = compile_kernels()
+    except Exception as exc:  # noqa: BLE001 - the warm-up only saves time; the tests themselves judge
+        print(f"homatt compile: warm-up skipped ({type(exc).__name__}: {exc}); the workers compile as they go",
+              file=sys.stderr, flush=True)
+        return
     print(f"homatt compile: kernels cached in {time.perf_counter() - start:.1f} s ("
           + ", ".join(f"{k} {v:.1f} s" for k, v in times.items()) + ")", file=sys.stderr, flush=True)
