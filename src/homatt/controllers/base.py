@@ -166,8 +166,8 @@ def load_controller(spec: str, parameters: dict | None = None, name: str = "cont
         raise ValueError(f"{name}: {spec} is neither a homatt Controller nor a class or function making one")
     try:
         made = obj(**parameters)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: {spec}({', '.join(sorted(parameters))}) failed: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - whatever one's own constructor raises is reported in one line
+        raise ValueError(f"{name}: {spec}({', '.join(sorted(parameters))}) failed: {type(exc).__name__}: {exc}") from None
     if not isinstance(made, Controller):
         raise ValueError(f"{name}: {spec}(...) returned a {type(made).__name__}, not a homatt Controller")
     return made
