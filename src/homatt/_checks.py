@@ -8,6 +8,7 @@ parameters, which the paper writes as fractions (``mu = -1/3``) and the command 
 
 from __future__ import annotations
 
+import importlib
 import math
 import numbers
 from fractions import Fraction
@@ -125,8 +126,6 @@ def import_object(spec, name: str):
     """The object an import path ``"package.module:Name"`` names (``Name`` may be dotted), for a
     user's part given in a scenario file or on the command line; ``ValueError`` naming ``name``
     when the path is malformed, the module cannot be imported or has no such attribute."""
-    import importlib
-
     if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
         raise ValueError(f"{name} must be an import path 'package.module:Name', got {spec!r}")
     module_name, attribute = spec.split(":")

@@ -39,6 +39,7 @@ leaves the calling thread.  ``HOMATT_NUM_THREADS`` (default: the number of cores
 
 from __future__ import annotations
 
+import ast
 import concurrent.futures
 import hashlib
 import inspect
@@ -140,8 +141,6 @@ def _module_file(name: str) -> Path | None:
 def _imports_of(path: Path) -> set:
     """The homatt modules a source file imports (anywhere in it, so a superset of what its
     kernels use); ``from X import name`` counts ``X.name`` when that is a module, else ``X``."""
-    import ast
-
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()

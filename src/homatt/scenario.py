@@ -475,12 +475,12 @@ def _run_loaded(scn, source, out, progress):
     atomic_write_text(out / "scenario.toml", path.read_text() if path is not None else str(source))
     runs = []
     opts = scn["options"]
+    acting = (opts["perturbation"] or ()) + ((opts["disturbance"],) if opts["disturbance"] is not None else ())
     for seed in scn["seeds"]:
         res = simulate(scn["controller"], scn["inertia"], scn["reference"], scn["R0"], scn["omega0"],
                        scn["t_final"], dt=opts["dt"], control_period=opts["control_period"],
                        sampling=opts["sampling"], torque_limit=opts["torque_limit"], sensor=opts["noise"],
-                       disturbances=(opts["perturbation"] or ()) + ((opts["disturbance"],) if opts["disturbance"] else ()) or None,
-                       seed=seed, progress=progress)
+                       disturbances=acting or None, seed=seed, progress=progress)
         stem = f"seed{seed}"
         res.save(out / f"{stem}.npz")
         _write_table(res, out / stem)

@@ -487,12 +487,11 @@ def _former_names(function: str, renamed: dict, sensor, disturbances, monitor, s
             raise TypeError(f"disturbance must be a TorqueDisturbance, got {type(user).__name__}")
         disturbances = renamed.get("perturbation")
         if user is not None:  # the user torque acts on every trajectory, beside its perturbations
-            if isinstance(disturbances, list):
-                disturbances = [tuple(p if isinstance(p, (list, tuple)) else ([] if p is None else [p])) + (user,)
-                                for p in disturbances]
-            else:
-                p = disturbances
-                disturbances = tuple(p if isinstance(p, (list, tuple)) else ([] if p is None else [p])) + (user,)
+            def with_user(p):
+                return tuple(p if isinstance(p, (list, tuple)) else ([] if p is None else [p])) + (user,)
+
+            disturbances = ([with_user(p) for p in disturbances] if isinstance(disturbances, list)
+                            else with_user(disturbances))
     if "norm" in renamed:
         if monitor != "controller":
             raise TypeError(f"{function}(): give the monitor once (monitor= or the deprecated norm=)")

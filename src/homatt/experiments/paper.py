@@ -90,21 +90,22 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
     N = len(layout)
 
     def run_all(limit, label):
+        def run(t_end, bar=None):
+            return simulate_batch(
+                controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)),
+                np.broadcast_to(C.OMEGA0, (N, 3)), t_end, dt=1e-3, control_period=1e-3, sampling=sampling,
+                sensor=noises, disturbances=perts, seeds=seed_list, monitor=design.norm, progress=bar,
+                torque_limit=limit)
+
         # one step of the same batch first: any compiling happens before the bar starts, so its
         # first rate (and ETA) is the run's, not the compiler's
-        simulate_batch(controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)),
-                       np.broadcast_to(C.OMEGA0, (N, 3)), 1e-3, dt=1e-3, control_period=1e-3, sampling=sampling,
-                       sensor=noises, disturbances=perts, seeds=seed_list, monitor=design.norm, torque_limit=limit)
+        run(1e-3)
         bar = progress
         if progress is True:  # labelled bars: the two batches of reproduce, not "homatt simulate"
             from ..progress import as_callback
 
             bar, close = as_callback(True, f"homatt reproduce: {label}", "chunks")
-        batch = simulate_batch(
-            controllers, C.INERTIA, reference, np.broadcast_to(C.R0, (N, 3, 3)), np.broadcast_to(C.OMEGA0, (N, 3)),
-            t_final, dt=1e-3, control_period=1e-3, sampling=sampling, sensor=noises, disturbances=perts,
-            seeds=seed_list, monitor=design.norm, progress=bar, torque_limit=limit,
-        )
+        batch = run(t_final, bar)
         if progress is True:
             close()
         grouped: dict = {}
