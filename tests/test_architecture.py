@@ -16,12 +16,12 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 #: not listed (vehicle_design, experiments, studies, hosts, cli, warmup, the package) is layer 8
 LAYERS = {
     "_checks": 0, "errors": 0, "files": 0, "progress": 0,
-    "_jit": 1,
+    "_jit": 1, "parts": 1,
     "so3": 2,
     "homogeneous": 3,
     "design": 4, "set_bounds": 4, "certificate": 4, "linear_design": 4,
     "tracking_error": 6, "plant": 6, "integrators": 6, "sensors": 6, "disturbances": 6, "trajectories": 6,
-    "tracker": 6,
+    "tracker": 6, "events": 6,
     "engine": 7, "simulate": 7, "results": 7,
 }
 

@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import homatt
@@ -75,7 +76,7 @@ def test_a_kernels_stamp_covers_its_imports_and_its_records():
     linear = _jit._closure("homatt.controllers.linear")
     assert "homatt.controllers.homogeneous" not in linear and "homatt.controllers.base" in linear
     engine = _jit._closure("homatt.engine")
-    assert {"homatt.tracker", "homatt.so3", "homatt.sensors"} <= set(engine)
+    assert {"homatt.tracker", "homatt.so3", "homatt.parts"} <= set(engine)
     assert not [m for m in engine if m.startswith("homatt.controllers.") and m != "homatt.controllers.base"]
     # a specialisation for u_hom's record also depends on the module of its law
     import numba
@@ -83,6 +84,15 @@ def test_a_kernels_stamp_covers_its_imports_and_its_records():
     record = homatt.HomogeneousController(homatt.design_attitude(-1 / 3, 12.0, 6.0, 0.05)).record()
     mods = _jit._signature_modules((numba.typeof(record),), set())
     assert "homatt.controllers.homogeneous" in mods and "homatt.homogeneous" in mods
+    # the engine reaches the parts only through their records: a batch's parts bring in the
+    # modules of the built-in parts' records and laws
+    from homatt.parts import Disturbance, Parts, Sensor, StopEvent, compose
+
+    parts = Parts(compose(Disturbance, [[]], [0], "d"), compose(Sensor, [[]], [0], "s"),
+                  homatt.HomogeneousNorm(np.diag([2.0, 2, 2, 1, 1, 1]), np.eye(6)).monitor_record(),
+                  compose(StopEvent, [[]], [0], "e"))
+    mods = _jit._signature_modules((numba.typeof(parts),), set())
+    assert {"homatt.disturbances", "homatt.sensors", "homatt.events", "homatt.homogeneous"} <= mods
 
 
 def test_compile_arguments_are_checked(capsys):

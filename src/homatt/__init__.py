@@ -23,7 +23,9 @@ from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fix
 from .set_bounds import VehicleSpecs
 from .vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle, design_from_pd
 from .errors import FileFormatError, HomattError, OutputError, RunLockedError, SimulationDivergedError
+from . import parts
 from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+from .events import ConvergedBelow
 from .homogeneous import Dilation, HomogeneousNorm, SwitchedNorm
 from .integrators import LIE_EULER, RKMK4, ExplicitRKMK
 from .plant import RigidBody
@@ -76,6 +78,8 @@ __all__ = [
     "PolynomialRate",
     "FunctionReference",
     "paper_reference",
+    "parts",
+    "ConvergedBelow",
     "MeasurementNoise",
     "RatePerturbation",
     "ConstantTorque",

@@ -357,10 +357,11 @@ class LawRegistry:
     #: every registry, for the cache keys of :class:`HomattCache`
     instances: list = []
 
-    def __init__(self, what: str, parameters: tuple):
+    def __init__(self, what: str, parameters: tuple, default=None):
         LawRegistry.instances.append(self)
         self.what = what
         self.parameters = tuple(parameters)
+        self.default = default  # the law of a record class that registered none (None: an error)
         self._laws: dict = {}
 
     def register(self, record_class):
@@ -390,7 +391,7 @@ class LawRegistry:
             return None
         law = self._laws.get(numba_type.instance_class)
         if law is None:
-            return None
+            return None if self.default is None or reference_counted else self.default
         counted = getattr(law, "targetoptions", {}).get("_nrt", True) is not False
         return getattr(law, "py_func", law) if counted == reference_counted else None
 
@@ -406,7 +407,12 @@ class LawRegistry:
             scope = {"lookup": self.lookup}
             # numba checks that the typer has generic's exact signature
             exec(f"def typer({args}):\n    return lookup({names[0]}, {counted})\n", scope)
-            overload(generic, jit_options=dict(JIT_OPTIONS, _nrt=counted))(scope["typer"])
+            options = dict(JIT_OPTIONS, _nrt=counted)
+            if self.default is not None:
+                # numba caches an overload's implementation beside its source: the default law's
+                # specialisations for a user's record must not enter homatt's cache
+                options["cache"] = False
+            overload(generic, jit_options=options)(scope["typer"])
         return generic
 
 

@@ -1,5 +1,8 @@
 """Perturbations acting on the plant (paper Section 4.5 and Section 5, Case 2).
 
+Each is a :class:`homatt.parts.Disturbance`: a record of per-trajectory rows and a compiled law
+registered for it (:data:`homatt.parts.DISTURBANCE_LAWS`), composed by the engine with any other.
+
 * :class:`RatePerturbation` -- ``delta_2 = [0; G omega]`` (paper: ``G = 0.01 diag(2, 2, 1)``),
   ``docs/interpretation.md`` item 10: ``mode="acceleration"`` adds ``G omega`` to
   ``d omega_e/dt`` (literal eq. (31)); ``mode="torque"`` adds ``G omega`` to the torque
@@ -13,7 +16,8 @@
   numba's object mode (a few microseconds per call, under the GIL), so the same engine runs
   either way.  Its return value is checked at every call (shape (3,), finite).
 
-The measurement noise model lives in :mod:`homatt.sensors`.
+Several act together on one trajectory by listing them (a tuple); the measurement noise model
+lives in :mod:`homatt.sensors`.
 """
 
 from __future__ import annotations
@@ -27,8 +31,9 @@ from numba import objmode
 from numba.core.registry import CPUDispatcher
 
 from ._checks import as_float_array, real_number
-from ._jit import LawRegistry, call_python, jit, python_callback
-from .sensors import MeasurementNoise
+from ._jit import call_python, jit, python_callback
+from .parts import DISTURBANCE_LAWS, DRAW_LAWS, Disturbance
+from .sensors import MeasurementNoise, draw_direction, pcg64_state
 
 __all__ = [
     "MeasurementNoise",
@@ -37,8 +42,6 @@ __all__ = [
     "RandomTorque",
     "TorqueDisturbance",
     "PERTURBATION_MODES",
-    "DISTURBANCE_LAWS",
-    "disturbance_torque",
 ]
 
 PERTURBATION_MODES = ("acceleration", "torque")
@@ -54,8 +57,16 @@ def _matrix3(value, name: str) -> np.ndarray:
     return g
 
 
+class RateRecord(NamedTuple):
+    """Rows of :class:`RatePerturbation`: the gain as an error acceleration and as a body torque."""
+
+    acceleration: np.ndarray  # (N, 3, 3)
+    torque: np.ndarray  # (N, 3, 3)
+    kind: np.ndarray  # (N,) int64: bit 0 acceleration acts, bit 1 torque acts
+
+
 @dataclass(frozen=True)
-class RatePerturbation:
+class RatePerturbation(Disturbance, standard=True):
     """``delta_2 = [0; gain @ omega]`` entering as an error-acceleration or as a body torque."""
 
     gain: np.ndarray = field(default_factory=lambda: 0.01 * np.diag([2.0, 2.0, 1.0]))
@@ -70,9 +81,50 @@ class RatePerturbation:
         """One line saying what acts (for summaries)."""
         return f"delta_2 = [0; {np.round(self.gain, 6).tolist()} omega] as {self.mode}"
 
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One :class:`RateRecord`; several on one trajectory add their gains."""
+        n = len(acting)
+        record = RateRecord(np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros(n, dtype=np.int64))
+        for i, items in enumerate(acting):
+            for d in items:
+                torque = d.mode == "torque"
+                (record.torque if torque else record.acceleration)[i] += d.gain
+                record.kind[i] |= 2 if torque else 1
+        return [record]
+
+
+@DISTURBANCE_LAWS.register(RateRecord)
+@jit(hot=True)
+def _rate_law(p, i, t, R, w, reference, torque, acceleration):
+    kind = p.kind[i]
+    w0, w1, w2 = w[0], w[1], w[2]
+    if kind & 2:
+        G = p.torque[i]
+        for a in range(3):
+            torque[a] += G[a, 0] * w0 + G[a, 1] * w1 + G[a, 2] * w2
+    if kind & 1:
+        # delta_2 adds G omega to d omega_e/dt = R_d (... + d omega/dt): body frame R_d^T G omega
+        G = p.acceleration[i]
+        g0 = G[0, 0] * w0 + G[0, 1] * w1 + G[0, 2] * w2
+        g1 = G[1, 0] * w0 + G[1, 1] * w1 + G[1, 2] * w2
+        g2 = G[2, 0] * w0 + G[2, 1] * w1 + G[2, 2] * w2
+        Rd = reference
+        acceleration[0] += Rd[0, 0] * g0 + Rd[1, 0] * g1 + Rd[2, 0] * g2
+        acceleration[1] += Rd[0, 1] * g0 + Rd[1, 1] * g1 + Rd[2, 1] * g2
+        acceleration[2] += Rd[0, 2] * g0 + Rd[1, 2] * g1 + Rd[2, 2] * g2
+    return None
+
+
+class ConstantRecord(NamedTuple):
+    """Rows of :class:`ConstantTorque`: the body torque (zero where none acts)."""
+
+    torque: np.ndarray  # (N, 3)
+    active: np.ndarray  # (N,) bool
+
 
 @dataclass(frozen=True)
-class ConstantTorque:
+class ConstantTorque(Disturbance, standard=True):
     """A constant body-frame torque ``torque`` (N m) added to the controller's."""
 
     torque: Any = (0.0, 0.0, 0.0)
@@ -87,9 +139,37 @@ class ConstantTorque:
         """One line saying what acts (for summaries)."""
         return f"constant body torque {self.torque.tolist()} N m"
 
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One :class:`ConstantRecord`; several on one trajectory add up."""
+        n = len(acting)
+        record = ConstantRecord(np.zeros((n, 3)), np.zeros(n, dtype=np.bool_))
+        for i, items in enumerate(acting):
+            for d in items:
+                record.torque[i] += d.torque
+                record.active[i] = True
+        return [record]
+
+
+@DISTURBANCE_LAWS.register(ConstantRecord)
+@jit(hot=True)
+def _constant_law(p, i, t, R, w, reference, torque, acceleration):
+    if p.active[i]:
+        for a in range(3):
+            torque[a] += p.torque[i, a]
+    return None
+
+
+class RandomRecord(NamedTuple):
+    """Rows of :class:`RandomTorque`: amplitude, the held torque and its random stream."""
+
+    amplitude: np.ndarray  # (N,)
+    held: np.ndarray  # (N, 3)
+    stream: np.ndarray  # (N, 4) uint64: PCG64 (the trajectory's seed, stream 1)
+
 
 @dataclass(frozen=True)
-class RandomTorque:
+class RandomTorque(Disturbance, standard=True):
     """A body torque of norm ``amplitude`` (N m), direction uniform on the sphere, redrawn at every
     control instant and held in between; the stream is seeded by the trajectory's seed."""
 
@@ -105,35 +185,49 @@ class RandomTorque:
         """One line saying what acts (for summaries)."""
         return f"random-direction body torque of norm {self.amplitude:g} N m, held per control period"
 
-
-# ----------------------------------------------------------------------- user torque hooks
-DISTURBANCE_LAWS = LawRegistry("disturbance", ("p", "t", "R", "w", "out"))
-
-
-def disturbance_torque(p, t, R, w, out):
-    """``out (3,) +=`` the torque of a user disturbance record at ``(t, R, w)``."""
-    return DISTURBANCE_LAWS[type(p)](p, t, R, w, out)
-
-
-DISTURBANCE_LAWS.overload(disturbance_torque)
-
-
-class NoDisturbance(NamedTuple):
-    placeholder: int
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One :class:`RandomRecord`; several on one trajectory add their amplitudes (one
+        direction)."""
+        n = len(acting)
+        record = RandomRecord(np.zeros(n), np.zeros((n, 3)), np.zeros((n, 4), dtype=np.uint64))
+        for i, items in enumerate(acting):
+            record.amplitude[i] = sum(d.amplitude for d in items)
+            if record.amplitude[i] > 0:
+                record.stream[i] = pcg64_state(seeds[i], stream=1)
+        return [record]
 
 
+@DRAW_LAWS.register(RandomRecord)
+@jit(hot=True)
+def _random_draw(p, i):
+    if p.amplitude[i] > 0.0:
+        draw_direction(p.stream[i], p.amplitude[i], p.held[i])
+    return None
+
+
+@DISTURBANCE_LAWS.register(RandomRecord)
+@jit(hot=True)
+def _random_law(p, i, t, R, w, reference, torque, acceleration):
+    if p.amplitude[i] > 0.0:
+        for a in range(3):
+            torque[a] += p.held[i, a]
+    return None
+
+
+# ----------------------------------------------------------------------- user torque functions
 class PythonTorque(NamedTuple):
-    callback: int
+    """Rows of one Python :class:`TorqueDisturbance` function."""
+
+    callback: int  # index of the checked call (homatt._jit.python_callback)
+    active: np.ndarray  # (N,) bool
 
 
 class JitTorque(NamedTuple):
+    """Rows of one numba-jitted :class:`TorqueDisturbance` function."""
+
     function: Any
-
-
-@DISTURBANCE_LAWS.register(NoDisturbance)
-@jit
-def _none(p, t, R, w, out):
-    return None
+    active: np.ndarray  # (N,) bool
 
 
 def _python_torque(function, t, R, w, out):
@@ -148,50 +242,64 @@ def _python_torque(function, t, R, w, out):
 
 @DISTURBANCE_LAWS.register(PythonTorque)
 @jit(python_objects=True)
-def _python(p, t, R, w, out):
-    with objmode():
-        call_python(p.callback, t, R, w, out)
+def _python_law(p, i, t, R, w, reference, torque, acceleration):
+    if p.active[i]:
+        with objmode():
+            call_python(p.callback, t, R, w, torque)
     return None
 
 
 @DISTURBANCE_LAWS.register(JitTorque)
 @jit(python_objects=True)  # the user's function may allocate its result
-def _jitted(p, t, R, w, out):
-    v = p.function(t, R, w)
-    for a in range(3):
-        if not math.isfinite(v[a]):
-            raise ValueError("the TorqueDisturbance function returned NaN or inf")
-        out[a] += v[a]
+def _jitted_law(p, i, t, R, w, reference, torque, acceleration):
+    if p.active[i]:
+        v = p.function(t, R, w)
+        for a in range(3):
+            if not math.isfinite(v[a]):
+                raise ValueError("the TorqueDisturbance function returned NaN or inf")
+            torque[a] += v[a]
     return None
 
 
 @dataclass(frozen=True)
-class TorqueDisturbance:
+class TorqueDisturbance(Disturbance):
     """External body-frame torque ``f(t, R, omega) -> (3,)`` (see module doc)."""
 
     function: Callable
+    needs_attitude = True
 
     def __post_init__(self):
         if not callable(self.function):
             raise TypeError("TorqueDisturbance needs a callable f(t, R, omega) -> torque")
-        function = self.function
-        record = JitTorque(function) if self.compiled else PythonTorque(
-            python_callback(lambda t, R, w, out: _python_torque(function, t, R, w, out)))
-        object.__setattr__(self, "_record", record)
+        if not self.compiled:
+            function = self.function
+            object.__setattr__(self, "_callback", python_callback(
+                lambda t, R, w, out: _python_torque(function, t, R, w, out)))
 
     @property
     def compiled(self) -> bool:
         """True if the torque function is numba-compiled (it then runs inside the engine)."""
         return isinstance(self.function, CPUDispatcher)
 
-    def record(self):
-        """The compiled-dispatch record of this disturbance (see homatt._jit.LawRegistry)."""
-        return self._record
-
     def describe(self) -> str:
         """One line saying what acts (for summaries)."""
         kind = "numba-jitted" if self.compiled else "Python"
         return f"user torque f(t, R, omega) ({kind})"
 
-
-NO_DISTURBANCE = NoDisturbance(0)
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One record per distinct function, active on the rows it acts on."""
+        n = len(acting)
+        rows: dict = {}
+        for i, items in enumerate(acting):
+            for d in items:
+                rows.setdefault(id(d.function), (d, []))[1].append(i)
+        records = []
+        for d, where in rows.values():
+            active = np.zeros(n, dtype=np.bool_)
+            active[where] = True
+            if d.compiled:
+                records.append(JitTorque(d.function, active))
+            else:
+                records.append(PythonTorque(d._callback, active))
+        return records

@@ -3,34 +3,39 @@
 :func:`advance` runs some trajectories (rows) of a batch from their current step to step
 ``k_end``.  All of a trajectory's state lives in the :class:`State` arrays, so a run may be cut
 into segments (for progress reports) and spread over threads (chunks of rows), and the result is
-bit for bit the same.  What the loop does is fixed by three records:
+bit for bit the same.  What the loop does is fixed by three arguments:
 
-* :class:`Problem` -- the composed parts (plant, sensor, tracker, perturbations, reference grid,
-  integrator tableau, monitor, what to save), assembled by :func:`homatt.simulate.solve`;
+* :class:`Problem` -- what every part shares (inertias, torque limits, reference grid,
+  integrator tableau, flags, what to save), assembled by :func:`homatt.simulate.solve`;
 * the controller's parameter record (dispatched by
-  :func:`~homatt.controllers.base.control_law`) and a user disturbance record
-  (:func:`~homatt.disturbances.disturbance_torque`): the two arguments whose types select a
+  :func:`~homatt.controllers.base.control_law`);
+* a :class:`homatt.parts.Parts` record: the tuples of the disturbances', sensors' and stop
+  events' records and the monitor's record, whose laws the loop calls generically
+  (``numba.literal_unroll`` over each tuple).  Their types, with the controller's, select a
   compiled specialisation.
 
-The per-trajectory numbers are packed into a few wide arrays (columns named by the ``P_*``,
-``F_*`` and ``C_*`` offsets below) rather than one field each: numba's compile time grows with the
-number of fields a record passes, and the engine is compiled once per controller type.
+The per-trajectory numbers are packed into a few wide arrays whose columns are named by the
+:class:`Schema` objects below (``PARAMS``, ``FLOATS``, ``COUNTERS``, ``RECORD``, ``JUMP``; the
+``P_*``, ``F_*``, ``C_*``, ``REC_*`` and ``J_*`` offsets are read from them) rather than one field
+each: numba's compile time grows with the number of fields a record passes, and the engine is
+compiled once per controller type.
 
 One step ``k`` (``t_k = k dt``) of one trajectory
 -----------------------------------------------
 1. For each stage ``s`` of the integrator: stage state ``(R_s, w_s)``; the controller's torque
    (held, or with ``stage_sampling`` the tracker evaluated at the measured stage state); the
-   applied torque adds the perturbations; Euler's equation gives the stage acceleration (plus
-   ``R_d^T G omega`` for delta_2 read as an acceleration).
+   applied torque adds the disturbances' torques; Euler's equation gives the stage acceleration,
+   plus the disturbances' accelerations (``R_d^T G omega`` for delta_2 read as one).
 2. Sample ``k`` is recorded (if saved); the control energy and the window statistics grow.
 3. Divergence: a non-finite state, or a rotation of more than ``max_step_angle`` (pi) in one step,
    which no fixed-step integrator resolves, ends the trajectory with a status and a time
    (:func:`check_state`, shared with the MuJoCo host).
 4. The true ``xi`` at ``t_{k+1}``; a sign flip of Log is a jump (:func:`~homatt.tracking_error.is_jump`).
-5. At a control instant: new noise draw and, with zero-order hold, the tracker's new torque.
+5. At a control instant: the parts' new draws (noise, random torque), the measured state
+   (the trajectory's sensors in order) and, with zero-order hold, the tracker's new torque.
 6. The monitored Lyapunov function (the controller's own value when it was just evaluated at the
    true state), its largest relative increase, and jump ratios.
-7. Early stop when ``|xi| < stop_tolerance``.
+7. Early stop when a stop event fires (``|xi| < stop_tolerance``, or one's own).
 """
 
 from __future__ import annotations
@@ -40,12 +45,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from numba import literal_unroll
+
 from ._jit import jit
-from .disturbances import disturbance_torque
-from .homogeneous import LyapunovRecord, lyapunov_value
 from .integrators import Tableau, finish_step, rotate_into, stage_state
+from .parts import disturbance_law, draw_law, event_law, monitor_law, sensor_law
 from .plant import euler_acceleration
-from .sensors import draw_direction, draw_noise, measure
 from .so3 import exp_into
 from .tracker import control_torque, tracker_step
 from .tracking_error import is_jump, tracking_error_into
@@ -56,74 +61,133 @@ __all__ = ["Problem", "State", "advance", "advance_held", "advance_sampled", "sc
 #: trajectory status codes
 STATUS = {0: "ok", 1: "non-finite state", 2: "rotation per step above max_step_angle"}
 
-# Problem.params columns (per trajectory)
-P_LIMIT = 0  # 3: per-axis torque limit (inf: none)
-P_NOISE = 3  # 2: attitude (rad) and rate (rad/s) noise amplitudes
-P_RANDOM = 5  # norm of the held random-direction torque
-P_CONSTANT = 6  # 3: constant body torque
-P_COLUMNS = 9
-# State.f columns
-F_W = 0  # 3: body rate
-F_XI = 3  # 6: true error
-F_M = 9  # 3: controller torque held over the period
-F_M_PREV = 12  # 3: torque of the previous step (total variation)
-F_NOISE = 15  # 6: held noise draw
-F_RANDOM = 21  # 3: held random torque
-F_V = 24  # monitored Lyapunov value
-F_ENERGY = 25  # integral of |M|^2
-F_CONVERGED = 26
-F_FINAL_TIME = 27
-F_MAX_INCREASE = 28
-F_MAX_JUMP_RATIO = 29
-F_INITIAL_V = 30
-F_STATUS_TIME = 31
-F_MAX_ABS_M = 32  # 3
-F_WIN_SUM = 35  # 3: sums of |xi|, |theta_e|, |omega_e| over the window
-F_WIN_MAX = 38  # 3
-F_WIN_VARIATION = 41
-F_WIN_ENERGY = 42
-F_XI_MEASURED = 43  # 6: the controller's xi (measured state), noisy rows
-F_W_MEASURED = 49  # 3: the measured rate, noisy rows
-F_V_CONTROLLER = 55  # the law's value at the true xi when it was evaluated there, else NaN
-F_THETA_BEFORE = 56  # 3: theta_e before the step (the jump test)
-F_COLUMNS = 59
-# State.counters columns
-C_K = 0  # steps done
-C_PHASE = 1  # 0 new, 1 running, 2 ended, 3 finished
-C_JUMPS = 2
-C_STATUS = 3
-C_WIN_COUNT = 4
-C_REC_NEXT = 5
-C_MARK = 6  # selected for the next control instant / conclusion
-C_CONTROL = 7  # the tracker is to be evaluated now
-C_COLUMNS = 8
-# record columns: R (9), omega (3), xi (6), torque (3), V, energy
-REC_COLUMNS = 23
-# jump log columns: time, xi before (6), xi after (6), V before, V after
-JUMP_COLUMNS = 15
+
+class Schema:
+    """Named columns of one of the engine's wide arrays: ``(name, size, meaning)`` in order.
+
+    The engine's column offsets are read from it (:meth:`offsets`, checked against its order at
+    import), and :mod:`homatt.simulate` reads results through it (:meth:`take`), so a column is
+    added, resized or moved here and nowhere else."""
+
+    def __init__(self, what: str, fields: tuple):
+        self.what = what
+        self.fields = tuple(fields)
+        self.start: dict = {}
+        self.size: dict = {}
+        at = 0
+        for name, size, _meaning in self.fields:
+            self.start[name], self.size[name] = at, size
+            at += size
+        self.columns = at
+
+    def offsets(self, *names) -> tuple:
+        """The offsets of ``names`` (which must be every field, in order), then the width."""
+        if names != tuple(f[0] for f in self.fields):
+            raise AssertionError(f"{self.what}: offsets asked for {names}, schema has {[f[0] for f in self.fields]}")
+        return tuple(self.start[n] for n in names) + (self.columns,)
+
+    def take(self, array, name: str):
+        """Column(s) ``name`` of ``array`` (last axis): a view; shape (...,) for a size-1 field."""
+        a, n = self.start[name], self.size[name]
+        return array[..., a] if n == 1 else array[..., a:a + n]
+
+    def describe(self) -> str:
+        """The columns as a table (for docs)."""
+        return "\n".join(f"{self.start[n]:3d}  {n:<16s}{s:3d}  {m}" for n, s, m in self.fields)
+
+
+#: Problem.params (per trajectory)
+PARAMS = Schema("Problem.params", (("LIMIT", 3, "per-axis torque limit (inf: none)"),))
+P_LIMIT, P_COLUMNS = PARAMS.offsets("LIMIT")
+
+#: State.f: the float state of a trajectory and its summary
+FLOATS = Schema("State.f", (
+    ("W", 3, "body rate"),
+    ("XI", 6, "true error"),
+    ("M", 3, "controller torque held over the period"),
+    ("M_PREV", 3, "torque of the previous step (total variation)"),
+    ("V", 1, "monitored Lyapunov value"),
+    ("ENERGY", 1, "integral of |M|^2"),
+    ("CONVERGED", 1, "time a stop event ended the run (inf: none)"),
+    ("FINAL_TIME", 1, "time of the last sample"),
+    ("MAX_INCREASE", 1, "largest relative increase of V between samples"),
+    ("MAX_JUMP_RATIO", 1, "largest V after / V before a jump"),
+    ("INITIAL_V", 1, "V at t = 0"),
+    ("STATUS_TIME", 1, "time of divergence (NaN: none)"),
+    ("MAX_ABS_M", 3, "largest |torque| per axis"),
+    ("WIN_SUM", 3, "sums of |xi|, |theta_e|, |omega_e| over the window"),
+    ("WIN_MAX", 3, "their maxima"),
+    ("WIN_VARIATION", 1, "total variation of the torque over the window"),
+    ("WIN_ENERGY", 1, "control energy over the window"),
+    ("XI_MEASURED", 6, "the controller's xi (measured state), measured rows"),
+    ("W_MEASURED", 3, "the measured rate, measured rows"),
+    ("V_CONTROLLER", 1, "the law's value at the true xi when it was evaluated there, else NaN"),
+    ("THETA_BEFORE", 3, "theta_e before the step (the jump test)"),
+))
+(F_W, F_XI, F_M, F_M_PREV, F_V, F_ENERGY, F_CONVERGED, F_FINAL_TIME, F_MAX_INCREASE, F_MAX_JUMP_RATIO,
+ F_INITIAL_V, F_STATUS_TIME, F_MAX_ABS_M, F_WIN_SUM, F_WIN_MAX, F_WIN_VARIATION, F_WIN_ENERGY, F_XI_MEASURED,
+ F_W_MEASURED, F_V_CONTROLLER, F_THETA_BEFORE, F_COLUMNS) = FLOATS.offsets(
+    "W", "XI", "M", "M_PREV", "V", "ENERGY", "CONVERGED", "FINAL_TIME", "MAX_INCREASE", "MAX_JUMP_RATIO",
+    "INITIAL_V", "STATUS_TIME", "MAX_ABS_M", "WIN_SUM", "WIN_MAX", "WIN_VARIATION", "WIN_ENERGY", "XI_MEASURED",
+    "W_MEASURED", "V_CONTROLLER", "THETA_BEFORE")
+
+#: State.counters (int64)
+COUNTERS = Schema("State.counters", (
+    ("K", 1, "steps done"),
+    ("PHASE", 1, "0 new, 1 running, 2 ended, 3 finished"),
+    ("JUMPS", 1, "jumps seen"),
+    ("STATUS", 1, "STATUS code"),
+    ("WIN_COUNT", 1, "samples in the window"),
+    ("REC_NEXT", 1, "next record slot"),
+    ("MARK", 1, "selected for the next control instant / conclusion"),
+    ("CONTROL", 1, "the tracker is to be evaluated now"),
+    ("MEASURED", 1, "a sensor changed the state the tracker sees"),
+))
+(C_K, C_PHASE, C_JUMPS, C_STATUS, C_WIN_COUNT, C_REC_NEXT, C_MARK, C_CONTROL, C_MEASURED,
+ C_COLUMNS) = COUNTERS.offsets("K", "PHASE", "JUMPS", "STATUS", "WIN_COUNT", "REC_NEXT", "MARK", "CONTROL", "MEASURED")
+
+#: State.records: one saved sample
+RECORD = Schema("State.records", (
+    ("R", 9, "attitude, row-major"),
+    ("OMEGA", 3, "body rate"),
+    ("THETA_E", 3, "attitude error"),
+    ("OMEGA_E", 3, "rate error"),
+    ("TORQUE", 3, "controller torque"),
+    ("V", 1, "monitored Lyapunov value"),
+    ("ENERGY", 1, "control energy so far"),
+))
+REC_R, REC_OMEGA, REC_THETA_E, REC_OMEGA_E, REC_TORQUE, REC_V, REC_ENERGY, REC_COLUMNS = RECORD.offsets(
+    "R", "OMEGA", "THETA_E", "OMEGA_E", "TORQUE", "V", "ENERGY")
+
+#: State.jumps: one logged jump
+JUMP = Schema("State.jumps", (
+    ("TIME", 1, "time of the sample after the jump"),
+    ("XI_BEFORE", 6, "xi before the step"),
+    ("XI_AFTER", 6, "xi after it"),
+    ("V_BEFORE", 1, "monitored V before"),
+    ("V_AFTER", 1, "monitored V after"),
+))
+J_TIME, J_XI_BEFORE, J_XI_AFTER, J_V_BEFORE, J_V_AFTER, JUMP_COLUMNS = JUMP.offsets(
+    "TIME", "XI_BEFORE", "XI_AFTER", "V_BEFORE", "V_AFTER")
 
 
 class Problem(NamedTuple):
-    """The composed closed loop, shared by all trajectories of a batch (arrays: one row each)."""
+    """The composed closed loop, shared by all trajectories of a batch (arrays: one row each).
+
+    The parts (disturbances, sensors, monitor, stop events) travel beside it, in a
+    :class:`homatt.parts.Parts` record."""
 
     inertia: np.ndarray  # (N, 3, 3, 3): plant J, plant J^{-1}, the torque law's J
-    gains: np.ndarray  # (N, 2, 3, 3): delta_2 gain as an error acceleration, as a body torque
     params: np.ndarray  # (N, P_COLUMNS)
     reference: np.ndarray  # (G, 5, 3): R_d (3 rows), omega_d, domega_d on the integrator's grid
     tableau: Tableau
-    monitor: LyapunovRecord
     dt: float
     n_steps: int
     per_control: int  # integrator steps per control period
     stage_sampling: bool  # controller evaluated at every stage (else zero-order hold)
-    need_attitude: bool  # stage attitudes are needed (stage sampling or a user disturbance)
-    has_hook: bool  # a user disturbance acts
-    any_acceleration: bool
-    any_torque: bool
-    any_extra_torque: bool
+    need_attitude: bool  # stage attitudes are needed (stage sampling or a part reading R)
     monitored: bool
     shared_monitor: bool  # the controller's own value is the monitored function
-    stop_tolerance: float  # <= 0: no early stop
     max_step_angle: float
     every: int  # record every this many steps (0: no record)
     window_start: float  # statistics over t >= window_start
@@ -132,12 +196,12 @@ class Problem(NamedTuple):
 
 
 class State(NamedTuple):
-    """Everything a trajectory carries from one step to the next, and what it leaves behind."""
+    """Everything a trajectory carries from one step to the next, and what it leaves behind
+    (the parts' own state is in their records' rows)."""
 
     R: np.ndarray  # (N, 3, 3) attitude
     f: np.ndarray  # (N, F_COLUMNS) the rest of the float state, and the summary
     counters: np.ndarray  # (N, C_COLUMNS) int64
-    rng: np.ndarray  # (N, 8) uint64: PCG64 streams of the noise and of the random torque
     memory: np.ndarray  # (N, MEMORY) the control law's
     monitor_work: np.ndarray  # (N, W)
     histogram: np.ndarray  # (N, 3, B) counts of log10 |xi|, |theta_e|, |omega_e| in the window
@@ -150,7 +214,7 @@ class _Scratch(NamedTuple):
 
     ``vec`` rows: the stages' so(3) velocities (``0 .. s-1``) and accelerations (``s .. 2s-1``),
     then ``V_SIG``, ``V_WS`` (stage rate), ``V_WM`` (measured rate), ``V_WNEW``, ``V_MS`` (stage
-    torque), ``V_APPLIED``, ``V_U``; ``mat``: ``M_RS``
+    torque), ``V_APPLIED``, ``V_U``, ``V_ACC`` (the parts' acceleration); ``mat``: ``M_RS``
     (stage attitude), ``M_RM`` (measured), ``M_E``, ``M_RNEW``, ``M_RE``; ``six``: the tracker's
     xi and the monitor's projection."""
 
@@ -159,13 +223,13 @@ class _Scratch(NamedTuple):
     six: np.ndarray
 
 
-V_SIG, V_WS, V_WM, V_WNEW, V_MS, V_APPLIED, V_U = range(7)
+V_SIG, V_WS, V_WM, V_WNEW, V_MS, V_APPLIED, V_U, V_ACC = range(8)
 M_RS, M_RM, M_E, M_RNEW, M_RE = range(5)
 
 
 def scratch(stages: int) -> _Scratch:
     """Work arrays of one thread running :func:`advance` (allocated by the caller)."""
-    return _Scratch(np.empty((2 * stages + 7, 3)), np.empty((5, 3, 3)), np.empty((2, 6)))
+    return _Scratch(np.empty((2 * stages + 8, 3)), np.empty((5, 3, 3)), np.empty((2, 6)))
 
 
 @jit(inline="always")  # a view cannot be returned from a compiled call without reference counting
@@ -207,8 +271,37 @@ def check_state(R, w, dt, max_step_angle):
 
 
 @jit(hot=True)
-def _noisy(p):
-    return p[P_NOISE] > 0.0 or p[P_NOISE + 1] > 0.0
+def _measure(parts, i, R, w, Rm, wm, E):
+    """``(Rm, wm) <-`` the state the tracker sees: ``(R, w)`` through the trajectory's sensors in
+    order; True if one of them changed it."""
+    for a in range(3):
+        wm[a] = w[a]
+        for b in range(3):
+            Rm[a, b] = R[a, b]
+    changed = False
+    for sensor in literal_unroll(parts.sensors):
+        if sensor_law(sensor, i, Rm, wm, E):
+            changed = True
+    return changed
+
+
+@jit(hot=True)
+def _draw(parts, i):
+    """The parts' new draws of trajectory ``i`` at a control instant."""
+    for d in literal_unroll(parts.disturbances):
+        draw_law(d, i)
+    for sensor in literal_unroll(parts.sensors):
+        draw_law(sensor, i)
+
+
+@jit(hot=True)
+def _stops(parts, i, t, xi, V):
+    """True if one of the stop events ends trajectory ``i`` at ``t``."""
+    stop = False
+    for e in literal_unroll(parts.events):
+        if event_law(e, i, t, xi, V):
+            stop = True
+    return stop
 
 
 @jit(hot=True)
@@ -220,16 +313,16 @@ def _xi_norms(xi):
 
 @jit
 def _record(rec, R, f, M):
-    """One record row: R (9), omega (3), xi (6), torque (3), V, energy."""
+    """One record row (:data:`RECORD`)."""
     for a in range(3):
         for b in range(3):
-            rec[3 * a + b] = R[a, b]
-        rec[9 + a] = f[F_W + a]
-        rec[12 + a] = f[F_XI + a]
-        rec[15 + a] = f[F_XI + 3 + a]
-        rec[18 + a] = M[a]
-    rec[21] = f[F_V]
-    rec[22] = f[F_ENERGY]
+            rec[REC_R + 3 * a + b] = R[a, b]
+        rec[REC_OMEGA + a] = f[F_W + a]
+        rec[REC_THETA_E + a] = f[F_XI + a]
+        rec[REC_OMEGA_E + a] = f[F_XI + 3 + a]
+        rec[REC_TORQUE + a] = M[a]
+    rec[REC_V] = f[F_V]
+    rec[REC_ENERGY] = f[F_ENERGY]
 
 
 @jit
@@ -287,7 +380,7 @@ def _begin(P, S, i, X):
 
 
 @jit(internal=True, hot=True)
-def _begin_monitor(P, S, i, X):
+def _begin_monitor(parts, P, S, i, X):
     f = S.f[i]
     for a in range(3):
         f[F_M_PREV + a] = f[F_M + a]
@@ -295,10 +388,10 @@ def _begin_monitor(P, S, i, X):
     if P.monitored:
         V = f[F_V_CONTROLLER]
         if not (P.shared_monitor and V == V):
-            V = lyapunov_value(P.monitor, f[F_XI:F_XI + 6], X.six[1], S.monitor_work[i])
+            V = monitor_law(parts.monitor, f[F_XI:F_XI + 6], X.six[1], S.monitor_work[i])
     f[F_V] = V
     f[F_INITIAL_V] = V
-    if P.stop_tolerance > 0.0 and _xi_norms(f[F_XI:F_XI + 6])[0] < P.stop_tolerance:
+    if _stops(parts, i, 0.0, f[F_XI:F_XI + 6], V):
         f[F_CONVERGED] = 0.0
         S.counters[i, C_PHASE] = 2
 
@@ -320,48 +413,32 @@ def _stage_prepare(P, S, i, s, X):
 
 
 @jit(internal=True, hot=True)
-def _stage_accelerate(hook, P, S, i, s, g, X):
+def _stage_accelerate(parts, P, S, i, s, g, X):
     """The acceleration of stage ``s`` (``X.vec[stages + s]``) from its state and its controller
-    torque (``V_MS``): perturbations added, then Euler's equation."""
+    torque (``V_MS``): the disturbances' torques added, Euler's equation (eq. (1b)), then the
+    disturbances' accelerations added."""
     tab = P.tableau
-    p = P.params[i]
     f = S.f[i]
     ws = _v(X, P, V_WS)
     Ms = _v(X, P, V_MS)
     applied = _v(X, P, V_APPLIED)
+    extra = _v(X, P, V_ACC)
     for a in range(3):
         if abs(Ms[a]) > f[F_MAX_ABS_M + a]:
             f[F_MAX_ABS_M + a] = abs(Ms[a])
         applied[a] = Ms[a]
-    ws0, ws1, ws2 = ws[0], ws[1], ws[2]
-    if P.any_torque:
-        G = P.gains[i, 1]
-        for a in range(3):
-            applied[a] += G[a, 0] * ws0 + G[a, 1] * ws1 + G[a, 2] * ws2
-    if P.any_extra_torque:
-        for a in range(3):
-            applied[a] += p[P_CONSTANT + a] + f[F_RANDOM + a]
-    if P.has_hook:
-        disturbance_torque(hook, (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt, X.mat[M_RS],
-                           ws, applied)
+        extra[a] = 0.0
+    t = (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt
+    for d in literal_unroll(parts.disturbances):
+        disturbance_law(d, i, t, X.mat[M_RS], ws, P.reference[g], applied, extra)
     J = P.inertia[i]
-    a0, a1, a2 = euler_acceleration(J[0], J[1], ws0, ws1, ws2, applied[0], applied[1], applied[2])
-    if P.any_acceleration:
-        # delta_2 adds G omega to d omega_e/dt = R_d (... + d omega/dt): body frame R_d^T G omega
-        G = P.gains[i, 0]
-        g0 = G[0, 0] * ws0 + G[0, 1] * ws1 + G[0, 2] * ws2
-        g1 = G[1, 0] * ws0 + G[1, 1] * ws1 + G[1, 2] * ws2
-        g2 = G[2, 0] * ws0 + G[2, 1] * ws1 + G[2, 2] * ws2
-        Rd = P.reference[g]
-        a0 += Rd[0, 0] * g0 + Rd[1, 0] * g1 + Rd[2, 0] * g2
-        a1 += Rd[0, 1] * g0 + Rd[1, 1] * g1 + Rd[2, 1] * g2
-        a2 += Rd[0, 2] * g0 + Rd[1, 2] * g1 + Rd[2, 2] * g2
+    a0, a1, a2 = euler_acceleration(J[0], J[1], ws[0], ws[1], ws[2], applied[0], applied[1], applied[2])
     n_st = tab.b_num.shape[0]
-    X.vec[n_st + s, 0], X.vec[n_st + s, 1], X.vec[n_st + s, 2] = a0, a1, a2
+    X.vec[n_st + s, 0], X.vec[n_st + s, 1], X.vec[n_st + s, 2] = a0 + extra[0], a1 + extra[1], a2 + extra[2]
 
 
 @jit(internal=True, hot=True)
-def _integrate_held(hook, P, S, i, X):
+def _integrate_held(parts, P, S, i, X):
     """The stages of step k with the controller's torque held (zero-order hold); returns the
     energy increment ``dt |M|^2``."""
     M = S.f[i, F_M:F_M + 3]
@@ -370,27 +447,25 @@ def _integrate_held(hook, P, S, i, X):
         g = _stage_prepare(P, S, i, s, X)
         for a in range(3):
             Ms[a] = M[a]
-        _stage_accelerate(hook, P, S, i, s, g, X)
+        _stage_accelerate(parts, P, S, i, s, g, X)
     return hold_energy(M, P.dt)
 
 
 @jit(internal=True)
-def _integrate_sampled(ctrl, hook, P, S, i, X):
+def _integrate_sampled(ctrl, parts, P, S, i, X):
     """The stages of step k with the tracker evaluated at every stage, on the stage state
-    measured with the held noise.  Returns the energy increment (the stage weights on |M_s|^2)
-    and leaves the torque at the sample in ``S.f[i, F_M:]``."""
+    measured with the sensors' held draws.  Returns the energy increment (the stage weights on
+    |M_s|^2) and leaves the torque at the sample in ``S.f[i, F_M:]``."""
     tab = P.tableau
     p = P.params[i]
     f = S.f[i]
     M = f[F_M:F_M + 3]
     Ms = _v(X, P, V_MS)
-    noisy = _noisy(p)
     e_stage = 0.0
     for s in range(tab.b_num.shape[0]):
         g = _stage_prepare(P, S, i, s, X)
         R, w = X.mat[M_RS], _v(X, P, V_WS)
-        if noisy:
-            measure(f[F_NOISE:F_NOISE + 6], R, w, X.mat[M_RM], _v(X, P, V_WM), X.mat[M_E])
+        if _measure(parts, i, R, w, X.mat[M_RM], _v(X, P, V_WM), X.mat[M_E]):
             R, w = X.mat[M_RM], _v(X, P, V_WM)
         ref = P.reference[g]
         tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w, ref[0:3], ref[3], ref[4],
@@ -399,7 +474,7 @@ def _integrate_sampled(ctrl, hook, P, S, i, X):
         if s == 0:
             for a in range(3):
                 M[a] = Ms[a]
-        _stage_accelerate(hook, P, S, i, s, g, X)
+        _stage_accelerate(parts, P, S, i, s, g, X)
     return (P.dt / tab.b_den) * e_stage
 
 
@@ -442,7 +517,7 @@ def _commit(P, S, i, X, de):
     j = c[C_JUMPS]
     if j < S.jumps.shape[1]:  # xi before the step, kept in case this step is a jump
         for a in range(6):
-            S.jumps[i, j, 1 + a] = xi[a]
+            S.jumps[i, j, J_XI_BEFORE + a] = xi[a]
     k1 = k + 1
     c[C_K] = k1
     ref = P.reference[tab.subdivisions * k1]
@@ -451,7 +526,7 @@ def _commit(P, S, i, X, de):
 
 
 @jit(internal=True, hot=True)
-def _conclude(P, S, i, X):
+def _conclude(parts, P, S, i, X):
     """Monitor, jump log, largest increase and early stop at the new sample."""
     f = S.f[i]
     V_ctrl = f[F_V_CONTROLLER]
@@ -464,16 +539,16 @@ def _conclude(P, S, i, X):
     if not P.monitored:
         V_new = math.nan
     elif not (P.shared_monitor and V_ctrl == V_ctrl):
-        V_new = lyapunov_value(P.monitor, xi, X.six[1], S.monitor_work[i])
+        V_new = monitor_law(parts.monitor, xi, X.six[1], S.monitor_work[i])
     if is_jump(before[0], before[1], before[2], xi[0], xi[1], xi[2]):
         j = c[C_JUMPS]
         if j < S.jumps.shape[1]:
             log = S.jumps[i, j]
-            log[0] = k1 * P.dt
+            log[J_TIME] = k1 * P.dt
             for a in range(6):
-                log[7 + a] = xi[a]
-            log[13] = V_prev
-            log[14] = V_new
+                log[J_XI_AFTER + a] = xi[a]
+            log[J_V_BEFORE] = V_prev
+            log[J_V_AFTER] = V_new
         c[C_JUMPS] = j + 1
         if V_prev > 0.0 and V_new / V_prev > f[F_MAX_JUMP_RATIO]:
             f[F_MAX_JUMP_RATIO] = V_new / V_prev
@@ -482,7 +557,7 @@ def _conclude(P, S, i, X):
         if inc > f[F_MAX_INCREASE]:
             f[F_MAX_INCREASE] = inc
     f[F_V] = V_new
-    if P.stop_tolerance > 0.0 and _xi_norms(xi)[0] < P.stop_tolerance:
+    if _stops(parts, i, k1 * P.dt, xi, V_new):
         f[F_CONVERGED] = k1 * P.dt
         c[C_PHASE] = 2
     elif k1 >= P.n_steps:
@@ -517,22 +592,22 @@ def _begin_rows(P, S, rows, X):
 
 
 @jit(internal=True)
-def _begin_monitor_rows(P, S, rows, X):
+def _begin_monitor_rows(parts, P, S, rows, X):
     for i in rows:
         if S.counters[i, C_MARK]:
             S.counters[i, C_MARK] = 0
-            _begin_monitor(P, S, i, X)
+            _begin_monitor(parts, P, S, i, X)
 
 
 @jit(internal=True)
-def _steps_held(hook, P, S, rows, k_end, X):
+def _steps_held(parts, P, S, rows, k_end, X):
     """One step of every running row below ``k_end`` (held torque); marks the rows it stepped.
     Returns how many rows are still running below ``k_end``."""
     running = 0
     for i in rows:
         c = S.counters[i]
         if c[C_PHASE] == 1 and c[C_K] < k_end:
-            if _commit(P, S, i, X, _integrate_held(hook, P, S, i, X)):
+            if _commit(P, S, i, X, _integrate_held(parts, P, S, i, X)):
                 c[C_MARK] = 1
                 S.f[i, F_V_CONTROLLER] = math.nan
             if c[C_PHASE] == 1 and c[C_K] < k_end:
@@ -541,31 +616,27 @@ def _steps_held(hook, P, S, rows, k_end, X):
 
 
 @jit(internal=True)
-def _prepare_control(P, S, rows, X, fresh):
-    """For the marked rows at a control instant (``fresh``: new draws; with stage sampling the
-    tracker then waits for the integrator) or, not fresh, at their final sample: the measured
-    state of noisy rows (``F_XI_MEASURED``, ``F_W_MEASURED``).  Flags the rows whose tracker is to
-    be evaluated now (``C_CONTROL``)."""
+def _prepare_control(parts, P, S, rows, X, fresh):
+    """For the marked rows at a control instant (``fresh``: the parts' new draws; with stage
+    sampling the tracker then waits for the integrator) or, not fresh, at their final sample: the
+    measured state (``F_XI_MEASURED``, ``F_W_MEASURED`` and ``C_MEASURED`` when a sensor changed
+    it).  Flags the rows whose tracker is to be evaluated now (``C_CONTROL``)."""
     sub = P.tableau.subdivisions
     for i in rows:
         c = S.counters[i]
         c[C_CONTROL] = 0
         if not c[C_MARK] or (fresh and c[C_K] % P.per_control != 0):
             continue
-        p = P.params[i]
         f = S.f[i]
-        noisy = _noisy(p)
         if fresh:
-            if noisy:
-                draw_noise(S.rng[i, 0:4], p[P_NOISE], p[P_NOISE + 1], f[F_NOISE:F_NOISE + 6])
-            if p[P_RANDOM] > 0.0:
-                draw_direction(S.rng[i, 4:8], p[P_RANDOM], f[F_RANDOM:F_RANDOM + 3])
+            _draw(parts, i)
             if P.stage_sampling:
                 continue
-        if noisy:
+        w_m = f[F_W_MEASURED:F_W_MEASURED + 3]
+        c[C_MEASURED] = 0
+        if _measure(parts, i, S.R[i], f[F_W:F_W + 3], X.mat[M_RM], w_m, X.mat[M_E]):
+            c[C_MEASURED] = 1
             ref = P.reference[sub * c[C_K]]
-            w_m = f[F_W_MEASURED:F_W_MEASURED + 3]
-            measure(f[F_NOISE:F_NOISE + 6], S.R[i], f[F_W:F_W + 3], X.mat[M_RM], w_m, X.mat[M_E])
             tracking_error_into(X.mat[M_RM], w_m, ref[0:3], ref[3], f[F_XI_MEASURED:F_XI_MEASURED + 6],
                                 X.mat[M_RE])
         c[C_CONTROL] = 1
@@ -582,7 +653,7 @@ def _control_rows(ctrl, P, S, rows, X):
         if S.counters[i, C_CONTROL]:
             f = S.f[i]
             ref = P.reference[sub * S.counters[i, C_K]]
-            if _noisy(P.params[i]):
+            if S.counters[i, C_MEASURED]:
                 control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
                                f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3], ref[0:3],
                                ref[3], ref[4], f[F_M:F_M + 3], u)
@@ -593,11 +664,11 @@ def _control_rows(ctrl, P, S, rows, X):
 
 
 @jit(internal=True)
-def _conclude_rows(P, S, rows, X):
+def _conclude_rows(parts, P, S, rows, X):
     for i in rows:
         if S.counters[i, C_MARK]:
             S.counters[i, C_MARK] = 0
-            _conclude(P, S, i, X)
+            _conclude(parts, P, S, i, X)
 
 
 @jit(internal=True)
@@ -619,13 +690,13 @@ def _finish_rows(P, S, rows):
 
 
 @jit(internal=True)
-def _steps_sampled(ctrl, hook, P, S, rows, k_end, X):
+def _steps_sampled(ctrl, parts, P, S, rows, k_end, X):
     """As :func:`_steps_held`, with the tracker at every integrator stage."""
     running = 0
     for i in rows:
         c = S.counters[i]
         if c[C_PHASE] == 1 and c[C_K] < k_end:
-            if _commit(P, S, i, X, _integrate_sampled(ctrl, hook, P, S, i, X)):
+            if _commit(P, S, i, X, _integrate_sampled(ctrl, parts, P, S, i, X)):
                 c[C_MARK] = 1
                 S.f[i, F_V_CONTROLLER] = math.nan
             if c[C_PHASE] == 1 and c[C_K] < k_end:
@@ -634,43 +705,43 @@ def _steps_sampled(ctrl, hook, P, S, rows, k_end, X):
 
 
 @jit
-def advance_held(ctrl, hook, P, S, rows, k_end, X):
+def advance_held(ctrl, parts, P, S, rows, k_end, X):
     """Run the trajectories ``rows`` up to step ``k_end`` (``n_steps``: to the end), in lockstep,
     with the controller's torque held over each control period; ``X``: :func:`scratch` of the
     calling thread."""
     _begin_rows(P, S, rows, X)
-    _prepare_control(P, S, rows, X, True)
+    _prepare_control(parts, P, S, rows, X, True)
     _control_rows(ctrl, P, S, rows, X)
-    _begin_monitor_rows(P, S, rows, X)
+    _begin_monitor_rows(parts, P, S, rows, X)
     running = 1
     while running > 0:
-        running = _steps_held(hook, P, S, rows, k_end, X)
-        _prepare_control(P, S, rows, X, True)
+        running = _steps_held(parts, P, S, rows, k_end, X)
+        _prepare_control(parts, P, S, rows, X, True)
         _control_rows(ctrl, P, S, rows, X)
-        _conclude_rows(P, S, rows, X)
+        _conclude_rows(parts, P, S, rows, X)
     _mark_final(P, S, rows)
-    _prepare_control(P, S, rows, X, False)
+    _prepare_control(parts, P, S, rows, X, False)
     _control_rows(ctrl, P, S, rows, X)
     _finish_rows(P, S, rows)
 
 
 @jit
-def advance_sampled(ctrl, hook, P, S, rows, k_end, X):
+def advance_sampled(ctrl, parts, P, S, rows, k_end, X):
     """As :func:`advance_held`, with the tracker evaluated at every integrator stage."""
     _begin_rows(P, S, rows, X)
-    _prepare_control(P, S, rows, X, True)
-    _begin_monitor_rows(P, S, rows, X)
+    _prepare_control(parts, P, S, rows, X, True)
+    _begin_monitor_rows(parts, P, S, rows, X)
     running = 1
     while running > 0:
-        running = _steps_sampled(ctrl, hook, P, S, rows, k_end, X)
-        _prepare_control(P, S, rows, X, True)
-        _conclude_rows(P, S, rows, X)
+        running = _steps_sampled(ctrl, parts, P, S, rows, k_end, X)
+        _prepare_control(parts, P, S, rows, X, True)
+        _conclude_rows(parts, P, S, rows, X)
     _mark_final(P, S, rows)
-    _prepare_control(P, S, rows, X, False)
+    _prepare_control(parts, P, S, rows, X, False)
     _control_rows(ctrl, P, S, rows, X)
     _finish_rows(P, S, rows)
 
 
-def advance(ctrl, hook, P, S, rows, k_end, X):
+def advance(ctrl, parts, P, S, rows, k_end, X):
     """The engine: :func:`advance_sampled` or :func:`advance_held` by ``P.stage_sampling``."""
-    (advance_sampled if P.stage_sampling else advance_held)(ctrl, hook, P, S, rows, k_end, X)
+    (advance_sampled if P.stage_sampling else advance_held)(ctrl, parts, P, S, rows, k_end, X)

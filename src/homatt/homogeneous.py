@@ -33,6 +33,7 @@ import numpy as np
 import scipy.linalg
 
 from ._jit import jit, run_chunked
+from .parts import MONITOR_LAWS
 from .so3 import as_float_array
 
 __all__ = ["Dilation", "HomogeneousNorm", "SwitchedNorm", "NormTables", "LyapunovRecord",
@@ -396,6 +397,13 @@ def lyapunov_value(L, x, y, work):
     return norm_solve(L.inner, x, y, work)[1]
 
 
+@MONITOR_LAWS.register(LyapunovRecord)
+@jit
+def _monitored(p, xi, y, work):
+    """The engine's monitor law for a :class:`LyapunovRecord` (homatt.parts.MONITOR_LAWS)."""
+    return lyapunov_value(p, xi, y, work)
+
+
 @jit
 def _solve_rows(T, X, S, Rn, Y, work):
     for k in range(X.shape[0]):
@@ -475,6 +483,14 @@ class HomogeneousNorm:
         if self.tables is None:
             raise ValueError("the compiled engine monitors norms with a diagonal generator only")
         return LyapunovRecord(self.tables, self.tables, False)
+
+    def monitor_record(self) -> LyapunovRecord:
+        """This norm as a :class:`homatt.parts.Monitor` (the record of :meth:`lyapunov_record`)."""
+        return self.lyapunov_record()
+
+    def monitor_work_size(self) -> int:
+        """Doubles of per-trajectory warm start the engine keeps for this monitor."""
+        return norm_work_size(self.lyapunov_record().inner)
 
     # ---------------------------------------------------------------- validation
     def _check(self, x) -> np.ndarray:
@@ -619,6 +635,14 @@ class SwitchedNorm:
     def lyapunov_record(self) -> LyapunovRecord:
         """The compiled record of the switched norm (for the engine's monitor)."""
         return LyapunovRecord(self.inner.tables, self.outer.tables, True)
+
+    def monitor_record(self) -> LyapunovRecord:
+        """This norm as a :class:`homatt.parts.Monitor` (the record of :meth:`lyapunov_record`)."""
+        return self.lyapunov_record()
+
+    def monitor_work_size(self) -> int:
+        """Doubles of per-trajectory warm start the engine keeps for this monitor."""
+        return norm_work_size(self.inner.tables)
 
     def __call__(self, x):
         """The switched norm (compiled :func:`lyapunov_value`), batched."""

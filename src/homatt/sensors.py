@@ -19,15 +19,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from ._checks import nonnegative_integer, real_number
 from ._jit import jit
+from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor
 from .so3 import exp_into
 
 __all__ = ["MeasurementNoise", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
-           "measure"]
+           "measure", "NoiseRecord"]
 
 _M32 = np.uint64(0xFFFFFFFF)
 _MULT_HI = np.uint64(0x2360ED051FC65DA4)  # PCG_DEFAULT_MULTIPLIER_128
@@ -47,8 +49,9 @@ def _amplitude(value, name: str) -> float:
 
 
 @dataclass(frozen=True)
-class MeasurementNoise:
-    """Uniform measurement noise: attitude (rad, per component of n_R) and rate (rad/s)."""
+class MeasurementNoise(Sensor, standard=True):
+    """Uniform measurement noise: attitude (rad, per component of n_R) and rate (rad/s); a
+    :class:`homatt.parts.Sensor` (record :class:`NoiseRecord`)."""
 
     attitude: float = 0.05
     rate: float = 0.05
@@ -64,6 +67,25 @@ class MeasurementNoise:
         out = np.empty((nonnegative_integer(count, "count"), 6))
         _draw_rows(state, np.array([self.attitude, self.rate]), out)
         return out
+
+    def describe(self) -> str:
+        """One line saying what the sensor does (for summaries)."""
+        return f"attitude {self.attitude:g} rad, rate {self.rate:g} rad/s"
+
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One :class:`NoiseRecord`: at most one MeasurementNoise per trajectory."""
+        n = len(acting)
+        record = NoiseRecord(np.zeros((n, 2)), np.zeros((n, 6)), np.zeros((n, 4), dtype=np.uint64))
+        for i, items in enumerate(acting):
+            if len(items) > 1:
+                raise ValueError(f"trajectory {i} has {len(items)} MeasurementNoise sensors: at most one "
+                                 "(its amplitudes are per component)")
+            for s in items:
+                record.amplitude[i] = (s.attitude, s.rate)
+                if s.attitude > 0 or s.rate > 0:
+                    record.stream[i] = pcg64_state(seeds[i])
+        return [record]
 
 
 def pcg64_state(seed, stream: int = 0) -> np.ndarray:
@@ -144,16 +166,44 @@ def draw_direction(state, amplitude, out):
 
 
 @jit(hot=True)
-def measure(noise, R, w, Rm, wm, E):
-    """``Rm <- Exp(n_R) R``, ``wm <- w + n_w`` for the held draw ``noise (6,)`` (E: 3x3 scratch)."""
+def measure(noise, R, w, E):
+    """``R <- Exp(n_R) R``, ``w <- w + n_w`` in place, for the held draw ``noise (6,)`` (E: 3x3
+    scratch)."""
     exp_into(noise[0:3], E)
     for a in range(3):
-        wm[a] = w[a] + noise[3 + a]
-        for b in range(3):
-            Rm[a, b] = E[a, 0] * R[0, b] + E[a, 1] * R[1, b] + E[a, 2] * R[2, b]
+        w[a] += noise[3 + a]
+    for b in range(3):
+        r0, r1, r2 = R[0, b], R[1, b], R[2, b]
+        for a in range(3):
+            R[a, b] = E[a, 0] * r0 + E[a, 1] * r1 + E[a, 2] * r2
 
 
 @jit
 def _draw_rows(state, amplitude, out):
     for j in range(out.shape[0]):
         draw_noise(state, amplitude[0], amplitude[1], out[j])
+
+
+class NoiseRecord(NamedTuple):
+    """Rows of :class:`MeasurementNoise`: amplitudes, the held draw and its random stream."""
+
+    amplitude: np.ndarray  # (N, 2): attitude (rad), rate (rad/s); zero: not measured with noise
+    held: np.ndarray  # (N, 6): [n_R, n_w] of the current control period
+    stream: np.ndarray  # (N, 4) uint64: PCG64 of the trajectory's seed
+
+
+@DRAW_LAWS.register(NoiseRecord)
+@jit(hot=True)
+def _noise_draw(p, i):
+    if p.amplitude[i, 0] > 0.0 or p.amplitude[i, 1] > 0.0:
+        draw_noise(p.stream[i], p.amplitude[i, 0], p.amplitude[i, 1], p.held[i])
+    return None
+
+
+@SENSOR_LAWS.register(NoiseRecord)
+@jit(hot=True)
+def _noise_law(p, i, R, w, E):
+    if p.amplitude[i, 0] > 0.0 or p.amplitude[i, 1] > 0.0:
+        measure(p.held[i], R, w, E)
+        return True
+    return False

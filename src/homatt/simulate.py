@@ -7,9 +7,10 @@ In the spirit of diffrax's ``diffeqsolve(terms, solver, saveat=..., event=...)``
 * the **tracker** -- :class:`~homatt.tracker.AttitudeTracker`: error map, controller, torque law
   (with its own inertia, which may differ from the plant's) and saturation; one for all
   trajectories or one per trajectory, all with the same reference;
-* the **sensor** -- :class:`~homatt.sensors.MeasurementNoise` (or None), per trajectory;
+* the **sensor** -- :class:`~homatt.sensors.MeasurementNoise` or any
+  :class:`~homatt.parts.Sensor` (or None; a tuple applies several in order), per trajectory;
 * the **disturbances** -- :mod:`homatt.disturbances` (delta_2 in either reading, constant and
-  random torques, a user torque), per trajectory;
+  random torques, a user torque) or any :class:`~homatt.parts.Disturbance`, per trajectory;
 * the **integrator** -- an :class:`~homatt.integrators.ExplicitRKMK` (default
   :data:`~homatt.integrators.RKMK4`) with step ``dt``; its nodes fix the reference grid and its
   weights the energy quadrature under stage sampling;
@@ -17,8 +18,15 @@ In the spirit of diffrax's ``diffeqsolve(terms, solver, saveat=..., event=...)``
   or ``"stage"`` (evaluated at every integrator stage, as a continuous Simulink block would be;
   the measurement noise is still held over the period);
 * **what to save** -- :class:`SaveAt` (every k-th sample, or summaries only; the jump log; the
-  statistics window), and the **event** ``stop_tolerance`` (stop a trajectory once
-  ``|xi| < stop_tolerance``).
+  statistics window), and the **events** that end a trajectory early: ``stop_tolerance``
+  (:class:`~homatt.events.ConvergedBelow`: once ``|xi| < stop_tolerance``) and any
+  :class:`~homatt.parts.StopEvent` in ``events``;
+* the **monitor** -- the Lyapunov function evaluated along the run (a
+  :class:`~homatt.homogeneous.HomogeneousNorm`, a :class:`~homatt.homogeneous.SwitchedNorm`, or
+  any :class:`~homatt.parts.Monitor`).
+
+Every part but the plant and the integrator is a record and compiled laws registered for its
+class (:mod:`homatt.parts`), so a part of one's own runs in the same compiled engine.
 
 :func:`simulate_batch` and :func:`simulate` build these parts from keyword arguments.  Every run,
 single or batch, noisy or not, recorded or summarised, is the compiled loop of
@@ -38,17 +46,17 @@ import numpy as np
 from ._checks import positive_integer, positive_number
 from ._jit import get_num_threads, run_chunked
 from .controllers.base import MEMORY, Controller
-from .disturbances import (NO_DISTURBANCE, ConstantTorque, RandomTorque, RatePerturbation,
-                           TorqueDisturbance)
+from .disturbances import TorqueDisturbance
 from . import engine as E
 from .engine import Problem, State, advance, scratch
 from .errors import SimulationDivergedError
-from .homogeneous import HomogeneousNorm, LyapunovRecord, SwitchedNorm, norm_work_size
+from .events import ConvergedBelow
+from .homogeneous import HomogeneousNorm
 from .integrators import RKMK4, ExplicitRKMK
+from .parts import MONITOR_LAWS, Disturbance, Parts, Sensor, StopEvent, check_record, compose, standard_classes
 from .plant import RigidBody, validate_inertia
 from .progress import as_callback
 from .results import BatchResult, BatchSummary, Jump, SimulationResult
-from .sensors import MeasurementNoise, pcg64_state
 from .so3 import validate_rotation, validate_vectors
 from .tracker import AttitudeTracker
 from .trajectories import sample_reference
@@ -56,7 +64,7 @@ from .trajectories import sample_reference
 __all__ = ["solve", "simulate", "simulate_batch", "SaveAt", "SimulationDivergedError", "SAMPLING_MODES"]
 
 SAMPLING_MODES = ("zoh", "stage")
-_DUMMY_LYAPUNOV = None
+_DUMMY_MONITOR = None
 
 
 @dataclass(frozen=True)
@@ -92,14 +100,14 @@ class SaveAt:
 _HIST_LO, _HIST_PER_DECADE, _HIST_BINS = -16.0, 20.0, 400
 
 
-def _per_trajectory(value, n: int, allowed: tuple, name: str, combine: bool = False) -> list:
+def _per_trajectory(value, n: int, allowed: tuple, name: str, combine: bool = False, names: str | None = None) -> list:
     """One entry per trajectory from None, one object, or a list of length n (a tuple too,
     unless ``combine``: then a tuple is several objects acting together on every trajectory)."""
     sequence = (list,) if combine else (list, tuple)
     items = list(value) if isinstance(value, sequence) else [value] * n
     if len(items) != n:
         raise ValueError(f"{name} has {len(items)} entries for {n} trajectories")
-    names = ", ".join(c.__name__ for c in allowed)
+    names = names or ", ".join(c.__name__ for c in allowed)
     for v in items:
         parts = v if combine and isinstance(v, tuple) else (v,)
         for part in parts:
@@ -115,67 +123,54 @@ def _monitor(monitor, trackers) -> tuple:
     """``(record or None, object, shared)`` for the monitored Lyapunov function."""
     if monitor is None:
         return None, None, False
-    if isinstance(monitor, (HomogeneousNorm, SwitchedNorm)) and monitor.n != 6:
-        raise ValueError(f"norm must be a norm of the 6-dimensional error xi = [theta_e; omega_e], got one of "
-                         f"dimension {monitor.n}")
     if isinstance(monitor, str):
         if monitor != "controller":
-            raise ValueError(f"monitor must be 'controller', a HomogeneousNorm, a SwitchedNorm or None, got {monitor!r}")
+            raise ValueError(f"monitor must be 'controller', a HomogeneousNorm, a SwitchedNorm, a homatt Monitor or None, "
+                             f"got {monitor!r}")
         norms = {id(t.controller.norm): t.controller.norm for t in trackers}
         if len(norms) != 1 or None in norms.values():
             return None, None, False
         obj = next(iter(norms.values()))
-        return obj.lyapunov_record(), obj, True
-    if not isinstance(monitor, (HomogeneousNorm, SwitchedNorm)):
-        raise TypeError(f"monitor must be a HomogeneousNorm, a SwitchedNorm, 'controller' or None, got {type(monitor).__name__}")
+        return obj.monitor_record(), obj, True
+    if not callable(getattr(monitor, "monitor_record", None)):
+        raise TypeError(f"monitor must be a HomogeneousNorm, a SwitchedNorm, a homatt Monitor (with monitor_record()), "
+                        f"'controller' or None, got {type(monitor).__name__}")
+    if getattr(monitor, "n", 6) != 6:
+        raise ValueError(f"monitor must be a function of the 6-dimensional error xi = [theta_e; omega_e], got one of "
+                         f"dimension {monitor.n}")
     shared = all(t.controller.norm is monitor for t in trackers)
-    return monitor.lyapunov_record(), monitor, shared
+    record = monitor.monitor_record()
+    check_record(record, MONITOR_LAWS, f"{type(monitor).__name__}.monitor_record()")
+    return record, monitor, shared
 
 
-def _disturbance_tables(disturbances: list, n: int):
-    gain_acc = np.zeros((n, 3, 3))
-    gain_torque = np.zeros((n, 3, 3))
-    constant = np.zeros((n, 3))
-    random_amp = np.zeros(n)
-    hooks = []
-    for i, entry in enumerate(disturbances):
-        items = entry if isinstance(entry, (list, tuple)) else ([] if entry is None else [entry])
-        for d in items:
-            if isinstance(d, RatePerturbation):
-                (gain_acc if d.mode == "acceleration" else gain_torque)[i] += d.gain
-            elif isinstance(d, ConstantTorque):
-                constant[i] += d.torque
-            elif isinstance(d, RandomTorque):
-                random_amp[i] += d.amplitude
-            elif isinstance(d, TorqueDisturbance):
-                hooks.append(d)
-            elif d is not None:
-                raise TypeError(f"unknown disturbance {type(d).__name__}: expected RatePerturbation, "
-                                "ConstantTorque, RandomTorque or TorqueDisturbance")
-    unique = {id(h): h for h in hooks}
-    if len(unique) > 1:
-        raise ValueError("one TorqueDisturbance per batch: combine them in one function")
-    if unique and len(hooks) != n:
-        raise ValueError("a TorqueDisturbance acts on every trajectory of a batch or on none")
-    hook = next(iter(unique.values())) if unique else None
-    return gain_acc, gain_torque, constant, random_amp, hook
+def _kinds(kind) -> str:
+    """What a part argument accepts, for its error message."""
+    builtin = [c.__name__ for c in standard_classes(kind)] + (["TorqueDisturbance"] if kind is Disturbance else [])
+    return f"{', '.join(builtin)} or another homatt.parts.{kind.__name__}"
+
+
+def _items(entry) -> list:
+    """The parts of one trajectory: None, one part, or a tuple/list of parts."""
+    return list(entry) if isinstance(entry, (list, tuple)) else ([] if entry is None else [entry])
 
 
 def _describe(entry) -> str | None:
-    items = entry if isinstance(entry, (list, tuple)) else ([] if entry is None else [entry])
-    return "; ".join(d.describe() for d in items) or None
+    return "; ".join(d.describe() for d in _items(entry)) or None
 
 
 def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: ExplicitRKMK = RKMK4,
           dt: float = 1e-3, control_period: float | None = None, sampling: str = "zoh", sensor=None,
           disturbances=None, saveat: SaveAt = SaveAt(), stop_tolerance: float | None = None,
           monitor="controller", seeds: Sequence | None = None, max_step_angle: float = math.pi,
-          on_divergence: str = "raise", threads: int | None = None, progress=None) -> BatchResult:
+          on_divergence: str = "raise", threads: int | None = None, progress=None, events=None) -> BatchResult:
     """Run N closed loops: ``R0 (N, 3, 3)``, ``omega0 (N, 3)`` (see module doc for the parts).
 
     ``monitor``: the Lyapunov function recorded and checked along the run -- ``"controller"``
     (each controller's own, if they share one), a :class:`~homatt.homogeneous.HomogeneousNorm`,
-    a :class:`~homatt.homogeneous.SwitchedNorm`, or None.  ``seeds``: one per trajectory
+    a :class:`~homatt.homogeneous.SwitchedNorm`, any :class:`~homatt.parts.Monitor`, or None.
+    ``sensor``, ``disturbances``, ``events``: one part (or a tuple of parts acting together) for
+    all trajectories, or a list with one entry per trajectory (:mod:`homatt.parts`).  ``seeds``: one per trajectory
     (default ``0..N-1``), for the noise and the random torques.  ``on_divergence``: ``"raise"``
     (:class:`SimulationDivergedError` naming the trajectory and the time) or ``"flag"`` (only
     ``summary.status``).  ``threads``: for the batch (default :func:`homatt.get_num_threads`);
@@ -228,15 +223,24 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     reference = trackers[0].reference
     if any(t.reference is not reference for t in trackers):
         raise ValueError("all trackers of a batch must share one reference")
-    sensors = _per_trajectory(sensor, n, (MeasurementNoise,), "sensor")
-    dist = _per_trajectory(disturbances, n, (RatePerturbation, ConstantTorque, RandomTorque, TorqueDisturbance),
-                           "disturbances", combine=True)
+    sensors = _per_trajectory(sensor, n, (Sensor,), "sensor", combine=True, names=_kinds(Sensor))
+    dist = _per_trajectory(disturbances, n, (Disturbance,), "disturbances", combine=True, names=_kinds(Disturbance))
+    stops = _per_trajectory(events, n, (StopEvent,), "events", combine=True, names=_kinds(StopEvent))
     seeds = list(range(n)) if seeds is None else list(seeds)
     if len(seeds) != n:
         raise ValueError(f"seeds has {len(seeds)} entries for {n} trajectories")
     J, J_inv = plant.per_trajectory(n)
-    gain_acc, gain_torque, constant, random_amp, hook = _disturbance_tables(dist, n)
     m_record, m_object, shared = _monitor(monitor, trackers)
+    acting = [_items(e) for e in dist]
+    stop_rows = [_items(e) + ([] if stop <= 0 else [ConvergedBelow(stop)]) for e in stops]
+    if m_record is None:
+        m_record, work = _placeholder_monitor()
+    else:
+        work = int(m_object.monitor_work_size())
+    parts = Parts(disturbances=compose(Disturbance, acting, seeds, "disturbances"),
+                  sensors=compose(Sensor, [_items(e) for e in sensors], seeds, "sensor"),
+                  monitor=m_record, events=compose(StopEvent, stop_rows, seeds, "events"))
+    reads_attitude = any(type(d).needs_attitude for items in acting for d in items)
 
     # the reference, tabulated once on the integrator's grid
     grid = integrator.grid(n_steps, dt)
@@ -245,56 +249,40 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     R_d, w_d, dw_d = sample_reference(reference, grid)
 
     params = np.zeros((n, E.P_COLUMNS))
-    params[:, E.P_LIMIT:E.P_LIMIT + 3] = np.stack([t._limit for t in trackers])
-    params[:, E.P_NOISE:E.P_NOISE + 2] = [[0.0, 0.0] if s is None else [s.attitude, s.rate] for s in sensors]
-    params[:, E.P_RANDOM] = random_amp
-    params[:, E.P_CONSTANT:E.P_CONSTANT + 3] = constant
-    rng = np.zeros((n, 8), dtype=np.uint64)
-    for i in range(n):
-        if params[i, E.P_NOISE:E.P_NOISE + 2].any():
-            rng[i, 0:4] = pcg64_state(seeds[i])
-        if random_amp[i] > 0:
-            rng[i, 4:8] = pcg64_state(seeds[i], stream=1)
-    if m_record is None:
-        m_record = _placeholder_lyapunov()
+    E.PARAMS.take(params, "LIMIT")[:] = np.stack([t._limit for t in trackers])
     problem = Problem(
         inertia=np.ascontiguousarray(np.stack([J, J_inv, np.stack([t.inertia for t in trackers])], axis=1)),
-        gains=np.ascontiguousarray(np.stack([gain_acc, gain_torque], axis=1)),
         params=params,
         reference=np.ascontiguousarray(np.concatenate([R_d, w_d[:, None], dw_d[:, None]], axis=1)),
-        tableau=integrator.record(), monitor=m_record, dt=dt, n_steps=n_steps, per_control=per_control,
-        stage_sampling=sampling == "stage", need_attitude=sampling == "stage" or hook is not None,
-        has_hook=hook is not None,
-        any_acceleration=bool(gain_acc.any()), any_torque=bool(gain_torque.any()),
-        any_extra_torque=bool(constant.any() or random_amp.any()),
+        tableau=integrator.record(), dt=dt, n_steps=n_steps, per_control=per_control,
+        stage_sampling=sampling == "stage", need_attitude=sampling == "stage" or reads_attitude,
         monitored=m_object is not None, shared_monitor=bool(shared),
-        stop_tolerance=stop, max_step_angle=max_step_angle, every=int(saveat.every),
+        max_step_angle=max_step_angle, every=int(saveat.every),
         window_start=float(saveat.window_start), hist_lo=_HIST_LO, hist_per_decade=_HIST_PER_DECADE,
     )
     T = 0 if saveat.every == 0 else len(_record_steps(n_steps, saveat.every))
     f = np.zeros((n, E.F_COLUMNS))
-    f[:, E.F_W:E.F_W + 3] = omega
+    E.FLOATS.take(f, "W")[:] = omega
     state = State(
-        R=R, f=f, counters=np.zeros((n, E.C_COLUMNS), dtype=np.int64), rng=rng,
-        memory=np.full((n, MEMORY), np.nan), monitor_work=np.full((n, norm_work_size(m_record.inner)), np.nan),
+        R=R, f=f, counters=np.zeros((n, E.C_COLUMNS), dtype=np.int64),
+        memory=np.full((n, MEMORY), np.nan), monitor_work=np.full((n, work), np.nan),
         histogram=np.zeros((n, 3, _HIST_BINS if saveat.histogram else 0), dtype=np.int64),
         records=np.zeros((n, T, E.REC_COLUMNS)), jumps=np.zeros((n, int(saveat.jumps), E.JUMP_COLUMNS)),
     )
-    hook_record = NO_DISTURBANCE if hook is None else hook.record()
     callback, close = as_callback(progress, "homatt simulate", "steps" if n == 1 else "chunks")
     try:
-        _run(trackers, hook_record, problem, state, n, n_steps, threads, callback)
+        _run(trackers, parts, problem, state, n, n_steps, threads, callback)
     finally:
         close()
-    status = state.counters[:, E.C_STATUS]
+    status = E.COUNTERS.take(state.counters, "STATUS")
     if on_divergence == "raise" and status.any():
         i = int(np.flatnonzero(status)[0])
-        w = float(np.linalg.norm(state.f[i, E.F_W:E.F_W + 3]))
+        w = float(np.linalg.norm(E.FLOATS.take(state.f[i], "W")))
         why = (f"the state is not finite (|omega| = {w:.3g} rad/s before)" if status[i] == 1 else
                f"the body turns {w * dt:.3g} rad in one step of {dt:g} s (|omega| = {w:.3g} rad/s), more than "
                f"max_step_angle = {max_step_angle:.3g}: no fixed-step integrator follows that")
         raise SimulationDivergedError(
-            f"the closed loop diverged at t = {state.f[i, E.F_STATUS_TIME]:.6g} s in trajectory {i}: {why}"
+            f"the closed loop diverged at t = {E.FLOATS.take(state.f[i], 'STATUS_TIME'):.6g} s in trajectory {i}: {why}"
         )
     settings = {
         "integrator": integrator.describe(),
@@ -305,17 +293,19 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
         "torque_limit": None if trackers[0].torque_limit is None else trackers[0].torque_limit.tolist(),
         "t_final": t_final,
         "engine": "numba (homatt.engine)",
-        "disturbance": hook is not None,
+        "disturbance": any(isinstance(d, TorqueDisturbance) for items in acting for d in items),
     }
     return _assemble(state, problem, trackers, sensors, dist, seeds, settings, saveat, m_object, n_steps)
 
 
-def _placeholder_lyapunov() -> LyapunovRecord:
-    """A valid record for runs that monitor nothing (the engine then never evaluates it)."""
-    global _DUMMY_LYAPUNOV
-    if _DUMMY_LYAPUNOV is None:
-        _DUMMY_LYAPUNOV = HomogeneousNorm(np.diag([2.0, 2.0, 2.0, 1.0, 1.0, 1.0]), np.eye(6)).lyapunov_record()
-    return _DUMMY_LYAPUNOV
+def _placeholder_monitor() -> tuple:
+    """A valid monitor record (and its work size) for runs that monitor nothing (the engine then
+    never evaluates it)."""
+    global _DUMMY_MONITOR
+    if _DUMMY_MONITOR is None:
+        norm = HomogeneousNorm(np.diag([2.0, 2.0, 2.0, 1.0, 1.0, 1.0]), np.eye(6))
+        _DUMMY_MONITOR = norm.monitor_record(), norm.monitor_work_size()
+    return _DUMMY_MONITOR
 
 
 def _record_steps(n_steps: int, every: int) -> np.ndarray:
@@ -323,7 +313,7 @@ def _record_steps(n_steps: int, every: int) -> np.ndarray:
     return steps if steps[-1] == n_steps else np.append(steps, n_steps)
 
 
-def _run(trackers, hook, problem, state, n, n_steps, threads, progress) -> None:
+def _run(trackers, parts, problem, state, n, n_steps, threads, progress) -> None:
     """Group the trajectories by controller and run the engine over them (threads, segments)."""
     groups: dict = {}
     for i, t in enumerate(trackers):
@@ -337,7 +327,7 @@ def _run(trackers, hook, problem, state, n, n_steps, threads, progress) -> None:
             bounds = np.linspace(0, n_steps, segments + 1).round().astype(np.int64)[1:]
             X = scratch(problem.tableau.b_num.shape[0])
             for k_end in bounds:
-                advance(record, hook, problem, state, rows, int(k_end), X)
+                advance(record, parts, problem, state, rows, int(k_end), X)
                 if progress is not None:
                     progress(int(k_end), n_steps)
             return
@@ -354,7 +344,7 @@ def _run(trackers, hook, problem, state, n, n_steps, threads, progress) -> None:
         def run(a, b):
             X = scratch(problem.tableau.b_num.shape[0])
             for record, rows in tasks[a:b]:
-                advance(record, hook, problem, state, rows, n_steps, X)
+                advance(record, parts, problem, state, rows, n_steps, X)
 
         def report(count):
             done[0] += count
@@ -369,21 +359,25 @@ def _run(trackers, hook, problem, state, n, n_steps, threads, progress) -> None:
 def _assemble(state: State, problem: Problem, trackers, sensors, dist, seeds, settings, saveat, monitor,
               n_steps) -> BatchResult:
     n = len(trackers)
-    f, c = state.f, state.counters
-    count = c[:, E.C_WIN_COUNT]
+    F, C = E.FLOATS, E.COUNTERS
+
+    def f(name):
+        return F.take(state.f, name).copy()
+
+    count = C.take(state.counters, "WIN_COUNT").copy()
+    jump_count = C.take(state.counters, "JUMPS")
     with np.errstate(invalid="ignore", divide="ignore"):
-        window_mean = np.where(count[:, None] > 0, f[:, E.F_WIN_SUM:E.F_WIN_SUM + 3] / count[:, None], np.nan)
+        window_mean = np.where(count[:, None] > 0, f("WIN_SUM") / count[:, None], np.nan)
     hist = state.histogram if state.histogram.shape[-1] else None
     summary = BatchSummary(
-        converged_time=f[:, E.F_CONVERGED].copy(), final_xi=f[:, E.F_XI:E.F_XI + 6].copy(),
-        final_time=f[:, E.F_FINAL_TIME].copy(), max_norm_increase=f[:, E.F_MAX_INCREASE].copy(),
-        jump_count=c[:, E.C_JUMPS].copy(), max_jump_ratio=f[:, E.F_MAX_JUMP_RATIO].copy(),
-        initial_norm=f[:, E.F_INITIAL_V].copy() if monitor is not None else np.full(n, np.nan),
-        energy_sq=f[:, E.F_ENERGY].copy(), max_abs_torque=f[:, E.F_MAX_ABS_M:E.F_MAX_ABS_M + 3].copy(),
-        status=c[:, E.C_STATUS].copy(), status_time=f[:, E.F_STATUS_TIME].copy(), window_count=count.copy(),
-        window_mean=window_mean, window_max=f[:, E.F_WIN_MAX:E.F_WIN_MAX + 3].copy(),
-        window_variation=f[:, E.F_WIN_VARIATION].copy(), window_energy=f[:, E.F_WIN_ENERGY].copy(),
-        histogram=hist, histogram_edges=None if hist is None else _HIST_LO + np.arange(_HIST_BINS + 1) / _HIST_PER_DECADE,
+        converged_time=f("CONVERGED"), final_xi=f("XI"), final_time=f("FINAL_TIME"),
+        max_norm_increase=f("MAX_INCREASE"), jump_count=jump_count.copy(), max_jump_ratio=f("MAX_JUMP_RATIO"),
+        initial_norm=f("INITIAL_V") if monitor is not None else np.full(n, np.nan),
+        energy_sq=f("ENERGY"), max_abs_torque=f("MAX_ABS_M"),
+        status=C.take(state.counters, "STATUS").copy(), status_time=f("STATUS_TIME"), window_count=count,
+        window_mean=window_mean, window_max=f("WIN_MAX"), window_variation=f("WIN_VARIATION"),
+        window_energy=f("WIN_ENERGY"), histogram=hist,
+        histogram_edges=None if hist is None else _HIST_LO + np.arange(_HIST_BINS + 1) / _HIST_PER_DECADE,
     )
     trajectories = []
     if saveat.every > 0:
@@ -391,20 +385,21 @@ def _assemble(state: State, problem: Problem, trackers, sensors, dist, seeds, se
         times = steps * problem.dt
         ref = problem.reference[problem.tableau.subdivisions * steps]
         R_d, w_d = ref[:, 0:3], ref[:, 3]
-        rec = state.records
+        Rec, Jl = E.RECORD, E.JUMP
         for i in range(n):
-            logged = min(int(c[i, E.C_JUMPS]), state.jumps.shape[1])
-            jumps = [Jump(float(jl[0]), jl[1:7].copy(), jl[7:13].copy(), float(jl[13]), float(jl[14]))
+            logged = min(int(jump_count[i]), state.jumps.shape[1])
+            jumps = [Jump(float(Jl.take(jl, "TIME")), Jl.take(jl, "XI_BEFORE").copy(), Jl.take(jl, "XI_AFTER").copy(),
+                          float(Jl.take(jl, "V_BEFORE")), float(Jl.take(jl, "V_AFTER")))
                      for jl in state.jumps[i, :logged]]
             per_run = dict(settings, controller=trackers[i].controller.name, seed=seeds[i],
-                           noise=None if sensors[i] is None else f"attitude {sensors[i].attitude:g} rad, rate {sensors[i].rate:g} rad/s",
-                           perturbation=_describe(dist[i]), jumps_logged=logged, jump_count=int(c[i, E.C_JUMPS]))
-            r = rec[i]
+                           noise=_describe(sensors[i]), perturbation=_describe(dist[i]), jumps_logged=logged,
+                           jump_count=int(jump_count[i]))
+            r = state.records[i]
             trajectories.append(SimulationResult(
-                time=times, R=r[:, 0:9].reshape(-1, 3, 3), omega=r[:, 9:12], R_d=R_d, omega_d=w_d,
-                theta_e=r[:, 12:15], omega_e=r[:, 15:18], torque=r[:, 18:21],
-                homogeneous_norm=r[:, 21] if monitor is not None else np.full(len(times), np.nan),
-                energy_sq=r[:, 22], jumps=jumps, settings=per_run,
+                time=times, R=Rec.take(r, "R").reshape(-1, 3, 3), omega=Rec.take(r, "OMEGA"), R_d=R_d, omega_d=w_d,
+                theta_e=Rec.take(r, "THETA_E"), omega_e=Rec.take(r, "OMEGA_E"), torque=Rec.take(r, "TORQUE"),
+                homogeneous_norm=Rec.take(r, "V") if monitor is not None else np.full(len(times), np.nan),
+                energy_sq=Rec.take(r, "ENERGY"), jumps=jumps, settings=per_run,
             ))
     return BatchResult(summary=summary, trajectories=trajectories, settings=settings)
 
@@ -414,7 +409,7 @@ def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *
                    disturbances=None, seeds=None, controller_inertia=None, monitor="controller",
                    saveat: SaveAt | None = None, stop_tolerance: float | None = None,
                    integrator: ExplicitRKMK = RKMK4, on_divergence: str = "raise", threads: int | None = None,
-                   progress=None, **renamed) -> BatchResult:
+                   progress=None, events=None, **renamed) -> BatchResult:
     """Simulate N closed loops at once: ``R0 (N, 3, 3)``, ``omega0 (N, 3)``.
 
     ``controller``: one :class:`~homatt.controllers.Controller` or one per trajectory;
@@ -424,8 +419,9 @@ def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *
     :mod:`homatt.disturbances` (delta_2 in either reading, constant and random torques, a
     :class:`~homatt.disturbances.TorqueDisturbance`) or a tuple of them, one for all or one per
     trajectory; ``monitor``: the Lyapunov function recorded along the run (see :func:`solve`);
-    ``saveat``: what to keep (:class:`SaveAt`: every k-th sample, or summaries only).  The rest
-    as in :func:`solve`.  The former names ``noise``, ``perturbation``, ``disturbance``, ``norm``,
+    ``saveat``: what to keep (:class:`SaveAt`: every k-th sample, or summaries only);
+    ``events``: stop events (:class:`~homatt.parts.StopEvent`) besides ``stop_tolerance``.  The
+    rest as in :func:`solve`.  The former names ``noise``, ``perturbation``, ``disturbance``, ``norm``,
     ``record_every`` and ``store`` still work for this release, with a ``FutureWarning``.
     """
     sensor, disturbances, monitor, saveat = _former_names("simulate_batch", renamed, sensor, disturbances, monitor,
@@ -455,7 +451,7 @@ def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *
     return solve(plant, trackers, R0, omega0, t_final, integrator=integrator, dt=dt, control_period=control_period,
                  sampling=sampling, sensor=sensor, disturbances=disturbances, saveat=saveat,
                  stop_tolerance=stop_tolerance, monitor=monitor, seeds=seeds, on_divergence=on_divergence,
-                 threads=threads, progress=progress)
+                 threads=threads, progress=progress, events=events)
 
 
 #: the front ends' former keyword names -> the one name each part has now (``solve``'s)
@@ -474,6 +470,12 @@ def _former_names(function: str, renamed: dict, sensor, disturbances, monitor, s
     for old in renamed:
         warnings.warn(f"{function}({old}=...) is deprecated: use {FORMER_NAMES[old]}= (one name per part of the "
                       "loop); the old name goes in homatt 0.4", FutureWarning, stacklevel=3)
+    for old, kind in (("noise", Sensor), ("perturbation", Disturbance)):
+        for entry in (renamed[old] if isinstance(renamed.get(old), list) else [renamed.get(old)]):
+            for part in _items(entry):
+                if not isinstance(part, kind):
+                    raise TypeError(f"{old} (now {FORMER_NAMES[old]}=) entries must be {_kinds(kind)} or None, "
+                                    f"got {type(part).__name__}")
     if "noise" in renamed:
         if sensor is not None:
             raise TypeError(f"{function}(): give the sensor once (sensor= or the deprecated noise=)")
