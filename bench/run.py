@@ -108,7 +108,7 @@ def _single(noisy: bool, reference):
     from homatt import HomogeneousController, MeasurementNoise, RatePerturbation, simulate
     from homatt.experiments import constants as C
 
-    kw = {"noise": MeasurementNoise(), "perturbation": RatePerturbation(mode="torque"), "seed": 1} if noisy else {}
+    kw = {"sensor": MeasurementNoise(), "disturbances": RatePerturbation(mode="torque"), "seed": 1} if noisy else {}
     ctrl = HomogeneousController(paper_design())
     return lambda: simulate(ctrl, C.INERTIA, reference, C.R0, C.OMEGA0, 10.0, **kw)
 
@@ -164,7 +164,10 @@ def bench_batch(quick: bool) -> dict:
     reference = paper_reference(horizon=T + 0.1)
     ctrl = HomogeneousController(paper_design())
     res = {"N": N, "t_final": T}
-    for label, kw in (("noise_free", {}), ("noisy", {"noise": MeasurementNoise()})):
+    # noisy rows monitor the Lyapunov function at the true state: a second norm solve per step that
+    # the noise-free run shares with the controller's; "noisy_unmonitored" shows the rest
+    for label, kw in (("noise_free", {}), ("noisy", {"sensor": MeasurementNoise()}),
+                      ("noisy_unmonitored", {"sensor": MeasurementNoise(), "monitor": None})):
         simulate_batch(ctrl, C.INERTIA, reference, R0[:8], w0[:8], 0.01, saveat=SaveAt.summary(), **kw)
         t = best_time(lambda: simulate_batch(ctrl, C.INERTIA, reference, R0, w0, T, saveat=SaveAt.summary(), **kw), 2)
         res[f"{label}_traj_steps_per_s"] = N * round(T / 1e-3) / t
@@ -254,7 +257,11 @@ def main() -> None:
         s["busy_over_quiet"])
     row("simulate(), noisy, with a CPU-bound neighbour [ms]", s["single_run_noisy_busy_ms"], s["single_run_noisy_ms"])
     row(f"simulate_batch summaries, noise-free, N={b['N']} [traj-steps/s]", b["noise_free_traj_steps_per_s"])
-    row(f"simulate_batch summaries, noisy, N={b['N']} [traj-steps/s]", b["noisy_traj_steps_per_s"])
+    free = b["noise_free_traj_steps_per_s"]
+    row(f"simulate_batch summaries, noisy, N={b['N']} [traj-steps/s]", b["noisy_traj_steps_per_s"], free,
+        b["noisy_traj_steps_per_s"] / free)
+    row("  the same, monitor=None [traj-steps/s]", b["noisy_unmonitored_traj_steps_per_s"], free,
+        b["noisy_unmonitored_traj_steps_per_s"] / free)
     row("homatt reproduce, warm [s]", r["warm_s"])
     if "cold_s" in r:
         row("homatt reproduce, empty kernel cache (compiles) [s]", r["cold_s"])

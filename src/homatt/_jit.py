@@ -357,11 +357,15 @@ class LawRegistry:
     #: every registry, for the cache keys of :class:`HomattCache`
     instances: list = []
 
-    def __init__(self, what: str, parameters: tuple, default=None):
+    def __init__(self, what: str, parameters: tuple, default=None, inline_hot: bool = False):
         LawRegistry.instances.append(self)
         self.what = what
         self.parameters = tuple(parameters)
         self.default = default  # the law of a record class that registered none (None: an error)
+        # laws compiled with jit(hot=True) are inlined where the generic is called (a part's law
+        # is called per row and stage with its record's arrays as arguments: the call costs more
+        # than a small law's work); the default law too
+        self.inline_hot = inline_hot
         self._laws: dict = {}
 
     def register(self, record_class):
@@ -384,16 +388,20 @@ class LawRegistry:
                 f"no compiled {self.what} is registered for {record_class.__name__}"
             ) from None
 
-    def lookup(self, numba_type, reference_counted: bool):
+    def lookup(self, numba_type, reference_counted: bool, inlined: bool = False):
         """The Python function of the law for a numba record type, if its kind of compilation
-        is ``reference_counted`` (else None: then that overload does not apply)."""
+        is ``reference_counted`` and, for a registry that inlines hot laws, its hotness is
+        ``inlined`` (else None: then that overload does not apply)."""
         if not isinstance(numba_type, types.BaseNamedTuple):
             return None
         law = self._laws.get(numba_type.instance_class)
         if law is None:
-            return None if self.default is None or reference_counted else self.default
-        counted = getattr(law, "targetoptions", {}).get("_nrt", True) is not False
-        return getattr(law, "py_func", law) if counted == reference_counted else None
+            ok = self.default is not None and not reference_counted and inlined == self.inline_hot
+            return self.default if ok else None
+        options = getattr(law, "targetoptions", {})
+        counted = options.get("_nrt", True) is not False
+        hot = self.inline_hot and options.get("inline", "never") != "never"
+        return getattr(law, "py_func", law) if counted == reference_counted and hot == inlined else None
 
     def overload(self, generic):
         """Make ``generic(p, ...)`` dispatch, in compiled code, to the law registered for the
@@ -403,16 +411,16 @@ class LawRegistry:
         if tuple(names) != self.parameters:
             raise TypeError(f"{generic.__name__} must take {self.parameters}")
         args = ", ".join(names)
-        for counted in (False, True):
+        for counted, inlined in ((False, False), (True, False)) + (((False, True),) if self.inline_hot else ()):
             scope = {"lookup": self.lookup}
             # numba checks that the typer has generic's exact signature
-            exec(f"def typer({args}):\n    return lookup({names[0]}, {counted})\n", scope)
+            exec(f"def typer({args}):\n    return lookup({names[0]}, {counted}, {inlined})\n", scope)
             options = dict(JIT_OPTIONS, _nrt=counted)
             if self.default is not None:
                 # numba caches an overload's implementation beside its source: the default law's
                 # specialisations for a user's record must not enter homatt's cache
                 options["cache"] = False
-            overload(generic, jit_options=options)(scope["typer"])
+            overload(generic, jit_options=options, inline="always" if inlined else "never")(scope["typer"])
         return generic
 
 

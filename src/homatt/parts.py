@@ -49,8 +49,9 @@ __all__ = ["Parts", "Disturbance", "Sensor", "Monitor", "StopEvent", "DISTURBANC
            "DRAW_LAWS", "MONITOR_LAWS", "EVENT_LAWS", "disturbance_law", "sensor_law", "draw_law",
            "monitor_law", "event_law"]
 
-DISTURBANCE_LAWS = LawRegistry("disturbance law", ("p", "i", "t", "R", "w", "reference", "torque", "acceleration"))
-SENSOR_LAWS = LawRegistry("sensor law", ("p", "i", "R", "w", "E"))
+DISTURBANCE_LAWS = LawRegistry("disturbance law", ("p", "i", "t", "R", "w", "reference", "torque", "acceleration"),
+                               inline_hot=True)
+SENSOR_LAWS = LawRegistry("sensor law", ("p", "i", "R", "w", "E"), inline_hot=True)
 
 
 def _no_draw(p, i):
@@ -58,9 +59,9 @@ def _no_draw(p, i):
     return None
 
 
-DRAW_LAWS = LawRegistry("draw law", ("p", "i"), default=_no_draw)
+DRAW_LAWS = LawRegistry("draw law", ("p", "i"), default=_no_draw, inline_hot=True)
 MONITOR_LAWS = LawRegistry("monitor law", ("p", "xi", "y", "work"))
-EVENT_LAWS = LawRegistry("event law", ("p", "i", "t", "xi", "V"))
+EVENT_LAWS = LawRegistry("event law", ("p", "i", "t", "xi", "V"), inline_hot=True)
 
 
 def disturbance_law(p, i, t, R, w, reference, torque, acceleration):
