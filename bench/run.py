@@ -199,7 +199,7 @@ def bench_reproduce(cold: bool) -> dict:
 
 
 def bench_verify(quick: bool) -> dict:
-    from homatt.verify import run_verification
+    from homatt.studies.verify import run_verification
 
     n = 2000 if quick else 10000
     out = Path(tempfile.mkdtemp(prefix="homatt-bench-verify-"))

@@ -29,8 +29,8 @@ import numpy as np
 from homatt import so3
 from homatt.controllers import ImplicitHomogeneousController
 from homatt.integrations.basilisk_runs import Wheels, fly, mrp_feedback_gains
-from homatt.trajectories import ConstantAttitude
-from homatt.vehicle_design import design_for_vehicle
+from homatt.loop.trajectories import ConstantAttitude
+from homatt.design.vehicle_design import design_for_vehicle
 
 HUB_INERTIA = np.diag([0.02, 0.025, 0.03])
 WHEELS = Wheels("BCT_RWP015")

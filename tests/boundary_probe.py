@@ -398,7 +398,7 @@ def _build():
         import distributed  # noqa: F401
         import pyarrow  # noqa: F401
 
-        from homatt.verify import run_verification
+        from homatt.studies.verify import run_verification
     except ImportError as exc:
         _optional_group("verify", exc)
         run_verification = None
@@ -442,14 +442,14 @@ def _build():
                               ("bad mu", "t_final = 1\n[controller]\nmu = 3", "controller"),
                               ("bad toml", "t_final = = 1", "TOML")]:
         bad(f"load_scenario({label})", lambda text=text: load_scenario(text), word)
-    from homatt.robustness import predicted_slopes, robustness_settings
+    from homatt.studies.robustness import predicted_slopes, robustness_settings
 
     bad("robustness_settings(points 1)", lambda: robustness_settings(points=1), "points")
     bad("robustness_settings(seeds 0)", lambda: robustness_settings(seeds=0), "seeds")
     bad("robustness_settings(degrees 1)", lambda: robustness_settings(degrees=["1"]), "degrees")
     bad("robustness_settings(window)", lambda: robustness_settings(t_final=3.0, window_start=4.0), "window_start")
     bad("predicted_slopes(kind)", lambda: predicted_slopes(-0.3, "storm"), "kind")
-    from homatt.sampling_study import sampling_settings
+    from homatt.studies.sampling_study import sampling_settings
 
     bad("sampling_settings(seeds -1)", lambda: sampling_settings(seeds=-1), "seeds")
     for label, argv, word in [("simulate missing file", ("simulate", str(tmp / "none.toml"), "--quiet"), "scenario"),
@@ -499,7 +499,7 @@ def _build():
     bad("replace(design, rho)", lambda: dataclasses.replace(d3, rho=10.0), "inconsistent")
     fx3 = homatt.design_fixed_time(None, -1 / 3, 12, 6, 0.05)
     bad("replace(fixed-time, bound)", lambda: dataclasses.replace(fx3, fixed_time_bound=0.1), "inconsistent")
-    from homatt.verify import replay_sample
+    from homatt.studies.verify import replay_sample
 
     bad("replay_sample(no folder)", lambda: replay_sample(tmp / "nowhere", 0), "settings")
     bad("replay_sample(-1)", lambda: replay_sample(tmp / "nowhere", -1), "settings")

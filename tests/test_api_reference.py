@@ -14,7 +14,7 @@ def test_api_reference_builds_and_documents_every_public_name(tmp_path):
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = out.read_text()
-    for name in ("homatt.simulate.simulate", "homatt.design.design_attitude", "homatt.tracker.AttitudeTracker",
+    for name in ("homatt.loop.simulate.simulate", "homatt.design.theorem3.design_attitude", "homatt.loop.tracker.AttitudeTracker",
                  "homatt.integrations.basilisk.AttitudeControl", "homatt.so3.mrp_to_matrix"):
         assert f"### `{name}" in text, name
     assert "(no docstring)" not in text

@@ -15,14 +15,14 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 #: the numbered layers of docs/architecture.md ("Layers"); controllers/* are layer 5, anything
 #: not listed (vehicle_design, experiments, studies, hosts, cli, warmup, the package) is layer 8
 LAYERS = {
-    "_checks": 0, "errors": 0, "files": 0, "progress": 0,
-    "_jit": 1, "parts": 1,
+    "_checks": 0, "errors": 0, "files": 0, "progress": 0, "_moved": 0, "loop": 0,
+    "_jit": 1, "loop.parts": 1,
     "so3": 2,
     "homogeneous": 3,
-    "design": 4, "set_bounds": 4, "certificate": 4, "linear_design": 4,
-    "tracking_error": 6, "plant": 6, "integrators": 6, "sensors": 6, "disturbances": 6, "trajectories": 6,
-    "tracker": 6, "events": 6,
-    "engine": 7, "simulate": 7, "results": 7,
+    "design": 4, "design.theorem3": 4, "design.set_bounds": 4, "design.certificate": 4, "design.linear_design": 4,
+    "loop.tracking_error": 6, "loop.plant": 6, "loop.integrators": 6, "loop.sensors": 6, "loop.disturbances": 6,
+    "loop.trajectories": 6, "loop.tracker": 6, "loop.events": 6,
+    "loop.engine": 7, "loop.simulate": 7, "loop.results": 7,
 }
 
 
@@ -70,7 +70,7 @@ GRAPH = {module_of(p): imports(p) for p in sorted(SRC.rglob("*.py"))}
 
 def test_graph_is_read():
     # a few edges known from the sources, so an empty graph cannot pass the tests below
-    assert "homatt.so3" in GRAPH["homatt.engine"] and "homatt._jit" in GRAPH["homatt.so3"]
+    assert "homatt.so3" in GRAPH["homatt.loop.engine"] and "homatt._jit" in GRAPH["homatt.so3"]
     assert "homatt.controllers.base" in GRAPH["homatt.controllers.homogeneous"]
     assert len(GRAPH) > 40
 
@@ -114,3 +114,24 @@ def test_every_module_is_in_the_architecture_document():
         if not ({short, leaf, short.replace(".", "/"), f"{short.replace('.', '/')}/"} & named):
             missing.append(m)
     assert not missing, f"modules docs/architecture.md does not name: {missing}"
+
+
+def test_the_former_module_paths_import_the_moved_modules_with_a_warning():
+    import importlib
+    import sys
+    import warnings
+
+    import homatt
+    from homatt._moved import MOVED
+
+    assert len(MOVED) == 21 and all(importlib.util.find_spec(new) is not None for new in MOVED.values())
+    for old in ("homatt.engine", "homatt.verify", "homatt.vehicle_design"):
+        sys.modules.pop(old, None)
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            module = importlib.import_module(old)
+        assert module is importlib.import_module(MOVED[old])
+        assert any(issubclass(w.category, FutureWarning) and MOVED[old] in str(w.message) for w in seen), old
+    assert callable(homatt.simulate) and homatt.simulate.__module__ == "homatt.loop.simulate"
+    from homatt.design import design_attitude
+    assert design_attitude is homatt.design.theorem3.design_attitude

@@ -26,8 +26,8 @@ from homatt.experiments import constants as C  # noqa: E402
 from homatt.experiments.paper import paper_controllers  # noqa: E402
 from homatt.integrations.basilisk import AttitudeControl, _invariant_law, guidance_to_state_into  # noqa: E402
 from homatt.integrations.basilisk_runs import Wheels, fly, mrp_feedback_gains  # noqa: E402
-from homatt.tracking_error import tracking_error  # noqa: E402
-from homatt.trajectories import ConstantAttitude  # noqa: E402
+from homatt.loop.tracking_error import tracking_error  # noqa: E402
+from homatt.loop.trajectories import ConstantAttitude  # noqa: E402
 from homatt.experiments.constants import paper_reference  # noqa: E402
 
 

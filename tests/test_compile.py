@@ -75,8 +75,8 @@ def test_a_kernels_stamp_covers_its_imports_and_its_records():
     assert _jit._closure("homatt.so3") == ["homatt._checks", "homatt._jit", "homatt.so3"]
     linear = _jit._closure("homatt.controllers.linear")
     assert "homatt.controllers.homogeneous" not in linear and "homatt.controllers.base" in linear
-    engine = _jit._closure("homatt.engine")
-    assert {"homatt.tracker", "homatt.so3", "homatt.parts"} <= set(engine)
+    engine = _jit._closure("homatt.loop.engine")
+    assert {"homatt.loop.tracker", "homatt.so3", "homatt.loop.parts"} <= set(engine)
     assert not [m for m in engine if m.startswith("homatt.controllers.") and m != "homatt.controllers.base"]
     # a specialisation for u_hom's record also depends on the module of its law
     import numba
@@ -86,13 +86,13 @@ def test_a_kernels_stamp_covers_its_imports_and_its_records():
     assert "homatt.controllers.homogeneous" in mods and "homatt.homogeneous" in mods
     # the engine reaches the parts only through their records: a batch's parts bring in the
     # modules of the built-in parts' records and laws
-    from homatt.parts import Disturbance, Parts, Sensor, StopEvent, compose
+    from homatt.loop.parts import Disturbance, Parts, Sensor, StopEvent, compose
 
     parts = Parts(compose(Disturbance, [[]], [0], "d"), compose(Sensor, [[]], [0], "s"),
                   homatt.HomogeneousNorm(np.diag([2.0, 2, 2, 1, 1, 1]), np.eye(6)).monitor_record(),
                   compose(StopEvent, [[]], [0], "e"))
     mods = _jit._signature_modules((numba.typeof(parts),), set())
-    assert {"homatt.disturbances", "homatt.sensors", "homatt.events", "homatt.homogeneous"} <= mods
+    assert {"homatt.loop.disturbances", "homatt.loop.sensors", "homatt.loop.events", "homatt.homogeneous"} <= mods
 
 
 def test_compile_arguments_are_checked(capsys):

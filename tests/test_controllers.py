@@ -5,9 +5,9 @@ import pytest
 
 from homatt import design_attitude, design_fixed_time, so3
 from homatt.controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
-from homatt.plant import RigidBody
-from homatt.tracker import AttitudeTracker, torque_law
-from homatt.trajectories import ConstantAttitude
+from homatt.loop.plant import RigidBody
+from homatt.loop.tracker import AttitudeTracker, torque_law
+from homatt.loop.trajectories import ConstantAttitude
 from homatt.experiments.constants import paper_reference
 from homatt.experiments import constants as C
 

@@ -91,7 +91,7 @@ def test_quick_sampling_study(tmp_path, capfd):
     pytest.importorskip("distributed")
     import time
 
-    from homatt.sampling_study import run_sampling_study
+    from homatt.studies.sampling_study import run_sampling_study
 
     summary = run_sampling_study(out=tmp_path, quick=True, workers=2, progress=False)
     time.sleep(1.0)  # anything the workers print at shutdown
@@ -106,7 +106,7 @@ def test_quick_sampling_study(tmp_path, capfd):
     assert abs(slopes[("paper", "u_2")]["slope"] - 1.0) < 0.1
     import pandas as pd
 
-    from homatt.sampling_study import period2_amplitude
+    from homatt.studies.sampling_study import period2_amplitude
 
     df = pd.read_csv(tmp_path / "runs.csv")
     # the period-2 orbit in closed form: w* = sqrt(k1) (k2 h/2)^(-1/mu) (docs/discretization.md)

@@ -1,7 +1,7 @@
 """The one closed-loop engine: how a run is cut up never changes a bit, and what it draws is NumPy's.
 
 Every simulation (single, batch, summary, recorded, noisy, stage-sampled) is the compiled loop of
-homatt.engine; these tests pin the properties that the rest of the suite relies on.
+homatt.loop.engine; these tests pin the properties that the rest of the suite relies on.
 """
 
 import os

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from homatt.linear_design import homogeneous_generator, hpc_design, lpc2hpc
+from homatt.design.linear_design import homogeneous_generator, hpc_design, lpc2hpc
 
 CHAIN3 = (np.diag([1.0, 1.0], 1), np.array([[0.0], [0.0], [1.0]]))
 UNSTABLE = (np.array([[0.0, 1.0], [2.0, -1.0]]), np.array([[0.0], [1.0]]))  # eigenvalues 1 and -2

@@ -9,8 +9,8 @@ from homatt import so3  # noqa: E402
 from homatt.experiments import constants as C  # noqa: E402
 from homatt.experiments.paper import paper_controllers  # noqa: E402
 from homatt.integrations.mujoco import MujocoRigidBody, rigid_body_mjcf  # noqa: E402
-from homatt.simulate import simulate  # noqa: E402
-from homatt.tracker import AttitudeTracker  # noqa: E402
+from homatt.loop.simulate import simulate  # noqa: E402
+from homatt.loop.tracker import AttitudeTracker  # noqa: E402
 from homatt.experiments.constants import paper_reference  # noqa: E402
 
 

@@ -24,7 +24,7 @@ import pytest
 
 import homatt
 from homatt import SaveAt, so3
-from homatt.parts import Disturbance
+from homatt.loop.parts import Disturbance
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "examples" / "parts"))
 from attitude_energy import AttitudeEnergy  # noqa: E402
@@ -165,7 +165,7 @@ def test_wrong_parts_name_the_argument():
 def test_the_users_parts_stay_out_of_homatts_kernel_cache(batch):
     """Another program (without examples/parts on its path) must be able to read homatt's
     cache: no specialisation for the user's records is written there."""
-    from homatt import engine
+    from homatt.loop import engine
 
     cache = getattr(engine.advance_held, "_cache", None)
     path = Path(getattr(cache, "_cache_path", "") or "")

@@ -10,9 +10,9 @@ from homatt import so3
 import numba
 from homatt.controllers.base import CONTROL_LAWS, Controller
 from homatt.experiments import constants as C
-from homatt.plant import validate_inertia
-from homatt.simulate import simulate
-from homatt.trajectories import ConstantAttitude, FunctionReference, IntegratedReference
+from homatt.loop.plant import validate_inertia
+from homatt.loop.simulate import simulate
+from homatt.loop.trajectories import ConstantAttitude, FunctionReference, IntegratedReference
 from homatt.experiments.constants import paper_reference
 
 

@@ -10,8 +10,8 @@ import pytest
 pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from homatt import robustness as rb  # noqa: E402
-from homatt.robustness_report import run_robustness  # noqa: E402
+from homatt.studies import robustness as rb  # noqa: E402
+from homatt.studies.robustness_report import run_robustness  # noqa: E402
 from homatt.cli import main  # noqa: E402
 
 TOLERANCE = 0.05  # every fitted slope within 0.05 of docs/robustness.md's prediction, except:

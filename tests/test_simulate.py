@@ -5,11 +5,11 @@ import pytest
 
 from homatt import design_attitude, design_fixed_time, so3
 from homatt.controllers import FixedTimeController, HomogeneousController, LinearPD, PythonController, ShiFiniteTime
-from homatt.disturbances import MeasurementNoise, RatePerturbation, TorqueDisturbance
+from homatt.loop.disturbances import MeasurementNoise, RatePerturbation, TorqueDisturbance
 from homatt.experiments import constants as C
-from homatt.results import SimulationResult
-from homatt.simulate import SaveAt, SimulationDivergedError, simulate, simulate_batch
-from homatt.trajectories import ConstantAttitude
+from homatt.loop.results import SimulationResult
+from homatt.loop.simulate import SaveAt, SimulationDivergedError, simulate, simulate_batch
+from homatt.loop.trajectories import ConstantAttitude
 from homatt.experiments.constants import paper_reference
 
 

@@ -13,7 +13,7 @@ pd = pytest.importorskip("pandas")
 pytest.importorskip("pyarrow")
 pytest.importorskip("distributed")
 
-from homatt.verify import replay_sample, run_verification, sample_initial_errors, summary_lines  # noqa: E402
+from homatt.studies.verify import replay_sample, run_verification, sample_initial_errors, summary_lines  # noqa: E402
 
 ARGS = dict(samples=3000, chunk_size=250, seed=7, omega_max=5.0)
 
@@ -208,7 +208,7 @@ def test_verify_checks_a_saved_vehicle_design(tmp_path):
     on every sample (the set's corners first), replayable."""
     import math
 
-    from homatt.vehicle_design import design_for_vehicle, set_samples
+    from homatt.design.vehicle_design import design_for_vehicle, set_samples
 
     vd = design_for_vehicle([0.02, 0.025, 0.03], 0.01, math.radians(90), 0.05, mu=-1 / 3)  # one degree: CI time
     path = tmp_path / "sat.json"
@@ -250,6 +250,6 @@ def test_verify_runs_lees_controller(tmp_path):
     assert not [w for w in seen if "in use" in str(w.message)], [str(w.message) for w in seen]
     assert s["samples"] == 120 and s["converged"] == 120 and s["violations_time"] == 0
     assert s["worst_ratio_time_over_bound"] is None
-    from homatt.verify import summary_lines
+    from homatt.studies.verify import summary_lines
 
     assert "no settling bound" in summary_lines(s, tmp_path)[1]

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from homatt import jit
-from homatt.parts import MONITOR_LAWS, Monitor
+from homatt.loop.parts import MONITOR_LAWS, Monitor
 
 
 class AttitudeEnergyRecord(NamedTuple):

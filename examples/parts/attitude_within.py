@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from homatt import jit
-from homatt.parts import EVENT_LAWS, StopEvent
+from homatt.loop.parts import EVENT_LAWS, StopEvent
 
 
 class AttitudeWithinRecord(NamedTuple):

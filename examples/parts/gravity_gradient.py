@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from homatt import jit
-from homatt.parts import DISTURBANCE_LAWS, Disturbance
+from homatt.loop.parts import DISTURBANCE_LAWS, Disturbance
 
 EARTH_MU = 3.986004418e14  # m^3 / s^2
 

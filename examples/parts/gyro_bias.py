@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from homatt import jit
-from homatt.parts import SENSOR_LAWS, Sensor
+from homatt.loop.parts import SENSOR_LAWS, Sensor
 
 
 class GyroBiasRecord(NamedTuple):

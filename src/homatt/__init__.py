@@ -3,9 +3,9 @@
 Implements Zhou, Polyakov, Zheng, "Generalized Homogeneous Rigid-Body Attitude Control":
 SO(3) maps (:mod:`homatt.so3`), dilations and the canonical homogeneous norm
 (:mod:`homatt.homogeneous`), the Theorem 3 / Corollary 2 design (:mod:`homatt.design`), the
-controllers (:mod:`homatt.controllers`) and the real-time tracker (:mod:`homatt.tracker`), the
+controllers (:mod:`homatt.controllers`) and the real-time tracker (:mod:`homatt.loop.tracker`), the
 plant, references, sensor, disturbances and integrators, and one compiled closed-loop engine
-(:mod:`homatt.engine`) behind :func:`simulate`, :func:`simulate_batch` and :func:`solve`.
+(:mod:`homatt.loop.engine`) behind :func:`simulate`, :func:`simulate_batch` and :func:`solve`.
 
 Conventions: R maps body to inertial frame, omega is the body angular velocity,
 ``R_e = R R_d^T = Exp(theta_e)`` with ``|theta_e| <= pi``, ``omega_e = R_d (omega - omega_d)``,
@@ -14,28 +14,30 @@ Conventions: R maps body to inertial frame, omega is the body angular velocity,
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import so3
+from . import _moved, so3
 from ._jit import get_num_threads, jit, set_num_threads
 from .controllers import (Controller, FixedTimeController, GeometricController, HomogeneousController,
                           ImplicitFixedTimeController,
                           ImplicitHomogeneousController, LinearPD, PythonController, ShiFiniteTime)
-from .design import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
-from .set_bounds import VehicleSpecs
-from .vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle, design_from_pd
+from .design.theorem3 import AttitudeDesign, FixedTimeDesign, design_attitude, design_fixed_time
+from .design.set_bounds import VehicleSpecs
+from .design.vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle, design_from_pd
 from .errors import FileFormatError, HomattError, OutputError, RunLockedError, SimulationDivergedError
-from . import parts
-from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
-from .events import ConvergedBelow
+from .loop import parts
+from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+from .loop.events import ConvergedBelow
 from .homogeneous import Dilation, HomogeneousNorm, SwitchedNorm
-from .integrators import LIE_EULER, RKMK4, ExplicitRKMK
-from .plant import RigidBody
-from .results import BatchResult, BatchSummary, SimulationResult
-from .sensors import MeasurementNoise
-from .simulate import SaveAt, simulate, simulate_batch, solve
-from .tracker import AttitudeTracker, torque_law
-from .tracking_error import tracking_error
-from .trajectories import ConstantAttitude, FunctionReference, IntegratedReference, PolynomialRate
+from .loop.integrators import LIE_EULER, RKMK4, ExplicitRKMK
+from .loop.plant import RigidBody
+from .loop.results import BatchResult, BatchSummary, SimulationResult
+from .loop.sensors import MeasurementNoise
+from .loop.simulate import SaveAt, simulate, simulate_batch, solve
+from .loop.tracker import AttitudeTracker, torque_law
+from .loop.tracking_error import tracking_error
+from .loop.trajectories import ConstantAttitude, FunctionReference, IntegratedReference, PolynomialRate
 from .experiments.constants import paper_reference
+
+_moved.install()
 
 try:
     __version__ = version("homatt")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .design import design_attitude, design_fixed_time, parse_number
+from .design.theorem3 import design_attitude, design_fixed_time, parse_number
 from .files import strict_json
 
 # options that take a value which may look like a negative number ("-1/3")
@@ -135,7 +135,7 @@ def _cmd_design_specs(args) -> int:
 
 def _vehicle_design(args):
     """The VehicleDesign of ``homatt design``'s specs options (shared with ``homatt export-c``)."""
-    from .vehicle_design import design_for_vehicle, design_from_pd
+    from .design.vehicle_design import design_for_vehicle, design_from_pd
 
     missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
                               ("--max-angle", args.max_angle)) if v is None]
@@ -181,7 +181,7 @@ def _cmd_export_c(args) -> int:
     from .integrations.c_export import export_c
 
     if args.design is not None:
-        from .vehicle_design import VehicleDesign
+        from .design.vehicle_design import VehicleDesign
 
         vd = VehicleDesign.load(args.design)
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
@@ -210,7 +210,7 @@ def _cmd_export_c(args) -> int:
 
 
 def _cmd_certify(args) -> int:
-    from .vehicle_design import VehicleDesign
+    from .design.vehicle_design import VehicleDesign
 
     vd = VehicleDesign.load(args.design, certify=True)
     cert = vd.certificate
@@ -308,7 +308,7 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_verify(args) -> int:
-    from .verify import default_out, run_verification, summary_lines
+    from .studies.verify import default_out, run_verification, summary_lines
 
     summary = run_verification(
         samples=args.samples, out=args.out, controller=args.controller, workers=args.workers,
@@ -388,8 +388,8 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_sampling(args) -> int:
-    from .chunked import default_folder
-    from .sampling_study import run_sampling_study, sampling_settings
+    from .studies.chunked import default_folder
+    from .studies.sampling_study import run_sampling_study, sampling_settings
 
     summary = run_sampling_study(out=args.out, quick=args.quick, seeds=args.seeds, workers=args.workers,
                                  scheduler=args.scheduler, scheduler_timeout=args.scheduler_timeout,
@@ -405,9 +405,9 @@ def _cmd_sampling(args) -> int:
 
 
 def _cmd_robustness(args) -> int:
-    from .chunked import default_folder
-    from .robustness import robustness_settings
-    from .robustness_report import run_robustness
+    from .studies.chunked import default_folder
+    from .studies.robustness import robustness_settings
+    from .studies.robustness_report import run_robustness
 
     degrees = None if args.degrees is None else [d.strip() for d in args.degrees.split(",") if d.strip()]
     summary = run_robustness(

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.linalg
 
 from ._jit import jit, run_chunked
-from .parts import MONITOR_LAWS
+from .loop.parts import MONITOR_LAWS
 from .so3 import as_float_array
 
 __all__ = ["Dilation", "HomogeneousNorm", "SwitchedNorm", "NormTables", "LyapunovRecord",
@@ -400,7 +400,7 @@ def lyapunov_value(L, x, y, work):
 @MONITOR_LAWS.register(LyapunovRecord)
 @jit
 def _monitored(p, xi, y, work):
-    """The engine's monitor law for a :class:`LyapunovRecord` (homatt.parts.MONITOR_LAWS)."""
+    """The engine's monitor law for a :class:`LyapunovRecord` (homatt.loop.parts.MONITOR_LAWS)."""
     return lyapunov_value(p, xi, y, work)
 
 
@@ -485,7 +485,7 @@ class HomogeneousNorm:
         return LyapunovRecord(self.tables, self.tables, False)
 
     def monitor_record(self) -> LyapunovRecord:
-        """This norm as a :class:`homatt.parts.Monitor` (the record of :meth:`lyapunov_record`)."""
+        """This norm as a :class:`homatt.loop.parts.Monitor` (the record of :meth:`lyapunov_record`)."""
         return self.lyapunov_record()
 
     def monitor_work_size(self) -> int:
@@ -637,7 +637,7 @@ class SwitchedNorm:
         return LyapunovRecord(self.inner.tables, self.outer.tables, True)
 
     def monitor_record(self) -> LyapunovRecord:
-        """This norm as a :class:`homatt.parts.Monitor` (the record of :meth:`lyapunov_record`)."""
+        """This norm as a :class:`homatt.loop.parts.Monitor` (the record of :meth:`lyapunov_record`)."""
         return self.lyapunov_record()
 
     def monitor_work_size(self) -> int:

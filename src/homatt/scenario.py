@@ -189,10 +189,10 @@ def load_scenario(source) -> dict:
     from .controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
     from ._checks import import_object
     from .controllers.base import load_controller
-    from .design import design_attitude, design_fixed_time
-    from .disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation, TorqueDisturbance
-    from .plant import validate_inertia
-    from .trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
+    from .design.theorem3 import design_attitude, design_fixed_time
+    from .loop.disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation, TorqueDisturbance
+    from .loop.plant import validate_inertia
+    from .loop.trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
 
     path = _scenario_path(source)
     if path is not None:
@@ -369,8 +369,8 @@ def load_scenario(source) -> dict:
 
 def _specs_controller(ctl: dict, ctype, inertia, limit, period, reference, t_final):
     """``[controller] design = "specs"``: a certified design for this plant, limit and reference."""
-    from .trajectories import ConstantAttitude
-    from .vehicle_design import design_for_vehicle
+    from .loop.trajectories import ConstantAttitude
+    from .design.vehicle_design import design_for_vehicle
 
     if ctl["design"] != "specs":
         raise ScenarioError(f"scenario key controller.design: only \"specs\" (remove it to give gains), "
@@ -469,7 +469,7 @@ def run_scenario(source, out="scenario-out", progress: bool = False) -> dict:
 
 def _run_loaded(scn, source, out, progress):
     from .files import atomic_write_text, strict_json
-    from .simulate import simulate
+    from .loop.simulate import simulate
 
     path = _scenario_path(source)
     atomic_write_text(out / "scenario.toml", path.read_text() if path is not None else str(source))

@@ -37,9 +37,9 @@ def _simulations() -> None:
     import numpy as np
 
     from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
-    from .disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
-    from .sensors import MeasurementNoise
-    from .simulate import SaveAt, simulate, simulate_batch
+    from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+    from .loop.sensors import MeasurementNoise
+    from .loop.simulate import SaveAt, simulate, simulate_batch
 
     C, ctrls, d, fx, ref = _paper()
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
@@ -71,8 +71,8 @@ def _trackers() -> None:
 
     from . import so3
     from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
-    from .simulate import simulate
-    from .tracker import AttitudeTracker
+    from .loop.simulate import simulate
+    from .loop.tracker import AttitudeTracker
 
     C, ctrls, d, fx, ref = _paper()
     for c in list(ctrls.values()) + [ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)]:

@@ -15,7 +15,7 @@ Every controller maps ``xi = [theta_e; omega_e]`` of shape ``(..., 6)`` to ``u``
 * :class:`PythonController` -- any Python function of xi (object mode; for prototypes).
 """
 
-from ..design import gain_matrix
+from ..design.theorem3 import gain_matrix
 from .base import CONTROL_LAWS, MEMORY, Controller, control_law
 from .fixed_time import FixedTimeController
 from .geometric import GeometricController

@@ -16,7 +16,7 @@ error system (paper eq. (19)).  In homatt it is a :class:`Controller` subclass t
 warm start for an iterative solve, or the state of a discrete-time law.  The return value is the
 law's own Lyapunov function at ``xi`` (the canonical homogeneous norm for u_hom), or NaN.
 
-The engine (:mod:`homatt.engine`), the tracker (:mod:`homatt.tracker`), ``homatt verify`` and the
+The engine (:mod:`homatt.loop.engine`), the tracker (:mod:`homatt.loop.tracker`), ``homatt verify`` and the
 MuJoCo host reach the law only through :func:`control_law`, so a new controller runs compiled
 everywhere without edits outside its own module.  ``docs/architecture.md`` walks through one.
 """

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..design import FixedTimeDesign
+from ..design.theorem3 import FixedTimeDesign
 from .base import Controller
 from .homogeneous import HomogeneousRecord
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._checks import validate_inertia
 from .._jit import jit
-from ..design import gain_matrix
+from ..design.theorem3 import gain_matrix
 from .base import CONTROL_LAWS, TORQUE_LAWS, Controller
 
 __all__ = ["GeometricController", "GeometricRecord"]

@@ -36,7 +36,7 @@ import numpy as np
 
 from .._checks import positive_number
 from .._jit import jit
-from ..design import AttitudeDesign, FixedTimeDesign
+from ..design.theorem3 import AttitudeDesign, FixedTimeDesign
 from ..homogeneous import NormTables, norm_solve, norm_work_size, quadratic_form
 from .base import CONTROL_LAWS, MEMORY, Controller
 

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jit
-from ..design import gain_matrix
+from ..design.theorem3 import gain_matrix
 from .base import CONTROL_LAWS, Controller
 
 __all__ = ["LinearPD", "LinearRecord"]

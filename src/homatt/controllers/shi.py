@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jit
-from ..design import gain_matrix, parse_number
+from ..design.theorem3 import gain_matrix, parse_number
 from ..so3 import jr_inv_times
 from .base import CONTROL_LAWS, Controller
 

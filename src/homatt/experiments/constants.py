@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..so3 import exp
-from ..tracking_error import tracking_error
-from ..trajectories import IntegratedReference, PolynomialRate
+from ..loop.tracking_error import tracking_error
+from ..loop.trajectories import IntegratedReference, PolynomialRate
 
 #: QDrone inertia, kg m^2.
 INERTIA = 1e-2 * np.diag([1.0, 0.82, 1.48])

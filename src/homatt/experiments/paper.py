@@ -3,7 +3,7 @@
 Runs Case 1 (no noise) and Case 2 (measurement noise of interpretation item 9 over several seeds,
 perturbation delta_2 under both readings of item 10) for u_hom, u_1, u_2 and, as an extra column,
 u_fxt (Corollary 2 with mu1 = 1/3, mu2 = -1/3, the paper's K1, k2 and epsilon).  All
-4 x (1 + 2 x seeds) closed loops run as one batch (:func:`homatt.simulate.simulate_batch`).
+4 x (1 + 2 x seeds) closed loops run as one batch (:func:`homatt.loop.simulate.simulate_batch`).
 
 Writes ``table1.md``/``table1.csv`` (E next to the paper's Table 1), ``fig1``-``fig3`` (PNG and
 PDF), ``claims.md`` (the paper's qualitative claims, each checked with a measured figure) and
@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import FixedTimeController, GeometricController, HomogeneousController, LinearPD, ShiFiniteTime
-from ..design import design_attitude, design_fixed_time
-from ..disturbances import MeasurementNoise, RatePerturbation
+from ..design.theorem3 import design_attitude, design_fixed_time
+from ..loop.disturbances import MeasurementNoise, RatePerturbation
 from ..files import atomic_write_text, output_dir, strict_json
-from ..simulate import simulate_batch
+from ..loop.simulate import simulate_batch
 from .constants import paper_reference
 from . import constants as C
 

@@ -18,7 +18,7 @@ module for any homatt controller (u_hom, u_fxt, the implicit laws, u_1, u_2, Lee
 The mapping onto homatt's convention (derived in ``docs/basilisk.md``): ``[RB] = C(sigma_BR)^T``
 (:func:`homatt.so3.mrp_to_matrix`), ``R_d = C(sigma_RN)^T`` (or ``I``), ``R = R_d [RB]``,
 ``omega = omega_BR_B + omega_RN_B``, ``omega_d = [RB] omega_RN_B``, ``domega_d = [RB]
-domega_RN_B``; then homatt's own compiled period (:func:`homatt.tracker.tracker_step`: error map,
+domega_RN_B``; then homatt's own compiled period (:func:`homatt.loop.tracker.tracker_step`: error map,
 law, eq. (23) torque law), plus ``omega x G_s h_s`` with the wheel momenta
 ``h_s,i = J_s,i (Omega_i + g_i . omega)``, then per-axis saturation.  ``theta_e = Log(R R_d^T)``
 always has ``|theta_e| <= pi``: Basilisk's MRP shadow-set switch at ``|sigma_BR| = 1`` is the
@@ -28,7 +28,7 @@ The module's ``UpdateStateImpl`` is compiled by Basilisk into a C function (``cf
 Basilisk's C++ task calls directly; the controller's parameter record and the work arrays are
 bound to it as pointers (not compile-time constants), so one compiled module serves every design
 of a controller type.  :class:`ReferenceGenerator` is the same for a homatt reference: it writes
-``AttRefMsg`` from any compiled :class:`homatt.trajectories.Reference`.
+``AttRefMsg`` from any compiled :class:`homatt.loop.trajectories.Reference`.
 """
 
 from __future__ import annotations
@@ -41,8 +41,8 @@ import numpy as np
 from .._jit import jit
 from ..controllers.base import MEMORY, Controller
 from ..so3 import matrix_of_mrp, mrp_of_matrix_into
-from ..tracker import saturate, tracker_step, validate_torque_limit
-from ..trajectories import Reference, reference_at
+from ..loop.tracker import saturate, tracker_step, validate_torque_limit
+from ..loop.trajectories import Reference, reference_at
 
 try:  # Basilisk is an optional extra; the compiled kernels below do not need it
     from Basilisk.architecture import messaging as _messaging
@@ -237,8 +237,8 @@ def _invariant_law(controller: Controller, inertia, seed: int = 0) -> bool:
     references and rotations Q.  True for every law with isotropic gains (u_hom and u_fxt with
     ``K1 = k1 I``, u_1, u_2, Lee's); False for e.g. ``K1 = diag(12, 1, 1)``."""
     from ..so3 import exp
-    from ..tracker import AttitudeTracker
-    from ..trajectories import ConstantAttitude
+    from ..loop.tracker import AttitudeTracker
+    from ..loop.trajectories import ConstantAttitude
 
     rng = np.random.default_rng(seed)
     worst, scale = 0.0, 1e-300
@@ -323,7 +323,7 @@ class AttitudeControl(_Base):
                 raise RuntimeError(f"{self.ModelTag or 'AttitudeControl'}: {name} is not subscribed "
                                    f"(call {name}.subscribeTo(...) before InitializeSimulation)")
         J = np.array(self.vehConfigInMsg().ISCPntB_B, dtype=np.float64).reshape(3, 3)
-        from ..plant import validate_inertia
+        from ..loop.plant import validate_inertia
 
         try:
             validate_inertia(J)
@@ -365,7 +365,7 @@ class ReferenceGenerator(_Base):
     def __init__(self, reference: Reference):
         _require_basilisk()
         if not isinstance(reference, Reference) or reference.record() is None:
-            raise TypeError("reference must be a homatt Reference with a compiled record (see homatt.trajectories)")
+            raise TypeError("reference must be a homatt Reference with a compiled record (see homatt.loop.trajectories)")
         super().__init__()
         self.reference = reference
         self._record = reference.record()

@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controllers.base import Controller
-from ..engine import held_energy
-from ..plant import validate_inertia
-from ..results import stays_below_from
+from ..loop.engine import held_energy
+from ..loop.plant import validate_inertia
+from ..loop.results import stays_below_from
 from ..so3 import matrix_to_mrp, mrp_to_matrix, validate_rotation, validate_vectors
-from ..tracking_error import log_sign_flipped, tracking_error
+from ..loop.tracking_error import log_sign_flipped, tracking_error
 from .basilisk import INSTALL_HINT, AttitudeControl, ReferenceGenerator
 
 __all__ = ["fly", "SpacecraftRun", "Wheels", "MrpFeedbackGains", "mrp_feedback_gains"]

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import AttitudeDesign, FixedTimeDesign
+from ..design.theorem3 import AttitudeDesign, FixedTimeDesign
 
 __all__ = ["export_c", "params_header", "build_shared", "CParams", "SOURCES"]
 
@@ -78,8 +78,8 @@ def _cases(design, inertia, torque_limit, n: int, seed: int, single: bool = Fals
     for them; for a float library the inputs are rounded to float first."""
     from ..controllers import FixedTimeController, HomogeneousController
     from ..so3 import quaternion_to_matrix
-    from ..tracker import AttitudeTracker
-    from ..trajectories import ConstantAttitude
+    from ..loop.tracker import AttitudeTracker
+    from ..loop.trajectories import ConstantAttitude
 
     ctrl = FixedTimeController(design) if isinstance(design, FixedTimeDesign) else HomogeneousController(design)
     tracker = AttitudeTracker(ctrl, np.asarray(inertia, float).reshape(3, 3), ConstantAttitude(), torque_limit)

@@ -8,7 +8,7 @@ rate (rad/s), ``R_e = R R_d^T = Exp(theta_e)``, ``omega_e = R_d (omega - omega_d
 ``xi = [theta_e; omega_e]``, SI units.
 
 * :func:`tracking_system` -- the rigid body (paper eq. (1)) closed by an
-  :class:`~homatt.tracker.AttitudeTracker`.  State ``x = [q_w, q_x, q_y, q_z, omega]`` (unit
+  :class:`~homatt.loop.tracker.AttitudeTracker`.  State ``x = [q_w, q_x, q_y, q_z, omega]`` (unit
   quaternion, scalar first, of R; body rate), input an external body torque ``tau_ext`` (N m)
   added to the tracker's torque, outputs ``[xi, M]`` (the tracking error and the tracker's
   torque).  The tracker is evaluated wherever the ODE solver evaluates the vector field, i.e. the
@@ -28,10 +28,10 @@ import numpy as np
 
 from .._checks import as_float_array
 from ..controllers.base import Controller
-from ..plant import RigidBody, validate_inertia
+from ..loop.plant import RigidBody, validate_inertia
 from ..so3 import matrix_to_quaternion, quaternion_to_matrix, validate_rotation, validate_vectors
-from ..tracker import AttitudeTracker
-from ..trajectories import quaternion_rate
+from ..loop.tracker import AttitudeTracker
+from ..loop.trajectories import quaternion_rate
 
 __all__ = ["tracking_system", "initial_state", "linearized_error_system", "STATE_NAMES", "OUTPUT_NAMES",
            "INPUT_NAMES"]

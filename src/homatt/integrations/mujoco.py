@@ -5,8 +5,8 @@ gravity, no contacts), with three site motors whose ``gear`` rows ``0 0 0 1 0 0`
 ``0 0 0 0 0 1`` apply a *body-frame* torque (``xfrc_applied`` would be a world-frame torque).
 R is read from the free joint's quaternion (MuJoCo stores ``w, x, y, z``) and omega from
 ``qvel[3:6]`` (body frame).  :meth:`MujocoRigidBody.run` runs an
-:class:`~homatt.tracker.AttitudeTracker` every control period inside MuJoCo's own stepping
-(timestep 1 ms or finer, its RK4 integrator) and returns a :class:`~homatt.results.SimulationResult`.
+:class:`~homatt.loop.tracker.AttitudeTracker` every control period inside MuJoCo's own stepping
+(timestep 1 ms or finer, its RK4 integrator) and returns a :class:`~homatt.loop.results.SimulationResult`.
 
 Needs ``pip install homatt[mujoco]``.
 """
@@ -17,11 +17,11 @@ import math
 
 import numpy as np
 
-from ..engine import STATUS, check_state, hold_energy
+from ..loop.engine import STATUS, check_state, hold_energy
 from ..homogeneous import lyapunov_values
-from ..plant import validate_inertia
-from ..results import SimulationResult, jumps_from_samples
-from ..simulate import SimulationDivergedError
+from ..loop.plant import validate_inertia
+from ..loop.results import SimulationResult, jumps_from_samples
+from ..loop.simulate import SimulationDivergedError
 from ..so3 import matrix_to_quaternion, quaternion_to_matrix, validate_rotation, validate_vectors
 
 __all__ = ["MujocoRigidBody", "rigid_body_mjcf"]
@@ -94,7 +94,7 @@ class MujocoRigidBody:
         """Closed loop in MuJoCo: every control period read (R, omega), set ``ctrl`` to the tracker's
         torque (:meth:`AttitudeTracker.step_with_reference`, one compiled call), then take
         ``control_period / timestep`` MuJoCo steps.  Divergence is tested as in homatt's engine
-        (:func:`homatt.engine.check_state`) on every state read."""
+        (:func:`homatt.loop.engine.check_state`) on every state read."""
         mj = self._mj
         from .._checks import positive_number
 

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ._checks import as_float_array, number_in, positive_number
-from .homogeneous import HomogeneousNorm
+from .._checks import as_float_array, number_in, positive_number
+from ..homogeneous import HomogeneousNorm
 
 __all__ = ["LinearHomogeneousController", "homogeneous_generator", "hpc_design", "lpc2hpc"]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checks import positive_number, real_number
+from .._checks import positive_number, real_number
 
 __all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary", "jumps_from_samples", "stays_below_from"]
 
@@ -53,7 +53,7 @@ class Jump:
 
 
 def jumps_from_samples(time, xi, norms) -> list:
-    """The jumps of a sampled trajectory (:func:`homatt.tracking_error.log_sign_flipped`)."""
+    """The jumps of a sampled trajectory (:func:`homatt.loop.tracking_error.log_sign_flipped`)."""
     from .tracking_error import log_sign_flipped
 
     xi = np.asarray(xi)
@@ -158,7 +158,7 @@ class SimulationResult:
         """Save to ``.npz`` (arrays, jumps and settings), atomically."""
         import io
 
-        from .files import atomic_write_bytes, output_dir
+        from ..files import atomic_write_bytes, output_dir
 
         path = Path(path)
         output_dir(path.parent, "the folder of")
@@ -175,7 +175,7 @@ class SimulationResult:
         ``ValueError``) naming the file if it is missing, truncated, corrupt or not a result."""
         import zipfile
 
-        from .errors import FileFormatError
+        from ..errors import FileFormatError
 
         path = Path(path)
         if not path.is_file():

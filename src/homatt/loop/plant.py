@@ -2,7 +2,7 @@
 
 ``dR/dt = R hat(omega)``, ``J domega/dt = -omega x J omega + M`` (M the body-frame torque, N m;
 J the inertia about the centre of mass in the body frame, kg m^2).  :func:`euler_acceleration` is
-Euler's equation (1b), compiled; the integrator (:mod:`homatt.integrators`) calls it at every
+Euler's equation (1b), compiled; the integrator (:mod:`homatt.loop.integrators`) calls it at every
 stage and :meth:`RigidBody.angular_acceleration` is its batched wrapper.
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import jit
-from ._checks import validate_inertia
+from .._jit import jit
+from .._checks import validate_inertia
 
 __all__ = ["RigidBody", "validate_inertia", "euler_acceleration"]
 

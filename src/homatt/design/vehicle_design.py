@@ -41,9 +41,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.optimize
 
-from ._checks import number_in, positive_number, real_number
-from .design import convergence_rate, design_attitude, design_fixed_time, epsilon_bounds
-from .design import FixedTimeDesign
+from .._checks import number_in, positive_number, real_number
+from .theorem3 import convergence_rate, design_attitude, design_fixed_time, epsilon_bounds
+from .theorem3 import FixedTimeDesign
 from .set_bounds import (SetGuarantee, VehicleSpecs, decay_bound, initial_level, set_guarantee,
                          settling_bound, sphere_constants, torque_terms)
 
@@ -248,7 +248,7 @@ class VehicleDesign:
     """A design for one vehicle: ``design`` (an :class:`~homatt.design.AttitudeDesign` or
     :class:`~homatt.design.FixedTimeDesign`), the ``specs`` it was made for, its ``guarantee``
     over the initial set (:class:`SetGuarantee`), the ``certificate`` (interval arithmetic,
-    :mod:`homatt.certificate`; None when not asked for), how it was made (``method``: "specs" or
+    :mod:`homatt.design.certificate`; None when not asked for), how it was made (``method``: "specs" or
     "pd") and ``notes`` (the search's alternatives: what the limit allows)."""
 
     design: object
@@ -270,7 +270,7 @@ class VehicleDesign:
 
     def controller(self):
         """The controller of this design (u_hom, or u_fxt for a fixed-time design)."""
-        from .controllers import FixedTimeController, HomogeneousController
+        from ..controllers import FixedTimeController, HomogeneousController
 
         return FixedTimeController(self.design) if self.fixed_time else HomogeneousController(self.design)
 
@@ -310,7 +310,7 @@ class VehicleDesign:
     def save(self, path) -> None:
         """Write the design as JSON (``homatt certify PATH`` rechecks it, ``homatt verify --design``
         simulates it)."""
-        from .files import atomic_write_text, strict_json
+        from ..files import atomic_write_text, strict_json
 
         atomic_write_text(path, strict_json(self.as_dict()) + "\n")
 
@@ -319,14 +319,14 @@ class VehicleDesign:
         """Read a saved design; the gains are rebuilt through Theorem 3's checks and the guarantee
         recomputed (``certify=True`` recomputes the certificate too).  The saved bounds must be
         at least the recomputed ones, or :class:`~homatt.errors.FileFormatError` says which."""
-        from .files import read_json
+        from ..files import read_json
 
         return cls.from_dict(read_json(path, "design file"), path, certify)
 
     @classmethod
     def from_dict(cls, data: dict, path="design", certify: bool = False) -> "VehicleDesign":
         """:meth:`load` from the parsed JSON (``path`` names it in errors)."""
-        from .errors import FileFormatError
+        from ..errors import FileFormatError
 
         if not isinstance(data, dict):
             raise FileFormatError(f"{path}: not a homatt design (a JSON object expected)")
@@ -509,7 +509,7 @@ def design_from_pd(kp, kd, inertia, torque_limit, max_angle, max_rate: float = 0
     (For Basilisk's ``mrpFeedback`` gains K, P with MRPs, ``sigma ~ theta/4``: kp ~ K/(4 J),
     kd ~ P/J on each axis.)
     """
-    from .design import gain_matrix
+    from .theorem3 import gain_matrix
 
     specs = _specs_from(inertia, torque_limit, max_angle, max_rate, reference_rate, reference_acceleration,
                         control_period, torque_margin, reference, reference_horizon)
@@ -580,9 +580,9 @@ def check_by_simulation(vdesign: VehicleDesign, reference=None, samples: int = 1
 
     ``reference`` defaults to a constant attitude (pointing); pass the one the design's reference
     bounds describe."""
-    from .simulate import SaveAt, simulate_batch
-    from .so3 import exp
-    from .trajectories import ConstantAttitude
+    from ..loop.simulate import SaveAt, simulate_batch
+    from ..so3 import exp
+    from ..loop.trajectories import ConstantAttitude
 
     specs = vdesign.specs
     reference = ConstantAttitude(np.eye(3)) if reference is None else reference

@@ -20,8 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import jit
-from .so3 import exp_into, jr_inv_times
+from .._jit import jit
+from ..so3 import exp_into, jr_inv_times
 
 __all__ = ["ExplicitRKMK", "RKMK4", "LIE_EULER", "Tableau", "stage_state", "finish_step"]
 

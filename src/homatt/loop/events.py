@@ -2,8 +2,8 @@
 
 :class:`ConvergedBelow` is ``stop_tolerance`` of :func:`homatt.solve`: the run of a trajectory
 ends at the first sample where ``|xi| < tolerance`` (``xi = [theta_e; omega_e]``, the true
-error).  A :class:`homatt.parts.StopEvent` of one's own is a record and a law registered in
-:data:`homatt.parts.EVENT_LAWS`, passed in ``events=``.
+error).  A :class:`homatt.loop.parts.StopEvent` of one's own is a record and a law registered in
+:data:`homatt.loop.parts.EVENT_LAWS`, passed in ``events=``.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import positive_number
-from ._jit import jit
+from .._checks import positive_number
+from .._jit import jit
 from .parts import EVENT_LAWS, StopEvent
 
 __all__ = ["ConvergedBelow", "BelowRecord"]

@@ -3,7 +3,7 @@ and stop events.
 
 Each part is, like a controller (:mod:`homatt.controllers.base`), a Python object that builds a
 ``typing.NamedTuple`` *record* of float64 arrays and numbers, plus compiled *laws* registered for
-that record's class.  The engine (:mod:`homatt.engine`) composes them generically: it receives a
+that record's class.  The engine (:mod:`homatt.loop.engine`) composes them generically: it receives a
 :class:`Parts` record of tuples of records and loops over each tuple (``numba.literal_unroll``),
 calling the law registered for each record's class.  It never names a part.
 
@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from ._jit import LawRegistry
+from .._jit import LawRegistry
 
 __all__ = ["Parts", "Disturbance", "Sensor", "Monitor", "StopEvent", "DISTURBANCE_LAWS", "SENSOR_LAWS",
            "DRAW_LAWS", "MONITOR_LAWS", "EVENT_LAWS", "disturbance_law", "sensor_law", "draw_law",
@@ -206,5 +206,5 @@ def check_record(record, registry: LawRegistry, source: str) -> None:
         raise TypeError(f"{source} must give typing.NamedTuple records, got {type(record).__name__}")
     if type(record) not in registry._laws:
         raise TypeError(f"no compiled {registry.what} is registered for {type(record).__name__} (from {source}): "
-                        f"decorate its law with homatt.parts.{_NAMES[id(registry)]}.register({type(record).__name__})")
+                        f"decorate its law with homatt.loop.parts.{_NAMES[id(registry)]}.register({type(record).__name__})")
 

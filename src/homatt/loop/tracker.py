@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_float_array
-from ._jit import jit
-from .controllers.base import MEMORY, Controller, control_law, is_torque_law, torque_law_of
+from .._checks import as_float_array
+from .._jit import jit
+from ..controllers.base import MEMORY, Controller, control_law, is_torque_law, torque_law_of
 from .plant import validate_inertia
-from .so3 import EXACT_ROTATION_DEFECT, ROTATION_TOLERANCE, rotation_defect, validate_rotation, validate_vectors
+from ..so3 import EXACT_ROTATION_DEFECT, ROTATION_TOLERANCE, rotation_defect, validate_rotation, validate_vectors
 from .tracking_error import tracking_error_into
 from .trajectories import Reference, reference_at, sample_reference
 
@@ -180,7 +180,7 @@ class AttitudeTracker:
         ``u(xi)``, e.g. ``HomogeneousController(design_attitude(-1/3, 12, 6))``.
     inertia : (3, 3) array
         Inertia matrix J used by the torque law (kg m^2), symmetric positive definite.
-    reference : :class:`~homatt.trajectories.Reference`
+    reference : :class:`~homatt.loop.trajectories.Reference`
         ``evaluate(t) -> (R_d, omega_d, domega_d)``.
     torque_limit : float or (3,) array, optional
         Per-axis saturation ``|M_i| <= limit_i`` applied to the returned torque.

@@ -16,7 +16,7 @@ variation of M per second over the window), the energy ``(int |M|^2)^(1/2)`` ove
 time to |xi| < 1e-3 and whether the run converged (|xi| < 1e-3 reached and the window's max
 below 1e-2).  :func:`predicted_floor_slope` gives the explicit scheme's floor law from
 homogeneity, :func:`fit_floor_slopes` fits it.  Runs as chunks on Dask like the other studies
-(:mod:`homatt.chunked`).
+(:mod:`homatt.studies.chunked`).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checks import positive_integer
+from .._checks import positive_integer
 from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
 
 __all__ = ["run_sampling_study", "sampling_chunk", "sampling_settings", "predicted_floor_slope", "fit_floor_slopes",
@@ -69,8 +69,8 @@ def _rows(settings: dict, scenario: str) -> list:
 
 def _controllers(names, h: float) -> dict:
     """The study's controllers for period ``h`` (the paper's gains; implicit ones designed for h)."""
-    from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
-    from .experiments.paper import paper_controllers
+    from ..controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
+    from ..experiments.paper import paper_controllers
 
     ctrls, design, fx = paper_controllers()
     ctrls = dict(ctrls, **{"u_hom(implicit)": ImplicitHomogeneousController(design, h),
@@ -80,13 +80,13 @@ def _controllers(names, h: float) -> dict:
 
 def sampling_chunk(settings: dict, chunk: int) -> dict:
     """Columns of one (scenario, period) chunk: one batch through the engine, one thread."""
-    from . import set_num_threads
-    from .disturbances import MeasurementNoise, RatePerturbation
-    from .experiments import constants as C
-    from .simulate import SaveAt, simulate_batch
-    from .so3 import exp
-    from .trajectories import ConstantAttitude
-    from .experiments.constants import paper_reference
+    from .. import set_num_threads
+    from ..loop.disturbances import MeasurementNoise, RatePerturbation
+    from ..experiments import constants as C
+    from ..loop.simulate import SaveAt, simulate_batch
+    from ..so3 import exp
+    from ..loop.trajectories import ConstantAttitude
+    from ..experiments.constants import paper_reference
 
     set_num_threads(1)
     scenario, k = _tasks(settings)[chunk]
@@ -189,7 +189,7 @@ def run_sampling_study(out=None, quick: bool = False, seeds: int | None = None, 
                        overwrite: bool = False) -> dict:
     """Run (or resume) the study; writes ``runs.csv``, ``slopes.csv``, ``floors.md`` (the table of
     floors vs h and the plain-words summary), ``summary.json`` and ``sampling.png``."""
-    from .files import atomic_write_text, output_dir, strict_json
+    from ..files import atomic_write_text, output_dir, strict_json
 
     settings = sampling_settings(quick, seeds)
     workers, scheduler_timeout = cluster_arguments("sampling", workers, scheduler, scheduler_timeout)

@@ -3,34 +3,34 @@
 In the spirit of diffrax's ``diffeqsolve(terms, solver, saveat=..., event=...)``, a run is
 :func:`solve` of separate parts:
 
-* the **plant** -- :class:`~homatt.plant.RigidBody` (one inertia, or one per trajectory);
-* the **tracker** -- :class:`~homatt.tracker.AttitudeTracker`: error map, controller, torque law
+* the **plant** -- :class:`~homatt.loop.plant.RigidBody` (one inertia, or one per trajectory);
+* the **tracker** -- :class:`~homatt.loop.tracker.AttitudeTracker`: error map, controller, torque law
   (with its own inertia, which may differ from the plant's) and saturation; one for all
   trajectories or one per trajectory, all with the same reference;
-* the **sensor** -- :class:`~homatt.sensors.MeasurementNoise` or any
-  :class:`~homatt.parts.Sensor` (or None; a tuple applies several in order), per trajectory;
-* the **disturbances** -- :mod:`homatt.disturbances` (delta_2 in either reading, constant and
-  random torques, a user torque) or any :class:`~homatt.parts.Disturbance`, per trajectory;
-* the **integrator** -- an :class:`~homatt.integrators.ExplicitRKMK` (default
-  :data:`~homatt.integrators.RKMK4`) with step ``dt``; its nodes fix the reference grid and its
+* the **sensor** -- :class:`~homatt.loop.sensors.MeasurementNoise` or any
+  :class:`~homatt.loop.parts.Sensor` (or None; a tuple applies several in order), per trajectory;
+* the **disturbances** -- :mod:`homatt.loop.disturbances` (delta_2 in either reading, constant and
+  random torques, a user torque) or any :class:`~homatt.loop.parts.Disturbance`, per trajectory;
+* the **integrator** -- an :class:`~homatt.loop.integrators.ExplicitRKMK` (default
+  :data:`~homatt.loop.integrators.RKMK4`) with step ``dt``; its nodes fix the reference grid and its
   weights the energy quadrature under stage sampling;
 * the **sampling** of the controller -- zero-order hold every ``control_period`` (default ``dt``)
   or ``"stage"`` (evaluated at every integrator stage, as a continuous Simulink block would be;
   the measurement noise is still held over the period);
 * **what to save** -- :class:`SaveAt` (every k-th sample, or summaries only; the jump log; the
   statistics window), and the **events** that end a trajectory early: ``stop_tolerance``
-  (:class:`~homatt.events.ConvergedBelow`: once ``|xi| < stop_tolerance``) and any
-  :class:`~homatt.parts.StopEvent` in ``events``;
+  (:class:`~homatt.loop.events.ConvergedBelow`: once ``|xi| < stop_tolerance``) and any
+  :class:`~homatt.loop.parts.StopEvent` in ``events``;
 * the **monitor** -- the Lyapunov function evaluated along the run (a
   :class:`~homatt.homogeneous.HomogeneousNorm`, a :class:`~homatt.homogeneous.SwitchedNorm`, or
-  any :class:`~homatt.parts.Monitor`).
+  any :class:`~homatt.loop.parts.Monitor`).
 
 Every part but the plant and the integrator is a record and compiled laws registered for its
-class (:mod:`homatt.parts`), so a part of one's own runs in the same compiled engine.
+class (:mod:`homatt.loop.parts`), so a part of one's own runs in the same compiled engine.
 
 :func:`simulate_batch` and :func:`simulate` build these parts from keyword arguments.  Every run,
 single or batch, noisy or not, recorded or summarised, is the compiled loop of
-:mod:`homatt.engine`; a batch equals N single runs bit for bit.
+:mod:`homatt.loop.engine`; a batch equals N single runs bit for bit.
 """
 
 from __future__ import annotations
@@ -43,21 +43,21 @@ from typing import Sequence
 
 import numpy as np
 
-from ._checks import positive_integer, positive_number
-from ._jit import get_num_threads, run_chunked
-from .controllers.base import MEMORY, Controller
+from .._checks import positive_integer, positive_number
+from .._jit import get_num_threads, run_chunked
+from ..controllers.base import MEMORY, Controller
 from .disturbances import TorqueDisturbance
 from . import engine as E
 from .engine import Problem, State, advance, scratch
-from .errors import SimulationDivergedError
+from ..errors import SimulationDivergedError
 from .events import ConvergedBelow
-from .homogeneous import HomogeneousNorm
+from ..homogeneous import HomogeneousNorm
 from .integrators import RKMK4, ExplicitRKMK
 from .parts import MONITOR_LAWS, Disturbance, Parts, Sensor, StopEvent, check_record, compose, standard_classes
 from .plant import RigidBody, validate_inertia
-from .progress import as_callback
+from ..progress import as_callback
 from .results import BatchResult, BatchSummary, Jump, SimulationResult
-from .so3 import validate_rotation, validate_vectors
+from ..so3 import validate_rotation, validate_vectors
 from .tracker import AttitudeTracker
 from .trajectories import sample_reference
 
@@ -147,7 +147,7 @@ def _monitor(monitor, trackers) -> tuple:
 def _kinds(kind) -> str:
     """What a part argument accepts, for its error message."""
     builtin = [c.__name__ for c in standard_classes(kind)] + (["TorqueDisturbance"] if kind is Disturbance else [])
-    return f"{', '.join(builtin)} or another homatt.parts.{kind.__name__}"
+    return f"{', '.join(builtin)} or another homatt.loop.parts.{kind.__name__}"
 
 
 def _items(entry) -> list:
@@ -168,9 +168,9 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
 
     ``monitor``: the Lyapunov function recorded and checked along the run -- ``"controller"``
     (each controller's own, if they share one), a :class:`~homatt.homogeneous.HomogeneousNorm`,
-    a :class:`~homatt.homogeneous.SwitchedNorm`, any :class:`~homatt.parts.Monitor`, or None.
+    a :class:`~homatt.homogeneous.SwitchedNorm`, any :class:`~homatt.loop.parts.Monitor`, or None.
     ``sensor``, ``disturbances``, ``events``: one part (or a tuple of parts acting together) for
-    all trajectories, or a list with one entry per trajectory (:mod:`homatt.parts`).  ``seeds``: one per trajectory
+    all trajectories, or a list with one entry per trajectory (:mod:`homatt.loop.parts`).  ``seeds``: one per trajectory
     (default ``0..N-1``), for the noise and the random torques.  ``on_divergence``: ``"raise"``
     (:class:`SimulationDivergedError` naming the trajectory and the time) or ``"flag"`` (only
     ``summary.status``).  ``threads``: for the batch (default :func:`homatt.get_num_threads`);
@@ -180,7 +180,7 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     if not isinstance(plant, RigidBody):
         raise TypeError(f"plant must be a homatt RigidBody, got {type(plant).__name__}")
     if not isinstance(integrator, ExplicitRKMK):
-        raise TypeError(f"integrator must be an ExplicitRKMK (e.g. homatt.integrators.RKMK4), got {type(integrator).__name__}")
+        raise TypeError(f"integrator must be an ExplicitRKMK (e.g. homatt.loop.integrators.RKMK4), got {type(integrator).__name__}")
     if not isinstance(saveat, SaveAt):
         raise TypeError(f"saveat must be a SaveAt, got {type(saveat).__name__}")
     if sampling not in SAMPLING_MODES:
@@ -292,7 +292,7 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
         "energy_quadrature": integrator.energy_quadrature(sampling),
         "torque_limit": None if trackers[0].torque_limit is None else trackers[0].torque_limit.tolist(),
         "t_final": t_final,
-        "engine": "numba (homatt.engine)",
+        "engine": "numba (homatt.loop.engine)",
         "disturbance": any(isinstance(d, TorqueDisturbance) for items in acting for d in items),
     }
     return _assemble(state, problem, trackers, sensors, dist, seeds, settings, saveat, m_object, n_steps)
@@ -414,13 +414,13 @@ def simulate_batch(controller, inertia, reference, R0, omega0, t_final: float, *
 
     ``controller``: one :class:`~homatt.controllers.Controller` or one per trajectory;
     ``inertia``: the plant's ``(3, 3)`` or ``(N, 3, 3)``; ``controller_inertia``: the torque
-    law's (default: the plant's); ``sensor`` (:class:`~homatt.sensors.MeasurementNoise`) one for
+    law's (default: the plant's); ``sensor`` (:class:`~homatt.loop.sensors.MeasurementNoise`) one for
     all or one per trajectory; ``disturbances``: what acts on the body -- any of
-    :mod:`homatt.disturbances` (delta_2 in either reading, constant and random torques, a
-    :class:`~homatt.disturbances.TorqueDisturbance`) or a tuple of them, one for all or one per
+    :mod:`homatt.loop.disturbances` (delta_2 in either reading, constant and random torques, a
+    :class:`~homatt.loop.disturbances.TorqueDisturbance`) or a tuple of them, one for all or one per
     trajectory; ``monitor``: the Lyapunov function recorded along the run (see :func:`solve`);
     ``saveat``: what to keep (:class:`SaveAt`: every k-th sample, or summaries only);
-    ``events``: stop events (:class:`~homatt.parts.StopEvent`) besides ``stop_tolerance``.  The
+    ``events``: stop events (:class:`~homatt.loop.parts.StopEvent`) besides ``stop_tolerance``.  The
     rest as in :func:`solve`.  The former names ``noise``, ``perturbation``, ``disturbance``, ``norm``,
     ``record_every`` and ``store`` still work for this release, with a ``FutureWarning``.
     """
@@ -524,7 +524,7 @@ def simulate(controller, inertia, reference, R0, omega0, t_final: float, *, dt: 
     inertia : (3, 3) array
         Plant inertia J (kg m^2); the torque law uses ``controller_inertia`` if given (model
         mismatch), else J.
-    reference : :class:`~homatt.trajectories.Reference`
+    reference : :class:`~homatt.loop.trajectories.Reference`
         Desired trajectory.
     R0, omega0 : (3, 3), (3,)
         Initial attitude (body to inertial) and body rate (rad/s).
@@ -536,12 +536,12 @@ def simulate(controller, inertia, reference, R0, omega0, t_final: float, *, dt: 
         Zero-order-hold sampled controller, or evaluated at every integrator stage.
     torque_limit : float or (3,), optional
         Per-axis saturation of the controller's torque.
-    sensor : :class:`~homatt.sensors.MeasurementNoise`, optional
+    sensor : :class:`~homatt.loop.sensors.MeasurementNoise`, optional
         What the controller measures (default: the true state); ``seed`` seeds the noise and the
         random torques (same seed, same result).
     disturbances : optional
-        What acts on the body: any of :mod:`homatt.disturbances` (delta_2 in either reading,
-        constant and random torques, a :class:`~homatt.disturbances.TorqueDisturbance`) or a tuple.
+        What acts on the body: any of :mod:`homatt.loop.disturbances` (delta_2 in either reading,
+        constant and random torques, a :class:`~homatt.loop.disturbances.TorqueDisturbance`) or a tuple.
     monitor : ``"controller"``, HomogeneousNorm, SwitchedNorm or None
         Lyapunov function recorded along the run and at jumps (default: the controller's own).
     saveat : :class:`SaveAt`, optional

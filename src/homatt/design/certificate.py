@@ -252,7 +252,7 @@ def certify_design(design, specs, settling_time_bound: float | None = None, torq
     :class:`~homatt.design.FixedTimeDesign`) for the vehicle ``specs`` rigorously; the stated
     ``settling_time_bound`` and ``torque_bound`` (per axis) are checked to be upper bounds of the
     certified ones, and the torque bound to be within the specs' limit."""
-    from .design import AttitudeDesign, FixedTimeDesign
+    from .theorem3 import AttitudeDesign, FixedTimeDesign
     from .set_bounds import gyroscopic_coefficients, initial_level, set_guarantee
 
     I = _Arb()
@@ -376,7 +376,7 @@ def certify_design(design, specs, settling_time_bound: float | None = None, torq
 
 def _decay_upper(I: _Arb, r0, design, rhos: dict, switched: bool, times) -> list:
     """Upper bounds ``(V(t_k), degree)`` of ``||xi(t_k)||_d`` from Theorem 3's inequality with the
-    certified rho lower bounds (``homatt.set_bounds.decay_bound``): for mu < 0,
+    certified rho lower bounds (``homatt.design.set_bounds.decay_bound``): for mu < 0,
     ``V(t) <= max(0, r0^-mu + mu rho t)^(-1/mu)``; for Corollary 2 from r0 > 1 the outer degree
     until ``t1 = (1 - r0^-mu1)/(mu1 rho1)`` (rho1 lower: the latest possible switch), then the
     inner degree from 1."""

@@ -1,4 +1,4 @@
-"""``homatt robustness``'s run and what it writes for a reader: the sweep of :mod:`homatt.robustness`
+"""``homatt robustness``'s run and what it writes for a reader: the sweep of :mod:`homatt.studies.robustness`
 on the cluster, then the figure and the plain-words summary."""
 
 from __future__ import annotations
@@ -235,7 +235,7 @@ def run_robustness(out=None, quick: bool = False, seeds: int | None = None, poin
                    chunk_size: int = 96, progress: bool = True, overwrite: bool = False) -> dict:
     """Run (or resume) the sweep into ``out`` and write ``sweep.csv``, ``slopes.csv``,
     ``summary.md``, ``summary.json`` and ``robustness.png``; returns the summary dict."""
-    from .files import atomic_write_text, output_dir, strict_json
+    from ..files import atomic_write_text, output_dir, strict_json
 
     settings = robustness_settings(quick, seeds, points, t_final, window_start, degrees, chunk_size)
     workers, scheduler_timeout = cluster_arguments("robustness", workers, scheduler, scheduler_timeout)

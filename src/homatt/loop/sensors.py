@@ -23,10 +23,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import nonnegative_integer, real_number
-from ._jit import jit
+from .._checks import nonnegative_integer, real_number
+from .._jit import jit
 from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor
-from .so3 import exp_into
+from ..so3 import exp_into
 
 __all__ = ["MeasurementNoise", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
            "measure", "NoiseRecord"]
@@ -51,7 +51,7 @@ def _amplitude(value, name: str) -> float:
 @dataclass(frozen=True)
 class MeasurementNoise(Sensor, standard=True):
     """Uniform measurement noise: attitude (rad, per component of n_R) and rate (rad/s); a
-    :class:`homatt.parts.Sensor` (record :class:`NoiseRecord`)."""
+    :class:`homatt.loop.parts.Sensor` (record :class:`NoiseRecord`)."""
 
     attitude: float = 0.05
     rate: float = 0.05

@@ -7,7 +7,7 @@ kinds (each swept over log-spaced amplitudes ``a``):
 
 * ``torque_constant`` -- a constant body torque of norm ``a`` N m along ``(1, 1, 1)/sqrt(3)``;
 * ``torque_random`` -- a body torque of norm ``a`` N m, direction uniform on the sphere, redrawn
-  every control period and held (:class:`~homatt.disturbances.RandomTorque`);
+  every control period and held (:class:`~homatt.loop.disturbances.RandomTorque`);
 * ``noise`` -- uniform measurement noise of amplitude ``a`` on each component of the attitude
   noise vector (rad) and of omega (rad/s) (``docs/interpretation.md`` item 9);
 * ``delta2_acceleration`` / ``delta2_torque`` -- the paper's ``delta_2 = [0; a G omega]``,
@@ -18,8 +18,8 @@ leaves) and the paper's literal Case 2 (noise 0.05 and ``delta_2`` with factor 1
 Controllers: u_hom at several degrees mu (paper gains, epsilon = 0.05), u_fxt, u_1, u_2 and Lee's
 geometric controller (kR = 12 J, kOmega = 6 J).
 
-The sweep is one list of closed loops cut into chunks run by :mod:`homatt.chunked` (Dask,
-resumable, checksummed); each chunk is one :func:`~homatt.simulate.simulate_batch` of summaries.
+The sweep is one list of closed loops cut into chunks run by :mod:`homatt.studies.chunked` (Dask,
+resumable, checksummed); each chunk is one :func:`~homatt.loop.simulate.simulate_batch` of summaries.
 :func:`predicted_slopes` derives the exponents from the weights of ``G_d``
 (``docs/robustness.md``); :func:`fit_slopes` fits the measured ones with 95 % intervals.
 """
@@ -31,7 +31,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from ._checks import positive_integer, positive_number
+from .._checks import positive_integer, positive_number
 
 __all__ = ["KINDS", "robustness_chunk", "sweep_rows", "robustness_settings", "predicted_slopes",
            "fit_slopes", "controller_degree"]
@@ -67,7 +67,7 @@ def _controller_names(degrees) -> list:
 def controller_degree(name: str) -> float:
     """Homogeneity degree of a sweep controller near the origin: mu for u_hom, the inner degree
     for u_fxt, ``(alpha - 1)/(alpha + 1)`` for u_1, 0 for u_2."""
-    from .experiments import constants as C
+    from ..experiments import constants as C
 
     if name.startswith("u_hom(mu="):
         return float(Fraction(name[len("u_hom(mu="):-1]))
@@ -79,12 +79,12 @@ def controller_degree(name: str) -> float:
 
 
 def _controller(name: str):
-    from .experiments import constants as C
-    from .experiments.paper import paper_controllers
+    from ..experiments import constants as C
+    from ..experiments.paper import paper_controllers
 
     if name.startswith("u_hom(mu="):
-        from .controllers import HomogeneousController
-        from .design import design_attitude
+        from ..controllers import HomogeneousController
+        from ..design.theorem3 import design_attitude
 
         return HomogeneousController(design_attitude(controller_degree(name), C.K1, C.K2, C.EPSILON))
     return paper_controllers()[0][name]
@@ -141,7 +141,7 @@ def sweep_rows(settings: dict) -> list:
 
 
 def _perturbation(kind: str, a: float):
-    from .disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation
+    from ..loop.disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation
 
     G = 0.01 * np.diag([2.0, 2.0, 1.0])
     if kind == "torque_constant":
@@ -171,10 +171,10 @@ def _histogram_quantile(hist: np.ndarray, edges: np.ndarray, q: float) -> float:
 
 def robustness_chunk(settings: dict, chunk: int) -> dict:
     """Columns of chunk ``chunk``: one batch of summaries through the engine, one thread."""
-    from . import set_num_threads
-    from .experiments import constants as C
-    from .simulate import SaveAt, simulate_batch
-    from .experiments.constants import paper_reference
+    from .. import set_num_threads
+    from ..experiments import constants as C
+    from ..loop.simulate import SaveAt, simulate_batch
+    from ..experiments.constants import paper_reference
 
     set_num_threads(1)
     rows = sweep_rows(settings)

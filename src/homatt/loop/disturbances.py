@@ -1,7 +1,7 @@
 """Perturbations acting on the plant (paper Section 4.5 and Section 5, Case 2).
 
-Each is a :class:`homatt.parts.Disturbance`: a record of per-trajectory rows and a compiled law
-registered for it (:data:`homatt.parts.DISTURBANCE_LAWS`), composed by the engine with any other.
+Each is a :class:`homatt.loop.parts.Disturbance`: a record of per-trajectory rows and a compiled law
+registered for it (:data:`homatt.loop.parts.DISTURBANCE_LAWS`), composed by the engine with any other.
 
 * :class:`RatePerturbation` -- ``delta_2 = [0; G omega]`` (paper: ``G = 0.01 diag(2, 2, 1)``),
   ``docs/interpretation.md`` item 10: ``mode="acceleration"`` adds ``G omega`` to
@@ -17,7 +17,7 @@ registered for it (:data:`homatt.parts.DISTURBANCE_LAWS`), composed by the engin
   either way.  Its return value is checked at every call (shape (3,), finite).
 
 Several act together on one trajectory by listing them (a tuple); the measurement noise model
-lives in :mod:`homatt.sensors`.
+lives in :mod:`homatt.loop.sensors`.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ import numpy as np
 from numba import objmode
 from numba.core.registry import CPUDispatcher
 
-from ._checks import as_float_array, real_number
-from ._jit import call_python, jit, python_callback
+from .._checks import as_float_array, real_number
+from .._jit import call_python, jit, python_callback
 from .parts import DISTURBANCE_LAWS, DRAW_LAWS, Disturbance
 from .sensors import MeasurementNoise, draw_direction, pcg64_state
 

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from ._jit import jit
-from .so3 import log_into, validate_rotation, validate_vectors
+from .._jit import jit
+from ..so3 import log_into, validate_rotation, validate_vectors
 
 __all__ = ["tracking_error", "tracking_error_into", "is_jump", "log_sign_flipped"]
 

@@ -4,7 +4,7 @@ torque and settling bounds of ``docs/design.md``), and the specs they are stated
 ``||xi||_d`` never increases along the closed loop (jumps included), so a state starting in
 ``S0 = {|theta_e| <= a, |omega_e| <= b}`` stays in ``{||xi||_d <= r0}``, ``r0 = max_{S0} ||xi||_d``
 (:func:`initial_level`); on that set eq. (20) and eq. (23) are bounded in closed
-form (:func:`set_guarantee`).  Floating point here; :mod:`homatt.certificate` checks the same
+form (:func:`set_guarantee`).  Floating point here; :mod:`homatt.design.certificate` checks the same
 inequalities in interval arithmetic.
 """
 
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from ._checks import as_float_array, number_in, positive_number, real_number, validate_inertia
-from .design import AttitudeDesign, FixedTimeDesign
-from .so3 import hat
+from .._checks import as_float_array, number_in, positive_number, real_number, validate_inertia
+from .theorem3 import AttitudeDesign, FixedTimeDesign
+from ..so3 import hat
 
 __all__ = ["VehicleSpecs", "SetGuarantee", "initial_level", "sphere_constants", "gyroscopic_coefficients",
            "torque_terms", "reference_coefficients", "decay_bound", "settling_bound", "set_guarantee"]

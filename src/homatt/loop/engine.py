@@ -6,10 +6,10 @@ into segments (for progress reports) and spread over threads (chunks of rows), a
 bit for bit the same.  What the loop does is fixed by three arguments:
 
 * :class:`Problem` -- what every part shares (inertias, torque limits, reference grid,
-  integrator tableau, flags, what to save), assembled by :func:`homatt.simulate.solve`;
+  integrator tableau, flags, what to save), assembled by :func:`homatt.loop.simulate.solve`;
 * the controller's parameter record (dispatched by
   :func:`~homatt.controllers.base.control_law`);
-* a :class:`homatt.parts.Parts` record: the tuples of the disturbances', sensors' and stop
+* a :class:`homatt.loop.parts.Parts` record: the tuples of the disturbances', sensors' and stop
   events' records and the monitor's record, whose laws the loop calls generically
   (``numba.literal_unroll`` over each tuple).  Their types, with the controller's, select a
   compiled specialisation.
@@ -30,7 +30,7 @@ One step ``k`` (``t_k = k dt``) of one trajectory
 3. Divergence: a non-finite state, or a rotation of more than ``max_step_angle`` (pi) in one step,
    which no fixed-step integrator resolves, ends the trajectory with a status and a time
    (:func:`check_state`, shared with the MuJoCo host).
-4. The true ``xi`` at ``t_{k+1}``; a sign flip of Log is a jump (:func:`~homatt.tracking_error.is_jump`).
+4. The true ``xi`` at ``t_{k+1}``; a sign flip of Log is a jump (:func:`~homatt.loop.tracking_error.is_jump`).
 5. At a control instant: the parts' new draws (noise, random torque), the measured state
    (the trajectory's sensors in order) and, with zero-order hold, the tracker's new torque.
 6. The monitored Lyapunov function (the controller's own value when it was just evaluated at the
@@ -47,11 +47,11 @@ import numpy as np
 
 from numba import literal_unroll
 
-from ._jit import jit
+from .._jit import jit
 from .integrators import Tableau, finish_step, rotate_into, stage_state
 from .parts import disturbance_law, draw_law, event_law, monitor_law, sensor_law
 from .plant import euler_acceleration
-from .so3 import exp_into
+from ..so3 import exp_into
 from .tracker import control_torque, tracker_step
 from .tracking_error import is_jump, tracking_error_into
 
@@ -175,7 +175,7 @@ class Problem(NamedTuple):
     """The composed closed loop, shared by all trajectories of a batch (arrays: one row each).
 
     The parts (disturbances, sensors, monitor, stop events) travel beside it, in a
-    :class:`homatt.parts.Parts` record."""
+    :class:`homatt.loop.parts.Parts` record."""
 
     inertia: np.ndarray  # (N, 3, 3, 3): plant J, plant J^{-1}, the torque law's J
     params: np.ndarray  # (N, P_COLUMNS)

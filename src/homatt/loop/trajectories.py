@@ -25,9 +25,9 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from ._checks import as_float_array, positive_number
-from ._jit import LawRegistry, jit, run_chunked
-from .so3 import matrix_of_quaternion, matrix_to_quaternion, validate_rotation
+from .._checks import as_float_array, positive_number
+from .._jit import LawRegistry, jit, run_chunked
+from ..so3 import matrix_of_quaternion, matrix_to_quaternion, validate_rotation
 
 __all__ = [
     "Reference",

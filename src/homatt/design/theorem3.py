@@ -26,9 +26,9 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from ._checks import as_float_array, parse_number
-from .homogeneous import HomogeneousNorm, SwitchedNorm, validate_spd
-from .so3 import right_jacobian_inv
+from .._checks import as_float_array, parse_number
+from ..homogeneous import HomogeneousNorm, SwitchedNorm, validate_spd
+from ..so3 import right_jacobian_inv
 
 __all__ = [
     "AttitudeDesign",
