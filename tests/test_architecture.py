@@ -135,3 +135,27 @@ def test_the_former_module_paths_import_the_moved_modules_with_a_warning():
     assert callable(homatt.simulate) and homatt.simulate.__module__ == "homatt.loop.simulate"
     from homatt.design import design_attitude
     assert design_attitude is homatt.design.theorem3.design_attitude
+
+
+#: what may be imported inside a function: the optional dependencies (extras), and matplotlib
+#: (importing pyplot picks a GUI backend: the studies pick "Agg" first)
+LAZY = {"dask", "distributed", "pandas", "pyarrow", "mujoco", "control", "Basilisk", "cvxpy", "flint", "tqdm",
+        "matplotlib"}
+
+
+def test_imports_inside_functions_are_only_of_optional_dependencies():
+    found = []
+    for path in sorted(SRC.rglob("*.py")):
+        for fn in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, ast.ImportFrom):
+                    top = None if node.level else (node.module or "").split(".")[0]
+                elif isinstance(node, ast.Import):
+                    top = node.names[0].name.split(".")[0]
+                else:
+                    continue
+                if top not in LAZY:
+                    found.append(f"{path.relative_to(SRC.parent)}:{node.lineno} ({top or 'homatt'})")
+    assert not found, "imports inside functions of modules that are not optional: " + ", ".join(sorted(set(found)))

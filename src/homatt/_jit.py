@@ -54,6 +54,11 @@ import numba
 from numba import njit, types
 from numba.extending import overload
 
+try:  # numba's cache internals (a layout this module knows; without them, numba's own cache)
+    from numba.core import caching
+except ImportError:  # pragma: no cover - numba without the caching module
+    caching = None
+
 __all__ = [
     "jit",
     "JIT_DISABLED",
@@ -194,9 +199,7 @@ def module_stamp(name: str) -> str:
 def _install_cache_locators() -> None:
     """Put locators that stamp each homatt kernel with :func:`module_stamp` of its module in
     front of numba's (numba's own stamp is the file's mtime and size alone)."""
-    try:
-        from numba.core import caching
-    except ImportError:  # pragma: no cover - numba without the caching module
+    if caching is None:  # pragma: no cover - numba without the caching module
         return
     bases = [getattr(caching, name, None) or getattr(caching, "_" + name, None)
              for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")]
@@ -260,9 +263,8 @@ def _foreign(numba_type) -> bool:
 
 
 def _make_cache_class():
-    try:
-        from numba.core.caching import FunctionCache
-    except ImportError:  # pragma: no cover - other numba layout: numba's own cache
+    FunctionCache = getattr(caching, "FunctionCache", None)
+    if FunctionCache is None:  # pragma: no cover - other numba layout: numba's own cache
         return None
 
     class HomattCache(FunctionCache):
@@ -357,15 +359,10 @@ class LawRegistry:
     #: every registry, for the cache keys of :class:`HomattCache`
     instances: list = []
 
-    def __init__(self, what: str, parameters: tuple, default=None, inline_hot: bool = False):
+    def __init__(self, what: str, parameters: tuple):
         LawRegistry.instances.append(self)
         self.what = what
         self.parameters = tuple(parameters)
-        self.default = default  # the law of a record class that registered none (None: an error)
-        # laws compiled with jit(hot=True) are inlined where the generic is called (a part's law
-        # is called per row and stage with its record's arrays as arguments: the call costs more
-        # than a small law's work); the default law too
-        self.inline_hot = inline_hot
         self._laws: dict = {}
 
     def register(self, record_class):
@@ -388,20 +385,16 @@ class LawRegistry:
                 f"no compiled {self.what} is registered for {record_class.__name__}"
             ) from None
 
-    def lookup(self, numba_type, reference_counted: bool, inlined: bool = False):
+    def lookup(self, numba_type, reference_counted: bool):
         """The Python function of the law for a numba record type, if its kind of compilation
-        is ``reference_counted`` and, for a registry that inlines hot laws, its hotness is
-        ``inlined`` (else None: then that overload does not apply)."""
+        is ``reference_counted`` (else None: then that overload does not apply)."""
         if not isinstance(numba_type, types.BaseNamedTuple):
             return None
         law = self._laws.get(numba_type.instance_class)
         if law is None:
-            ok = self.default is not None and not reference_counted and inlined == self.inline_hot
-            return self.default if ok else None
-        options = getattr(law, "targetoptions", {})
-        counted = options.get("_nrt", True) is not False
-        hot = self.inline_hot and options.get("inline", "never") != "never"
-        return getattr(law, "py_func", law) if counted == reference_counted and hot == inlined else None
+            return None
+        counted = getattr(law, "targetoptions", {}).get("_nrt", True) is not False
+        return getattr(law, "py_func", law) if counted == reference_counted else None
 
     def overload(self, generic):
         """Make ``generic(p, ...)`` dispatch, in compiled code, to the law registered for the
@@ -411,16 +404,11 @@ class LawRegistry:
         if tuple(names) != self.parameters:
             raise TypeError(f"{generic.__name__} must take {self.parameters}")
         args = ", ".join(names)
-        for counted, inlined in ((False, False), (True, False)) + (((False, True),) if self.inline_hot else ()):
+        for counted in (False, True):
             scope = {"lookup": self.lookup}
             # numba checks that the typer has generic's exact signature
-            exec(f"def typer({args}):\n    return lookup({names[0]}, {counted}, {inlined})\n", scope)
-            options = dict(JIT_OPTIONS, _nrt=counted)
-            if self.default is not None:
-                # numba caches an overload's implementation beside its source: the default law's
-                # specialisations for a user's record must not enter homatt's cache
-                options["cache"] = False
-            overload(generic, jit_options=options, inline="always" if inlined else "never")(scope["typer"])
+            exec(f"def typer({args}):\n    return lookup({names[0]}, {counted})\n", scope)
+            overload(generic, jit_options=dict(JIT_OPTIONS, _nrt=counted))(scope["typer"])
         return generic
 
 

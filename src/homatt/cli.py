@@ -15,8 +15,21 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__
 from .design.theorem3 import design_attitude, design_fixed_time, parse_number
-from .files import strict_json
+from .design.vehicle_design import VehicleDesign, design_for_vehicle, design_from_pd
+from .errors import HomattError
+from .experiments.constants import INERTIA, PRINTED_RHO, PRINTED_SETTLING_TIME, initial_error, paper_reference
+from .experiments.paper import reproduce
+from .files import output_dir, strict_json
+from .integrations.c_export import export_c
+from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
+from .studies.chunked import default_folder
+from .studies.robustness import robustness_settings
+from .studies.robustness_report import run_robustness
+from .studies.sampling_study import run_sampling_study, sampling_settings
+from .studies.verify import default_out, run_verification, summary_lines
+from .warmup import GROUPS, compile_kernels
 
 # options that take a value which may look like a negative number ("-1/3")
 _VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level"}
@@ -120,8 +133,6 @@ def _print_vehicle_design(vd) -> None:
 def _cmd_design_specs(args) -> int:
     vd = _vehicle_design(args)
     if args.save:
-        from .files import output_dir
-
         output_dir(Path(args.save).parent if str(Path(args.save).parent) else ".", "--save folder")
         vd.save(args.save)
     if args.json:
@@ -135,8 +146,6 @@ def _cmd_design_specs(args) -> int:
 
 def _vehicle_design(args):
     """The VehicleDesign of ``homatt design``'s specs options (shared with ``homatt export-c``)."""
-    from .design.vehicle_design import design_for_vehicle, design_from_pd
-
     missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
                               ("--max-angle", args.max_angle)) if v is None]
     if missing:
@@ -158,7 +167,6 @@ def _vehicle_design(args):
     if args.reference is not None:
         if args.reference != "paper":
             raise ValueError(f"--reference takes 'paper' (Section 5's omega_d over [0, 10] s), got {args.reference!r}")
-        from .experiments.constants import paper_reference
 
         common.update(reference=paper_reference(horizon=12.0), reference_horizon=10.0)
     mu = None if args.mu is None else args.mu
@@ -178,19 +186,13 @@ def _vehicle_design(args):
 
 
 def _cmd_export_c(args) -> int:
-    from .integrations.c_export import export_c
-
     if args.design is not None:
-        from .design.vehicle_design import VehicleDesign
-
         vd = VehicleDesign.load(args.design)
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
     elif args.max_angle is not None:
         vd = _vehicle_design(args)
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
     else:
-        from .experiments.constants import INERTIA
-
         K1 = _gain_from_text(args.k1)
         mu = "-1/3" if args.mu is None else args.mu
         design = design_fixed_time(args.mu1, mu, K1, args.k2, args.epsilon) if args.fixed_time else \
@@ -210,8 +212,6 @@ def _cmd_export_c(args) -> int:
 
 
 def _cmd_certify(args) -> int:
-    from .design.vehicle_design import VehicleDesign
-
     vd = VehicleDesign.load(args.design, certify=True)
     cert = vd.certificate
     if args.json:
@@ -225,8 +225,6 @@ def _cmd_certify(args) -> int:
 
 
 def _cmd_design(args) -> int:
-    from .experiments.constants import PRINTED_RHO, PRINTED_SETTLING_TIME, initial_error
-
     if any(getattr(args, k) is not None for k in _SPEC_OPTIONS if k != "save") or args.save:
         return _cmd_design_specs(args)
     if args.mu is None:
@@ -298,8 +296,6 @@ def _cmd_design(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from .experiments.paper import reproduce
-
     reproduce(
         out_dir=args.out, seeds=args.seeds, t_final=args.t_final, progress=not args.quiet,
         sampling=args.sampling,
@@ -308,8 +304,6 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_verify(args) -> int:
-    from .studies.verify import default_out, run_verification, summary_lines
-
     summary = run_verification(
         samples=args.samples, out=args.out, controller=args.controller, workers=args.workers,
         scheduler=args.scheduler, chunk_size=args.chunk_size, seed=args.seed, omega_max=args.omega_max,
@@ -323,8 +317,6 @@ def _cmd_verify(args) -> int:
 
 
 def _cmd_compile(args) -> int:
-    from .warmup import GROUPS, compile_kernels
-
     start = time.perf_counter()
     jobs = args.jobs
     if jobs is not None and jobs < 1:
@@ -374,8 +366,6 @@ DESCRIPTIONS = {
 
 
 def _cmd_simulate(args) -> int:
-    from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
-
     if args.template:
         print(TEMPLATE, end="")
         return 0
@@ -388,9 +378,6 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_sampling(args) -> int:
-    from .studies.chunked import default_folder
-    from .studies.sampling_study import run_sampling_study, sampling_settings
-
     summary = run_sampling_study(out=args.out, quick=args.quick, seeds=args.seeds, workers=args.workers,
                                  scheduler=args.scheduler, scheduler_timeout=args.scheduler_timeout,
                                  progress=not args.quiet, overwrite=args.overwrite)
@@ -405,10 +392,6 @@ def _cmd_sampling(args) -> int:
 
 
 def _cmd_robustness(args) -> int:
-    from .studies.chunked import default_folder
-    from .studies.robustness import robustness_settings
-    from .studies.robustness_report import run_robustness
-
     degrees = None if args.degrees is None else [d.strip() for d in args.degrees.split(",") if d.strip()]
     summary = run_robustness(
         out=args.out, quick=args.quick, seeds=args.seeds, points=args.points, t_final=args.t_final,
@@ -440,8 +423,6 @@ class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-
     parser = argparse.ArgumentParser(
         prog="homatt", description="Generalized homogeneous rigid-body attitude control (Zhou, Polyakov, Zheng).",
         formatter_class=_DefaultsFormatter,
@@ -592,8 +573,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .errors import HomattError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(argv))

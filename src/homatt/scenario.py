@@ -16,11 +16,24 @@ Conventions as everywhere in homatt: R maps body to inertial frame, omega in the
 from __future__ import annotations
 
 import math
+import shutil
 import tomllib
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
+
+from ._checks import import_object
+from .controllers import FixedTimeController, GeometricController, HomogeneousController, LinearPD, ShiFiniteTime
+from .controllers.base import load_controller
+from .design.theorem3 import design_attitude, design_fixed_time
+from .design.vehicle_design import design_for_vehicle
+from .files import atomic_write_text, output_dir, strict_json
+from .loop.disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation, TorqueDisturbance
+from .loop.plant import validate_inertia
+from .loop.simulate import simulate
+from .loop.trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
+from .so3 import exp, quaternion_to_matrix, validate_rotation
 
 __all__ = ["TEMPLATE", "load_scenario", "run_scenario", "ScenarioError", "scenario_summary_lines"]
 
@@ -128,8 +141,6 @@ def _array(value, key: str, shapes: tuple) -> np.ndarray:
 
 
 def _attitude(section: dict, where: str) -> np.ndarray:
-    from .so3 import exp, quaternion_to_matrix, validate_rotation
-
     given = [k for k in ("rotation_vector", "quaternion", "matrix") if k in section]
     if len(given) > 1:
         raise ScenarioError(f"scenario section [{where}]: give one of rotation_vector, quaternion, matrix, "
@@ -186,14 +197,6 @@ def _scenario_path(source):
 def load_scenario(source) -> dict:
     """Parse and check a scenario (a path, or TOML text); returns the objects :func:`run_scenario`
     runs: ``controller, inertia, reference, R0, omega0, t_final, options, seeds, description``."""
-    from .controllers import FixedTimeController, HomogeneousController, LinearPD, ShiFiniteTime
-    from ._checks import import_object
-    from .controllers.base import load_controller
-    from .design.theorem3 import design_attitude, design_fixed_time
-    from .loop.disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation, TorqueDisturbance
-    from .loop.plant import validate_inertia
-    from .loop.trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
-
     path = _scenario_path(source)
     if path is not None:
         try:
@@ -314,8 +317,6 @@ def load_scenario(source) -> dict:
             controller = ShiFiniteTime(gain("kp", 12.0), gain("kd", 6.0), _number(ctl.get("alpha", 0.5),
                                                                                  "controller.alpha"))
         elif ctype == "lee":
-            from .controllers import GeometricController
-
             design = None
             if "kR" in ctl or "kOmega" in ctl:
                 kR, kW = (np.diag(g) if np.ndim(g) == 1 else g for g in (gain("kR", 1.0), gain("kOmega", 1.0)))
@@ -369,9 +370,6 @@ def load_scenario(source) -> dict:
 
 def _specs_controller(ctl: dict, ctype, inertia, limit, period, reference, t_final):
     """``[controller] design = "specs"``: a certified design for this plant, limit and reference."""
-    from .loop.trajectories import ConstantAttitude
-    from .design.vehicle_design import design_for_vehicle
-
     if ctl["design"] != "specs":
         raise ScenarioError(f"scenario key controller.design: only \"specs\" (remove it to give gains), "
                             f"got {ctl['design']!r}")
@@ -453,24 +451,18 @@ def run_scenario(source, out="scenario-out", progress: bool = False) -> dict:
     """Run a scenario (path or TOML text), one closed loop per seed; write results, figures and
     ``summary.json`` to ``out``; returns the summary.  A scenario that is rejected or a run that
     fails leaves no output folder behind (an existing folder is left as it was found)."""
-    from .files import output_dir
-
     scn = load_scenario(source)  # a rejected scenario stops here, before any folder exists
     existed = Path(out).exists()
     try:
         return _run_loaded(scn, source, output_dir(out, "scenario output folder"), progress)
     except BaseException:
         if not existed:  # no half-written output folder of a run that failed
-            import shutil
 
             shutil.rmtree(out, ignore_errors=True)
         raise
 
 
 def _run_loaded(scn, source, out, progress):
-    from .files import atomic_write_text, strict_json
-    from .loop.simulate import simulate
-
     path = _scenario_path(source)
     atomic_write_text(out / "scenario.toml", path.read_text() if path is not None else str(source))
     runs = []

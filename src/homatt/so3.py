@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ._checks import as_float_array
 from ._jit import jit, run_chunked
@@ -602,8 +603,6 @@ def matrix_to_mrp(R) -> np.ndarray:
 
 def from_scipy(rotation) -> np.ndarray:
     """Rotation matrices ``(..., 3, 3)`` of a ``scipy.spatial.transform.Rotation``."""
-    from scipy.spatial.transform import Rotation
-
     if not isinstance(rotation, Rotation):
         raise TypeError(f"expected scipy.spatial.transform.Rotation, got {type(rotation).__name__}")
     return rotation.as_matrix()
@@ -611,7 +610,5 @@ def from_scipy(rotation) -> np.ndarray:
 
 def to_scipy(R):
     """``scipy.spatial.transform.Rotation`` of rotation matrices ``(..., 3, 3)`` (validated)."""
-    from scipy.spatial.transform import Rotation
-
     R = validate_rotation(R)
     return Rotation.from_matrix(R.reshape(-1, 3, 3) if R.ndim > 3 else R)

@@ -19,14 +19,23 @@ import multiprocessing
 import os
 import time
 
+import numpy as np
+
+from . import so3
+from ._jit import CACHE
+from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
+from .experiments import constants as C
+from .experiments.constants import paper_reference
+from .experiments.paper import paper_controllers
+from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+from .loop.sensors import MeasurementNoise
+from .loop.simulate import SaveAt, simulate, simulate_batch
+from .loop.tracker import AttitudeTracker
+
 __all__ = ["GROUPS", "compile_kernels"]
 
 
 def _paper():
-    from .experiments import constants as C
-    from .experiments.paper import paper_controllers
-    from .experiments.constants import paper_reference
-
     controllers, design, fixed_time = paper_controllers()
     return C, controllers, design, fixed_time, paper_reference(2.0)
 
@@ -34,13 +43,6 @@ def _paper():
 def _simulations() -> None:
     """The closed-loop engine (held torque): every paper controller alone and in one mixed batch,
     noise, perturbations, saturation, a Python torque, summaries with the monitor and stop."""
-    import numpy as np
-
-    from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
-    from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
-    from .loop.sensors import MeasurementNoise
-    from .loop.simulate import SaveAt, simulate, simulate_batch
-
     C, ctrls, d, fx, ref = _paper()
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
     n = 3
@@ -67,13 +69,6 @@ def _simulations() -> None:
 def _trackers() -> None:
     """The tracker of every controller, the norms, the SO(3) maps, and the loop sampled at the
     integrator's stages."""
-    import numpy as np
-
-    from . import so3
-    from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
-    from .loop.simulate import simulate
-    from .loop.tracker import AttitudeTracker
-
     C, ctrls, d, fx, ref = _paper()
     for c in list(ctrls.values()) + [ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)]:
         AttitudeTracker(c, C.INERTIA, ref)(0.0, C.R0, C.OMEGA0)
@@ -103,8 +98,6 @@ def compile_kernels(jobs: int | None = None, groups=None, report=None) -> dict:
 
     ``report(name, seconds)`` is called as each group finishes.  Returns ``{name: seconds}``.
     Raises ``ValueError`` for an unknown group, ``RuntimeError`` if the kernel cache is off."""
-    from ._jit import CACHE
-
     if not CACHE:
         raise RuntimeError("the kernel cache is off (HOMATT_NO_CACHE or NUMBA_DISABLE_JIT): nothing to compile into")
     names = list(GROUPS) if groups is None else list(groups)

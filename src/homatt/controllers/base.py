@@ -26,9 +26,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 from .._checks import import_object
-from .._jit import LawRegistry, jit, run_chunked
+from .._jit import JIT_OPTIONS, LawRegistry, jit, run_chunked
 from ..so3 import validate_vectors
 
 __all__ = ["Controller", "load_controller", "CONTROL_LAWS", "control_law", "MEMORY", "control_rows", "TORQUE_LAWS", "is_torque_law",
@@ -71,11 +73,6 @@ def _no_torque_law(p, xi, w, Rd, wd, dwd, J, M, u, memory):  # never called: is_
 
 
 def _install_torque_overloads():
-    from numba.core import types
-    from numba.extending import overload
-
-    from .._jit import JIT_OPTIONS
-
     def registered(p):
         return isinstance(p, types.BaseNamedTuple) and p.instance_class in TORQUE_LAWS._laws
 

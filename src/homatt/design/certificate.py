@@ -25,6 +25,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
+
+from .set_bounds import gyroscopic_coefficients, initial_level, set_guarantee
+from .theorem3 import AttitudeDesign, FixedTimeDesign
 
 __all__ = ["Certificate", "certify_design", "require_flint"]
 
@@ -126,8 +130,6 @@ class _Arb:
     def lam_max_upper(self, A, B=None, candidate: float | None = None):
         """A certified upper bound of the largest eigenvalue of the symmetric pencil (A, B)
         (B = I when None), from the float candidate pushed out by 1e-9."""
-        import scipy.linalg
-
         n = A.nrows()
         Bm = self.mat(np.eye(n).tolist()) if B is None else B
         mids = np.array([[float(A[i, j].mid()) for j in range(n)] for i in range(n)])
@@ -139,8 +141,6 @@ class _Arb:
         return ok, m
 
     def lam_min_lower(self, A, B=None, candidate: float | None = None):
-        import scipy.linalg
-
         n = A.nrows()
         Bm = self.mat(np.eye(n).tolist()) if B is None else B
         mids = np.array([[float(A[i, j].mid()) for j in range(n)] for i in range(n)])
@@ -252,9 +252,6 @@ def certify_design(design, specs, settling_time_bound: float | None = None, torq
     :class:`~homatt.design.FixedTimeDesign`) for the vehicle ``specs`` rigorously; the stated
     ``settling_time_bound`` and ``torque_bound`` (per axis) are checked to be upper bounds of the
     certified ones, and the torque bound to be within the specs' limit."""
-    from .theorem3 import AttitudeDesign, FixedTimeDesign
-    from .set_bounds import gyroscopic_coefficients, initial_level, set_guarantee
-
     I = _Arb()
     arb = I.arb
     cert = Certificate()

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from dataclasses import replace as _replace
 
 import numpy as np
 import scipy.optimize
 
 from .._checks import as_float_array, number_in, positive_number, real_number, validate_inertia
-from .theorem3 import AttitudeDesign, FixedTimeDesign
 from ..so3 import hat
+from .theorem3 import AttitudeDesign, FixedTimeDesign
 
 __all__ = ["VehicleSpecs", "SetGuarantee", "initial_level", "sphere_constants", "gyroscopic_coefficients",
            "torque_terms", "reference_coefficients", "decay_bound", "settling_bound", "set_guarantee"]
@@ -168,8 +169,6 @@ class VehicleSpecs:
     def with_reference(self, reference, horizon: float, dt: float = 1e-3, windows: int = 200) -> "VehicleSpecs":
         """These specs with ``reference`` (anything with ``evaluate(t)``) sampled on ``[0, horizon]``
         every ``dt`` and summarised in ``windows`` time windows (``reference_windows``)."""
-        from dataclasses import replace as _replace
-
         horizon = positive_number(horizon, "horizon")
         dt = positive_number(dt, "dt")
         n = int(math.ceil(horizon / dt)) + 1

@@ -42,10 +42,24 @@ import numpy as np
 import scipy.optimize
 
 from .._checks import number_in, positive_number, real_number
-from .theorem3 import convergence_rate, design_attitude, design_fixed_time, epsilon_bounds
-from .theorem3 import FixedTimeDesign
-from .set_bounds import (SetGuarantee, VehicleSpecs, decay_bound, initial_level, set_guarantee,
-                         settling_bound, sphere_constants, torque_terms)
+from ..controllers import FixedTimeController, HomogeneousController
+from ..errors import FileFormatError
+from ..files import atomic_write_text, read_json, strict_json
+from ..loop.simulate import SaveAt, simulate_batch
+from ..loop.trajectories import ConstantAttitude
+from ..so3 import exp
+from .certificate import STATED_ROUNDING, certify_design
+from .set_bounds import (
+    SetGuarantee,
+    VehicleSpecs,
+    decay_bound,
+    initial_level,
+    set_guarantee,
+    settling_bound,
+    sphere_constants,
+    torque_terms,
+)
+from .theorem3 import FixedTimeDesign, convergence_rate, design_attitude, design_fixed_time, epsilon_bounds, gain_matrix
 
 __all__ = ["VehicleSpecs", "SetGuarantee", "VehicleDesign", "DesignInfeasibleError", "initial_level",
            "set_guarantee", "design_for_vehicle", "design_from_pd", "check_by_simulation", "set_samples"]
@@ -270,8 +284,6 @@ class VehicleDesign:
 
     def controller(self):
         """The controller of this design (u_hom, or u_fxt for a fixed-time design)."""
-        from ..controllers import FixedTimeController, HomogeneousController
-
         return FixedTimeController(self.design) if self.fixed_time else HomogeneousController(self.design)
 
     def as_dict(self) -> dict:
@@ -310,8 +322,6 @@ class VehicleDesign:
     def save(self, path) -> None:
         """Write the design as JSON (``homatt certify PATH`` rechecks it, ``homatt verify --design``
         simulates it)."""
-        from ..files import atomic_write_text, strict_json
-
         atomic_write_text(path, strict_json(self.as_dict()) + "\n")
 
     @classmethod
@@ -319,15 +329,11 @@ class VehicleDesign:
         """Read a saved design; the gains are rebuilt through Theorem 3's checks and the guarantee
         recomputed (``certify=True`` recomputes the certificate too).  The saved bounds must be
         at least the recomputed ones, or :class:`~homatt.errors.FileFormatError` says which."""
-        from ..files import read_json
-
         return cls.from_dict(read_json(path, "design file"), path, certify)
 
     @classmethod
     def from_dict(cls, data: dict, path="design", certify: bool = False) -> "VehicleDesign":
         """:meth:`load` from the parsed JSON (``path`` names it in errors)."""
-        from ..errors import FileFormatError
-
         if not isinstance(data, dict):
             raise FileFormatError(f"{path}: not a homatt design (a JSON object expected)")
         try:
@@ -353,15 +359,12 @@ class VehicleDesign:
                                   f"below the recomputed ones ({g.settling_time_bound}, {g.torque_bound.tolist()})")
         cert = None
         if certify:
-            from .certificate import certify_design
-
             cert = certify_design(design, specs, settling_time_bound=saved_T, torque_bound=saved_M)
         return cls(design, specs, g, cert, data.get("method", "specs"), data.get("notes", {}))
 
 
 def _finish(design, specs, method, notes, certify):
     g = set_guarantee(design, specs)
-    from .certificate import STATED_ROUNDING
 
     # printed bounds: rounded up in the 8th digit, so the interval check proves what is shown
     T = float(np.nextafter(g.settling_time_bound * (1 + STATED_ROUNDING), np.inf))
@@ -370,8 +373,6 @@ def _finish(design, specs, method, notes, certify):
     g = replace(g, settling_time_bound=T, torque_bound=M, within_limit=bool((M <= specs.torque_limit).all()))
     cert = None
     if certify:
-        from .certificate import certify_design
-
         cert = certify_design(design, specs, settling_time_bound=T, torque_bound=M)
         if not cert.passed:
             failed = cert.failed()
@@ -509,8 +510,6 @@ def design_from_pd(kp, kd, inertia, torque_limit, max_angle, max_rate: float = 0
     (For Basilisk's ``mrpFeedback`` gains K, P with MRPs, ``sigma ~ theta/4``: kp ~ K/(4 J),
     kd ~ P/J on each axis.)
     """
-    from .theorem3 import gain_matrix
-
     specs = _specs_from(inertia, torque_limit, max_angle, max_rate, reference_rate, reference_acceleration,
                         control_period, torque_margin, reference, reference_horizon)
     K1 = gain_matrix(kp, "kp")
@@ -580,10 +579,6 @@ def check_by_simulation(vdesign: VehicleDesign, reference=None, samples: int = 1
 
     ``reference`` defaults to a constant attitude (pointing); pass the one the design's reference
     bounds describe."""
-    from ..loop.simulate import SaveAt, simulate_batch
-    from ..so3 import exp
-    from ..loop.trajectories import ConstantAttitude
-
     specs = vdesign.specs
     reference = ConstantAttitude(np.eye(3)) if reference is None else reference
     xi0 = set_samples(specs, samples, seed)

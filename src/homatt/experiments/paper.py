@@ -23,11 +23,13 @@ import numpy as np
 
 from ..controllers import FixedTimeController, GeometricController, HomogeneousController, LinearPD, ShiFiniteTime
 from ..design.theorem3 import design_attitude, design_fixed_time
-from ..loop.disturbances import MeasurementNoise, RatePerturbation
 from ..files import atomic_write_text, output_dir, strict_json
+from ..loop.disturbances import MeasurementNoise, RatePerturbation
 from ..loop.simulate import simulate_batch
-from .constants import paper_reference
+from ..plotting import figure_case2, figure_jump, figure_xi_norm, save_figure
+from ..progress import as_callback
 from . import constants as C
+from .constants import paper_reference
 
 __all__ = ["reproduce", "paper_controllers", "CONTROLLERS", "MODES"]
 
@@ -102,7 +104,6 @@ def reproduce(out_dir="results", seeds: int = 8, t_final: float = 10.0, progress
         run(1e-3)
         bar = progress
         if progress is True:  # labelled bars: the two batches of reproduce, not "homatt simulate"
-            from ..progress import as_callback
 
             bar, close = as_callback(True, f"homatt reproduce: {label}", "chunks")
         batch = run(t_final, bar)
@@ -352,8 +353,6 @@ def _write_claims(out: Path, claims):
 
 
 def _write_figures(out: Path, case1, runs, seeds):
-    from ..plotting import figure_case2, figure_jump, figure_xi_norm, save_figure
-
     save_figure(figure_xi_norm(case1, "Case 1: norm of the tracking error"), out, "fig1")
     save_figure(figure_jump(case1["u_hom"]), out, "fig2")
     per_mode = {mode: {n: runs[f"case2_{mode}"][n] for n in ("u_hom", "u_1", "u_2", "u_fxt")} for mode in MODES}

@@ -40,9 +40,11 @@ import numpy as np
 
 from .._jit import jit
 from ..controllers.base import MEMORY, Controller
-from ..so3 import matrix_of_mrp, mrp_of_matrix_into
-from ..loop.tracker import saturate, tracker_step, validate_torque_limit
-from ..loop.trajectories import Reference, reference_at
+from ..controllers.python import PythonController
+from ..loop.plant import validate_inertia
+from ..loop.tracker import AttitudeTracker, saturate, tracker_step, validate_torque_limit
+from ..loop.trajectories import ConstantAttitude, Reference, reference_at
+from ..so3 import exp, matrix_of_mrp, mrp_of_matrix_into
 
 try:  # Basilisk is an optional extra; the compiled kernels below do not need it
     from Basilisk.architecture import messaging as _messaging
@@ -236,10 +238,6 @@ def _invariant_law(controller: Controller, inertia, seed: int = 0) -> bool:
     torque for ``(R, R_d)`` and for ``(Q R, Q R_d)`` agree (to 1e-9 relative) for random states,
     references and rotations Q.  True for every law with isotropic gains (u_hom and u_fxt with
     ``K1 = k1 I``, u_1, u_2, Lee's); False for e.g. ``K1 = diag(12, 1, 1)``."""
-    from ..so3 import exp
-    from ..loop.tracker import AttitudeTracker
-    from ..loop.trajectories import ConstantAttitude
-
     rng = np.random.default_rng(seed)
     worst, scale = 0.0, 1e-300
     for _ in range(12):
@@ -280,7 +278,6 @@ class AttitudeControl(_Base):
         _require_basilisk()
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a homatt Controller, got {type(controller).__name__}")
-        from ..controllers.python import PythonController
 
         if isinstance(controller, PythonController):
             raise TypeError("a PythonController calls Python every period, which Basilisk's compiled module cannot: "
@@ -323,7 +320,6 @@ class AttitudeControl(_Base):
                 raise RuntimeError(f"{self.ModelTag or 'AttitudeControl'}: {name} is not subscribed "
                                    f"(call {name}.subscribeTo(...) before InitializeSimulation)")
         J = np.array(self.vehConfigInMsg().ISCPntB_B, dtype=np.float64).reshape(3, 3)
-        from ..loop.plant import validate_inertia
 
         try:
             validate_inertia(J)

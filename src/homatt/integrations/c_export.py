@@ -19,7 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..controllers import FixedTimeController, HomogeneousController
 from ..design.theorem3 import AttitudeDesign, FixedTimeDesign
+from ..files import atomic_write_text, output_dir
+from ..loop.tracker import AttitudeTracker
+from ..loop.trajectories import ConstantAttitude
+from ..so3 import quaternion_to_matrix
 
 __all__ = ["export_c", "params_header", "build_shared", "CParams", "SOURCES"]
 
@@ -76,11 +81,6 @@ def params_header(design, inertia, torque_limit=None, single: bool = False, max_
 def _cases(design, inertia, torque_limit, n: int, seed: int, single: bool = False) -> list:
     """Random states (every third with a fast body rate) and the torques homatt's tracker gives
     for them; for a float library the inputs are rounded to float first."""
-    from ..controllers import FixedTimeController, HomogeneousController
-    from ..so3 import quaternion_to_matrix
-    from ..loop.tracker import AttitudeTracker
-    from ..loop.trajectories import ConstantAttitude
-
     ctrl = FixedTimeController(design) if isinstance(design, FixedTimeDesign) else HomogeneousController(design)
     tracker = AttitudeTracker(ctrl, np.asarray(inertia, float).reshape(3, 3), ConstantAttitude(), torque_limit)
     rng = np.random.default_rng(seed)
@@ -172,8 +172,6 @@ def export_c(design, out, inertia, torque_limit=None, single: bool = False, case
     """Write the library for ``design`` (an AttitudeDesign or FixedTimeDesign; a VehicleDesign's
     ``.design``) with body ``inertia`` and per-axis ``torque_limit`` (None: no saturation) to
     folder ``out``; ``single``: float instead of double.  Returns the folder."""
-    from ..files import atomic_write_text, output_dir
-
     out = output_dir(out, "export folder")
     for name in SOURCES:
         shutil.copyfile(_source_dir() / name, out / name)

@@ -17,8 +17,9 @@ import math
 
 import numpy as np
 
-from ..loop.engine import STATUS, check_state, hold_energy
+from .._checks import positive_number
 from ..homogeneous import lyapunov_values
+from ..loop.engine import STATUS, check_state, hold_energy
 from ..loop.plant import validate_inertia
 from ..loop.results import SimulationResult, jumps_from_samples
 from ..loop.simulate import SimulationDivergedError
@@ -96,7 +97,6 @@ class MujocoRigidBody:
         ``control_period / timestep`` MuJoCo steps.  Divergence is tested as in homatt's engine
         (:func:`homatt.loop.engine.check_state`) on every state read."""
         mj = self._mj
-        from .._checks import positive_number
 
         t_final = positive_number(t_final, "t_final")
         control_period = positive_number(control_period, "control_period")

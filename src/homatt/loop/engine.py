@@ -97,8 +97,14 @@ class Schema:
 
 
 #: Problem.params (per trajectory)
-PARAMS = Schema("Problem.params", (("LIMIT", 3, "per-axis torque limit (inf: none)"),))
-P_LIMIT, P_COLUMNS = PARAMS.offsets("LIMIT")
+PARAMS = Schema("Problem.params", (
+    ("LIMIT", 3, "per-axis torque limit (inf: none)"),
+    # which kinds of part act on the row (1.0) -- the engine calls no law where none does
+    ("SENSED", 1, "a sensor acts"),
+    ("DRAWS", 1, "a part that draws at control instants acts"),
+    ("EVENTS", 1, "a stop event acts"),
+))
+P_LIMIT, P_SENSED, P_DRAWS, P_EVENTS, P_COLUMNS = PARAMS.offsets("LIMIT", "SENSED", "DRAWS", "EVENTS")
 
 #: State.f: the float state of a trajectory and its summary
 FLOATS = Schema("State.f", (
@@ -288,10 +294,8 @@ def _measure(parts, i, R, w, Rm, wm, E):
 @jit(hot=True)
 def _draw(parts, i):
     """The parts' new draws of trajectory ``i`` at a control instant."""
-    for d in literal_unroll(parts.disturbances):
-        draw_law(d, i)
-    for sensor in literal_unroll(parts.sensors):
-        draw_law(sensor, i)
+    for part in literal_unroll(parts.drawing):
+        draw_law(part, i)
 
 
 @jit(hot=True)
@@ -391,7 +395,7 @@ def _begin_monitor(parts, P, S, i, X):
             V = monitor_law(parts.monitor, f[F_XI:F_XI + 6], X.six[1], S.monitor_work[i])
     f[F_V] = V
     f[F_INITIAL_V] = V
-    if _stops(parts, i, 0.0, f[F_XI:F_XI + 6], V):
+    if P.params[i, P_EVENTS] > 0.0 and _stops(parts, i, 0.0, f[F_XI:F_XI + 6], V):
         f[F_CONVERGED] = 0.0
         S.counters[i, C_PHASE] = 2
 
@@ -465,7 +469,7 @@ def _integrate_sampled(ctrl, parts, P, S, i, X):
     for s in range(tab.b_num.shape[0]):
         g = _stage_prepare(P, S, i, s, X)
         R, w = X.mat[M_RS], _v(X, P, V_WS)
-        if _measure(parts, i, R, w, X.mat[M_RM], _v(X, P, V_WM), X.mat[M_E]):
+        if p[P_SENSED] > 0.0 and _measure(parts, i, R, w, X.mat[M_RM], _v(X, P, V_WM), X.mat[M_E]):
             R, w = X.mat[M_RM], _v(X, P, V_WM)
         ref = P.reference[g]
         tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w, ref[0:3], ref[3], ref[4],
@@ -557,7 +561,7 @@ def _conclude(parts, P, S, i, X):
         if inc > f[F_MAX_INCREASE]:
             f[F_MAX_INCREASE] = inc
     f[F_V] = V_new
-    if _stops(parts, i, k1 * P.dt, xi, V_new):
+    if P.params[i, P_EVENTS] > 0.0 and _stops(parts, i, k1 * P.dt, xi, V_new):
         f[F_CONVERGED] = k1 * P.dt
         c[C_PHASE] = 2
     elif k1 >= P.n_steps:
@@ -628,13 +632,15 @@ def _prepare_control(parts, P, S, rows, X, fresh):
         if not c[C_MARK] or (fresh and c[C_K] % P.per_control != 0):
             continue
         f = S.f[i]
+        p = P.params[i]
         if fresh:
-            _draw(parts, i)
+            if p[P_DRAWS] > 0.0:
+                _draw(parts, i)
             if P.stage_sampling:
                 continue
         w_m = f[F_W_MEASURED:F_W_MEASURED + 3]
         c[C_MEASURED] = 0
-        if _measure(parts, i, S.R[i], f[F_W:F_W + 3], X.mat[M_RM], w_m, X.mat[M_E]):
+        if p[P_SENSED] > 0.0 and _measure(parts, i, S.R[i], f[F_W:F_W + 3], X.mat[M_RM], w_m, X.mat[M_E]):
             c[C_MEASURED] = 1
             ref = P.reference[sub * c[C_K]]
             tracking_error_into(X.mat[M_RM], w_m, ref[0:3], ref[3], f[F_XI_MEASURED:F_XI_MEASURED + 6],

@@ -25,7 +25,8 @@ and rate in homatt's conventions, ``reference`` (5, 3) the sample ``[R_d; omega_
   place (``E``: 3x3 scratch); True if row ``i`` is measured differently from the truth.
   Sensors of one trajectory apply in the order given.
 * :data:`DRAW_LAWS` ``(p, i)`` -- at every control instant, before the tracker runs (a new noise
-  draw, a new random torque), for disturbances and sensors alike; optional (no law: nothing).
+  draw, a new random torque), for disturbances and sensors alike; optional (only the records
+  with one are called, :attr:`Parts.drawing`).
 * :data:`MONITOR_LAWS` ``(p, xi, y, work) -> V`` -- the monitored Lyapunov function at ``xi (6,)``
   (``y (6,)`` and ``work`` are scratch; ``work`` is the trajectory's row of a warm-start array of
   ``work_size`` doubles).
@@ -47,21 +48,14 @@ from .._jit import LawRegistry
 
 __all__ = ["Parts", "Disturbance", "Sensor", "Monitor", "StopEvent", "DISTURBANCE_LAWS", "SENSOR_LAWS",
            "DRAW_LAWS", "MONITOR_LAWS", "EVENT_LAWS", "disturbance_law", "sensor_law", "draw_law",
-           "monitor_law", "event_law"]
+           "monitor_law", "event_law", "compose", "drawing_records", "check_record", "standard_classes"]
 
-DISTURBANCE_LAWS = LawRegistry("disturbance law", ("p", "i", "t", "R", "w", "reference", "torque", "acceleration"),
-                               inline_hot=True)
-SENSOR_LAWS = LawRegistry("sensor law", ("p", "i", "R", "w", "E"), inline_hot=True)
+DISTURBANCE_LAWS = LawRegistry("disturbance law", ("p", "i", "t", "R", "w", "reference", "torque", "acceleration"))
+SENSOR_LAWS = LawRegistry("sensor law", ("p", "i", "R", "w", "E"))
 
-
-def _no_draw(p, i):
-    """The draw law of a part that draws nothing."""
-    return None
-
-
-DRAW_LAWS = LawRegistry("draw law", ("p", "i"), default=_no_draw, inline_hot=True)
+DRAW_LAWS = LawRegistry("draw law", ("p", "i"))
 MONITOR_LAWS = LawRegistry("monitor law", ("p", "xi", "y", "work"))
-EVENT_LAWS = LawRegistry("event law", ("p", "i", "t", "xi", "V"), inline_hot=True)
+EVENT_LAWS = LawRegistry("event law", ("p", "i", "t", "xi", "V"))
 
 
 def disturbance_law(p, i, t, R, w, reference, torque, acceleration):
@@ -75,9 +69,8 @@ def sensor_law(p, i, R, w, E):
 
 
 def draw_law(p, i):
-    """Part ``p``'s new draw for trajectory ``i`` at a control instant (nothing if it has none)."""
-    law = DRAW_LAWS._laws.get(type(p))
-    return None if law is None else law(p, i)
+    """Part ``p``'s new draw for trajectory ``i`` at a control instant."""
+    return DRAW_LAWS[type(p)](p, i)
 
 
 def monitor_law(p, xi, y, work):
@@ -106,6 +99,7 @@ class Parts(NamedTuple):
     sensors: tuple
     monitor: object  # the monitor's record
     events: tuple
+    drawing: tuple  # the records above that have a draw law (the same objects)
 
 
 class _Part:
@@ -176,10 +170,12 @@ def standard_classes(kind: type) -> list:
     return [c for c in _Part._classes if issubclass(c, kind)]
 
 
-def compose(kind: type, per_row: list, seeds: list, what: str) -> tuple:
+def compose(kind: type, per_row: list, seeds: list, what: str, drawing: set | None = None) -> tuple:
     """The records of one kind of part for a batch: ``per_row[i]`` is the list of parts acting on
     trajectory ``i``.  Standard classes come first (always), then the others in order of first
-    appearance.  A part that is not a ``kind`` is a TypeError naming ``what``."""
+    appearance.  A part that is not a ``kind`` is a TypeError naming ``what``.  ``drawing``, if
+    given, receives the classes whose records have a draw law (the engine calls draw laws only on
+    the rows such a part acts on; :func:`drawing_records` lists those records)."""
     classes = standard_classes(kind)
     for items in per_row:
         for part in items:
@@ -196,6 +192,8 @@ def compose(kind: type, per_row: list, seeds: list, what: str) -> tuple:
         for record in cls.batch_records(acting, seeds):
             check_record(record, registry, f"{cls.__name__}.batch_records")
             records.append(record)
+            if drawing is not None and type(record) in DRAW_LAWS._laws:
+                drawing.add(cls)
     return tuple(records)
 
 
@@ -208,3 +206,8 @@ def check_record(record, registry: LawRegistry, source: str) -> None:
         raise TypeError(f"no compiled {registry.what} is registered for {type(record).__name__} (from {source}): "
                         f"decorate its law with homatt.loop.parts.{_NAMES[id(registry)]}.register({type(record).__name__})")
 
+
+
+def drawing_records(*groups: tuple) -> tuple:
+    """The records of ``groups`` (tuples of records) that have a draw law, in order."""
+    return tuple(r for group in groups for r in group if type(r) in DRAW_LAWS._laws)

@@ -6,13 +6,18 @@ Modelled on python-control's time responses: arrays ``time``, states, outputs, p
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .._checks import positive_number, real_number
+from ..errors import FileFormatError
+from ..files import atomic_write_bytes, output_dir
+from .tracking_error import log_sign_flipped
 
 __all__ = ["Jump", "SimulationResult", "BatchResult", "BatchSummary", "jumps_from_samples", "stays_below_from"]
 
@@ -54,8 +59,6 @@ class Jump:
 
 def jumps_from_samples(time, xi, norms) -> list:
     """The jumps of a sampled trajectory (:func:`homatt.loop.tracking_error.log_sign_flipped`)."""
-    from .tracking_error import log_sign_flipped
-
     xi = np.asarray(xi)
     idx = np.flatnonzero(log_sign_flipped(xi[:-1, :3], xi[1:, :3])) + 1
     return [Jump(float(time[k]), xi[k - 1].copy(), xi[k].copy(), float(norms[k - 1]), float(norms[k])) for k in idx]
@@ -156,10 +159,6 @@ class SimulationResult:
 
     def save(self, path) -> None:
         """Save to ``.npz`` (arrays, jumps and settings), atomically."""
-        import io
-
-        from ..files import atomic_write_bytes, output_dir
-
         path = Path(path)
         output_dir(path.parent, "the folder of")
         arrays = {name: getattr(self, name) for name in _ARRAYS}
@@ -173,10 +172,6 @@ class SimulationResult:
     def load(cls, path) -> "SimulationResult":
         """Read a file written by :meth:`save`; :class:`homatt.errors.FileFormatError` (a
         ``ValueError``) naming the file if it is missing, truncated, corrupt or not a result."""
-        import zipfile
-
-        from ..errors import FileFormatError
-
         path = Path(path)
         if not path.is_file():
             raise FileFormatError(f"result file {path} does not exist" if not path.exists()

@@ -53,7 +53,8 @@ from ..errors import SimulationDivergedError
 from .events import ConvergedBelow
 from ..homogeneous import HomogeneousNorm
 from .integrators import RKMK4, ExplicitRKMK
-from .parts import MONITOR_LAWS, Disturbance, Parts, Sensor, StopEvent, check_record, compose, standard_classes
+from .parts import (MONITOR_LAWS, Disturbance, Parts, Sensor, StopEvent, check_record, compose, drawing_records,
+                    standard_classes)
 from .plant import RigidBody, validate_inertia
 from ..progress import as_callback
 from .results import BatchResult, BatchSummary, Jump, SimulationResult
@@ -237,9 +238,12 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
         m_record, work = _placeholder_monitor()
     else:
         work = int(m_object.monitor_work_size())
-    parts = Parts(disturbances=compose(Disturbance, acting, seeds, "disturbances"),
-                  sensors=compose(Sensor, [_items(e) for e in sensors], seeds, "sensor"),
-                  monitor=m_record, events=compose(StopEvent, stop_rows, seeds, "events"))
+    sensed = [_items(e) for e in sensors]
+    drawing: set = set()
+    d_records = compose(Disturbance, acting, seeds, "disturbances", drawing)
+    s_records = compose(Sensor, sensed, seeds, "sensor", drawing)
+    parts = Parts(disturbances=d_records, sensors=s_records, monitor=m_record,
+                  events=compose(StopEvent, stop_rows, seeds, "events"), drawing=drawing_records(d_records, s_records))
     reads_attitude = any(type(d).needs_attitude for items in acting for d in items)
 
     # the reference, tabulated once on the integrator's grid
@@ -250,6 +254,9 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
 
     params = np.zeros((n, E.P_COLUMNS))
     E.PARAMS.take(params, "LIMIT")[:] = np.stack([t._limit for t in trackers])
+    E.PARAMS.take(params, "SENSED")[:] = [bool(items) for items in sensed]
+    E.PARAMS.take(params, "DRAWS")[:] = [any(type(p) in drawing for p in a + s) for a, s in zip(acting, sensed)]
+    E.PARAMS.take(params, "EVENTS")[:] = [bool(items) for items in stop_rows]
     problem = Problem(
         inertia=np.ascontiguousarray(np.stack([J, J_inv, np.stack([t.inertia for t in trackers])], axis=1)),
         params=params,

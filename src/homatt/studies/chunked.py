@@ -24,6 +24,11 @@ import sys
 import time
 from pathlib import Path
 
+from .._checks import positive_integer, positive_number
+from ..errors import SchedulerUnreachableError
+from ..files import RunLock, atomic_write_text, read_json, sha256_of
+from ..progress import progress_bar
+
 __all__ = ["require", "chunk_path", "chunk_problem", "connect", "run_chunks", "default_folder", "read_chunks",
            "cluster_arguments"]
 
@@ -41,8 +46,6 @@ def require(module: str, command: str):
 def cluster_arguments(command: str, workers, scheduler, scheduler_timeout):
     """Check a study's cluster arguments and that its optional modules are installed, before
     anything is written; returns ``(workers, scheduler_timeout)``."""
-    from .._checks import positive_integer, positive_number
-
     if workers is not None:
         workers = positive_integer(workers, "workers")
     scheduler_timeout = positive_number(scheduler_timeout, "scheduler_timeout")
@@ -68,8 +71,6 @@ def chunk_path(out: Path, chunk: int) -> Path:
 def _write_chunk(compute, out: Path, settings: dict, chunk: int) -> str:
     import pandas as pd
 
-    from ..files import atomic_write_text, sha256_of
-
     path = chunk_path(out, chunk)
     cols = compute(settings, chunk)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -82,8 +83,6 @@ def _write_chunk(compute, out: Path, settings: dict, chunk: int) -> str:
 def chunk_problem(out: Path, chunk: int, expected_rows: int):
     """Why chunk ``chunk`` on disk cannot be used (None: it is complete and intact)."""
     import pyarrow.parquet as pq
-
-    from ..files import sha256_of
 
     path = chunk_path(out, chunk)
     if not path.exists():
@@ -105,7 +104,6 @@ def chunk_problem(out: Path, chunk: int, expected_rows: int):
 def connect(scheduler: str, timeout: float, command: str):
     """A Dask client of the scheduler at ``address``, or a one-line error within ``timeout`` s."""
     distributed = require("distributed", command)
-    from ..errors import SchedulerUnreachableError
 
     try:
         return distributed.Client(scheduler, timeout=timeout)
@@ -136,8 +134,6 @@ def run_chunks(command: str, out: Path, settings: dict, n_chunks: int, rows_of, 
     require("pandas", command)
     require("pyarrow", command)
     distributed = require("distributed", command)
-    from ..files import RunLock, atomic_write_text, read_json
-    from ..progress import progress_bar
 
     with RunLock(out):
         settings_path = out / "settings.json"

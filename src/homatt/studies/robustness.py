@@ -30,8 +30,17 @@ import math
 from fractions import Fraction
 
 import numpy as np
+from scipy import stats
 
+from .. import set_num_threads
 from .._checks import positive_integer, positive_number
+from ..controllers import HomogeneousController
+from ..design.theorem3 import design_attitude
+from ..experiments import constants as C
+from ..experiments.constants import paper_reference
+from ..experiments.paper import paper_controllers
+from ..loop.disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation
+from ..loop.simulate import SaveAt, simulate_batch
 
 __all__ = ["KINDS", "robustness_chunk", "sweep_rows", "robustness_settings", "predicted_slopes",
            "fit_slopes", "controller_degree"]
@@ -67,8 +76,6 @@ def _controller_names(degrees) -> list:
 def controller_degree(name: str) -> float:
     """Homogeneity degree of a sweep controller near the origin: mu for u_hom, the inner degree
     for u_fxt, ``(alpha - 1)/(alpha + 1)`` for u_1, 0 for u_2."""
-    from ..experiments import constants as C
-
     if name.startswith("u_hom(mu="):
         return float(Fraction(name[len("u_hom(mu="):-1]))
     if name in ("u_fxt", "u_1"):
@@ -79,13 +86,7 @@ def controller_degree(name: str) -> float:
 
 
 def _controller(name: str):
-    from ..experiments import constants as C
-    from ..experiments.paper import paper_controllers
-
     if name.startswith("u_hom(mu="):
-        from ..controllers import HomogeneousController
-        from ..design.theorem3 import design_attitude
-
         return HomogeneousController(design_attitude(controller_degree(name), C.K1, C.K2, C.EPSILON))
     return paper_controllers()[0][name]
 
@@ -141,8 +142,6 @@ def sweep_rows(settings: dict) -> list:
 
 
 def _perturbation(kind: str, a: float):
-    from ..loop.disturbances import ConstantTorque, MeasurementNoise, RandomTorque, RatePerturbation
-
     G = 0.01 * np.diag([2.0, 2.0, 1.0])
     if kind == "torque_constant":
         return None, ConstantTorque(a * np.ones(3) / math.sqrt(3.0))
@@ -171,11 +170,6 @@ def _histogram_quantile(hist: np.ndarray, edges: np.ndarray, q: float) -> float:
 
 def robustness_chunk(settings: dict, chunk: int) -> dict:
     """Columns of chunk ``chunk``: one batch of summaries through the engine, one thread."""
-    from .. import set_num_threads
-    from ..experiments import constants as C
-    from ..loop.simulate import SaveAt, simulate_batch
-    from ..experiments.constants import paper_reference
-
     set_num_threads(1)
     rows = sweep_rows(settings)
     size = settings["chunk_size"]
@@ -272,8 +266,6 @@ def fit_slopes(df, floor_margin: float = FLOOR_MARGIN, ceiling: float = FIT_CEIL
     """One row per (controller, kind, quantity): fitted log-log slope of the seed-mean steady
     error over the amplitudes where it lies ``floor_margin`` times above that controller's floor
     and below ``ceiling``, its 95 % interval (Student t), the prediction and the points used."""
-    from scipy import stats
-
     out = []
     for name in dict.fromkeys(df["controller"]):
         mu = controller_degree(name)

@@ -4,14 +4,22 @@ on the cluster, then the figure and the plain-words summary."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
-from pathlib import Path
-
+from ..files import atomic_write_text, output_dir, strict_json
 from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
-from .robustness import (CASE2_NOISE, KINDS, diverged_runs, fit_slopes, robustness_chunk, robustness_settings,
-                         seed_means, sweep_rows)
+from .robustness import (
+    CASE2_NOISE,
+    KINDS,
+    diverged_runs,
+    fit_slopes,
+    robustness_chunk,
+    robustness_settings,
+    seed_means,
+    sweep_rows,
+)
 
 __all__ = ["run_robustness", "figure", "summary_markdown", "best_controller_ranges", "case2_position"]
 
@@ -235,8 +243,6 @@ def run_robustness(out=None, quick: bool = False, seeds: int | None = None, poin
                    chunk_size: int = 96, progress: bool = True, overwrite: bool = False) -> dict:
     """Run (or resume) the sweep into ``out`` and write ``sweep.csv``, ``slopes.csv``,
     ``summary.md``, ``summary.json`` and ``robustness.png``; returns the summary dict."""
-    from ..files import atomic_write_text, output_dir, strict_json
-
     settings = robustness_settings(quick, seeds, points, t_final, window_start, degrees, chunk_size)
     workers, scheduler_timeout = cluster_arguments("robustness", workers, scheduler, scheduler_timeout)
     out = output_dir(default_folder("robustness", settings) if out is None else out, "robustness folder")

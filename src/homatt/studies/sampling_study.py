@@ -25,9 +25,21 @@ import math
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
+from .. import set_num_threads
 from .._checks import positive_integer
+from ..controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
+from ..experiments import constants as C
+from ..experiments.constants import paper_reference
+from ..experiments.paper import paper_controllers
+from ..files import atomic_write_text, output_dir, strict_json
+from ..loop.disturbances import MeasurementNoise, RatePerturbation
+from ..loop.simulate import SaveAt, simulate_batch
+from ..loop.trajectories import ConstantAttitude
+from ..so3 import exp
 from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
+from .sampling_report import figure, floors_markdown
 
 __all__ = ["run_sampling_study", "sampling_chunk", "sampling_settings", "predicted_floor_slope", "fit_floor_slopes",
            "period2_amplitude",
@@ -69,9 +81,6 @@ def _rows(settings: dict, scenario: str) -> list:
 
 def _controllers(names, h: float) -> dict:
     """The study's controllers for period ``h`` (the paper's gains; implicit ones designed for h)."""
-    from ..controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
-    from ..experiments.paper import paper_controllers
-
     ctrls, design, fx = paper_controllers()
     ctrls = dict(ctrls, **{"u_hom(implicit)": ImplicitHomogeneousController(design, h),
                            "u_fxt(implicit)": ImplicitFixedTimeController(fx, h)})
@@ -80,14 +89,6 @@ def _controllers(names, h: float) -> dict:
 
 def sampling_chunk(settings: dict, chunk: int) -> dict:
     """Columns of one (scenario, period) chunk: one batch through the engine, one thread."""
-    from .. import set_num_threads
-    from ..loop.disturbances import MeasurementNoise, RatePerturbation
-    from ..experiments import constants as C
-    from ..loop.simulate import SaveAt, simulate_batch
-    from ..so3 import exp
-    from ..loop.trajectories import ConstantAttitude
-    from ..experiments.constants import paper_reference
-
     set_num_threads(1)
     scenario, k = _tasks(settings)[chunk]
     dt = settings["dt"]
@@ -162,8 +163,6 @@ def fit_floor_slopes(df, h_max: float = 5e-3, floor_min: float = 1e-13, metric: 
     is the orbit's amplitude at the sample instants; the window's mean on the plant grid would
     average the period-2 orbit's sawtooth over a number of grid points that changes with h, which
     biased the earlier fits (2.84-2.89 against 3)."""
-    from scipy import stats
-
     out = []
     for scenario in dict.fromkeys(df["scenario"]):
         for name in dict.fromkeys(df["controller"]):
@@ -189,8 +188,6 @@ def run_sampling_study(out=None, quick: bool = False, seeds: int | None = None, 
                        overwrite: bool = False) -> dict:
     """Run (or resume) the study; writes ``runs.csv``, ``slopes.csv``, ``floors.md`` (the table of
     floors vs h and the plain-words summary), ``summary.json`` and ``sampling.png``."""
-    from ..files import atomic_write_text, output_dir, strict_json
-
     settings = sampling_settings(quick, seeds)
     workers, scheduler_timeout = cluster_arguments("sampling", workers, scheduler, scheduler_timeout)
     out = output_dir(default_folder("sampling", settings) if out is None else out, "sampling study folder")
@@ -204,7 +201,6 @@ def run_sampling_study(out=None, quick: bool = False, seeds: int | None = None, 
     import pandas as pd
 
     pd.DataFrame(slopes).to_csv(out / "slopes.csv", index=False)
-    from .sampling_report import figure, floors_markdown
 
     summary = {"settings": settings, "closed_loops": int(len(df)), "wall_time_s": run["wall_time_s"],
                "chunks": len(tasks), "chunks_reused": run["chunks_reused"],

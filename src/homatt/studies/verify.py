@@ -29,6 +29,17 @@ from pathlib import Path
 import numpy as np
 
 from .._checks import nonnegative_integer, number_in, positive_integer, positive_number
+from .._jit import set_num_threads
+from ..controllers import FixedTimeController, GeometricController, HomogeneousController
+from ..controllers.base import load_controller
+from ..design.theorem3 import design_attitude, design_fixed_time
+from ..design.vehicle_design import VehicleDesign, set_samples
+from ..experiments import constants as C
+from ..experiments.constants import paper_reference
+from ..files import atomic_write_text, output_dir, read_json, strict_json
+from ..loop.simulate import SaveAt, simulate, simulate_batch
+from ..loop.trajectories import ConstantAttitude
+from ..so3 import exp
 from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
 
 __all__ = ["run_verification", "verify_chunk", "sample_initial_errors", "replay_sample", "VerificationSettings"]
@@ -63,13 +74,7 @@ class _Setup(tuple):
 
 
 def _setup(controller: str, design: dict | None = None):
-    from ..controllers import FixedTimeController, HomogeneousController
-    from ..design.theorem3 import design_attitude, design_fixed_time
-    from ..experiments import constants as C
-
     if design is not None:
-        from ..design.vehicle_design import VehicleDesign
-
         vd = VehicleDesign.from_dict(design, "--design")
         d = vd.design
         norm = d.lyapunov_function if vd.fixed_time else d.norm
@@ -88,14 +93,12 @@ def _setup(controller: str, design: dict | None = None):
     if controller == "lee":
         # Lee's geometric law (kR = 12 J, kOmega = 6 J): no homogeneous norm and no settling bound of
         # the paper's; verify checks that every sample converges within the horizon
-        from ..controllers import GeometricController
 
         return _Setup((GeometricController.matching(C.K1, C.K2, C.INERTIA), None,
                        (lambda xi0: np.full(len(xi0), np.nan)), C.INERTIA, _reference, None))
     if isinstance(controller, str) and ":" in controller:
         # one's own controller by import path: no bound of the paper's; convergence within the
         # horizon is what is checked, as for Lee's (the workers import the same path)
-        from ..controllers.base import load_controller
 
         return _Setup((load_controller(controller, None, "--controller"), None, (lambda xi0: np.full(len(xi0), np.nan)),
                        C.INERTIA, _reference, None))
@@ -115,14 +118,10 @@ def _t_final(settings: dict, bound: np.ndarray) -> float:
 @functools.lru_cache(maxsize=4)
 def _reference(horizon: float):
     """The paper's reference, built once per worker process and horizon (5 s steps)."""
-    from ..experiments.constants import paper_reference
-
     return paper_reference(horizon=horizon)
 
 
 def _pointing(horizon: float):
-    from ..loop.trajectories import ConstantAttitude
-
     return ConstantAttitude(np.eye(3))
 
 
@@ -140,7 +139,6 @@ def _chunk_samples(settings: dict, chunk: int, vd=None):
     if vd is None:
         xi0, shell = sample_initial_errors(rng, n, settings["omega_max"], settings["shell_fraction"], SHELL_WIDTH)
         return start, xi0, shell
-    from ..design.vehicle_design import set_samples
 
     a, b = vd.specs.max_angle, vd.specs.max_rate
     xi0, shell = sample_initial_errors(rng, n, max(b, 1e-300), settings["shell_fraction"] if a > math.pi - SHELL_WIDTH
@@ -158,8 +156,6 @@ def _chunk_samples(settings: dict, chunk: int, vd=None):
 def _initial_states(xi0: np.ndarray, reference):
     """(R0, omega0) with tracking error exactly xi0 at t = 0: R0 = Exp(theta) R_d(0),
     omega0 = omega_d(0) + R_d(0)^T omega_e."""
-    from ..so3 import exp
-
     R_d, w_d, _ = reference.evaluate(np.array(0.0))
     R0 = exp(xi0[:, :3]) @ R_d
     w0 = w_d + xi0[:, 3:] @ R_d  # R_d^T omega_e, row-wise
@@ -168,9 +164,6 @@ def _initial_states(xi0: np.ndarray, reference):
 
 def verify_chunk(settings: dict, chunk: int) -> dict:
     """Run one chunk; returns its columns (also what a worker writes to Parquet)."""
-    from .._jit import set_num_threads
-    from ..loop.simulate import SaveAt, simulate_batch
-
     set_num_threads(1)  # one thread per worker process: the cluster provides the parallelism
 
     controller, norm, bound_of, inertia, reference_of, vd = _setup(settings["controller"], settings.get("design"))
@@ -218,10 +211,6 @@ def verify_chunk(settings: dict, chunk: int) -> dict:
 
 def replay_sample(out_dir, sample: int):
     """Re-run one sample of a finished (or partial) run with full recording: a SimulationResult."""
-    from ..loop.simulate import simulate
-
-    from ..files import read_json
-
     settings = read_json(Path(out_dir) / "settings.json", "verification settings")
     sample = nonnegative_integer(sample, "sample")
     if not isinstance(settings, dict) or "chunk_size" not in settings or "samples" not in settings:
@@ -272,13 +261,10 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
     seed = nonnegative_integer(seed, "seed")
     design_data = None
     if design is not None:
-        from ..files import read_json
-
         design_data = read_json(design, "design file")
         controller = "u_fxt" if isinstance(design_data, dict) and design_data.get("kind") == "u_fxt" else "u_hom"
     _setup(controller, design_data)  # validates the name and the design
     workers, scheduler_timeout = cluster_arguments("verify", workers, scheduler, scheduler_timeout)
-    from ..files import output_dir
 
     settings = VerificationSettings(
         samples=samples, controller=controller, chunk_size=chunk_size, seed=int(seed), omega_max=float(omega_max),
@@ -299,8 +285,6 @@ def run_verification(samples: int = 10000, out=None, controller: str = "u_hom", 
 
 def _summarise(out: Path, settings: dict, n_chunks: int, wall: float, resumed: int, recomputed: list,
                this_run: float | None = None) -> dict:
-    from ..files import atomic_write_text, strict_json
-
     df = read_chunks(out, n_chunks)
     ok_torque = df["ok_torque"] if "ok_torque" in df else True
     bad = df[~(df["ok_time"] & df["ok_norm"] & ok_torque)]
