@@ -86,11 +86,11 @@ def test_a_kernels_stamp_covers_its_imports_and_its_records():
     assert "homatt.controllers.homogeneous" in mods and "homatt.homogeneous" in mods
     # the engine reaches the parts only through their records: a batch's parts bring in the
     # modules of the built-in parts' records and laws
-    from homatt.loop.parts import Disturbance, Parts, Sensor, StopEvent, compose, drawing_records
+    from homatt.loop.parts import Disturbance, Parts, Sensor, StopEvent, compose
 
     d, s = compose(Disturbance, [[]], [0], "d"), compose(Sensor, [[]], [0], "s")
-    parts = Parts(d, s, homatt.HomogeneousNorm(np.diag([2.0, 2, 2, 1, 1, 1]), np.eye(6)).monitor_record(),
-                  compose(StopEvent, [[]], [0], "e"), drawing_records(d, s))
+    parts = Parts.of(d, s, homatt.HomogeneousNorm(np.diag([2.0, 2, 2, 1, 1, 1]), np.eye(6)).monitor_record(),
+                     compose(StopEvent, [[]], [0], "e"))
     mods = _jit._signature_modules((numba.typeof(parts),), set())
     assert {"homatt.loop.disturbances", "homatt.loop.sensors", "homatt.loop.events", "homatt.homogeneous"} <= mods
 

@@ -22,12 +22,13 @@ says how long (``HOMATT_QUIET_COMPILE=1`` silences both).
 
 Dispatch on parameter records
 -----------------------------
-A controller (or reference, or disturbance hook) is a frozen ``NamedTuple`` of arrays and floats
+A controller (or a reference, or a part of the loop: :mod:`homatt.loop.parts`) is a frozen
+``NamedTuple`` of arrays and floats
 -- its *record* -- plus a compiled *law* registered for that record class with
 :meth:`LawRegistry.register`.  A registry's generic function (e.g.
 :func:`homatt.controllers.base.control_law`) is overloaded for numba: when compiled code calls it
 with a record, the law registered for the record's class is compiled in, so the closed-loop engine
-knows no controller by name and a new controller needs no edit outside its own module.
+knows no controller or part by name and a new one needs no edit outside its own module.
 
 Threads
 -------

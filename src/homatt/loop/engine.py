@@ -277,7 +277,7 @@ def check_state(R, w, dt, max_step_angle):
 
 
 @jit(hot=True)
-def _measure(parts, i, R, w, Rm, wm, E):
+def _measure(sensing, i, R, w, Rm, wm, E):
     """``(Rm, wm) <-`` the state the tracker sees: ``(R, w)`` through the trajectory's sensors in
     order; True if one of them changed it."""
     for a in range(3):
@@ -285,24 +285,24 @@ def _measure(parts, i, R, w, Rm, wm, E):
         for b in range(3):
             Rm[a, b] = R[a, b]
     changed = False
-    for sensor in literal_unroll(parts.sensors):
+    for sensor in literal_unroll(sensing.sensors):
         if sensor_law(sensor, i, Rm, wm, E):
             changed = True
     return changed
 
 
 @jit(hot=True)
-def _draw(parts, i):
-    """The parts' new draws of trajectory ``i`` at a control instant."""
-    for part in literal_unroll(parts.drawing):
+def _draw(sensing, i):
+    """The new draws of trajectory ``i`` at a control instant (the records with a draw law)."""
+    for part in literal_unroll(sensing.drawing):
         draw_law(part, i)
 
 
 @jit(hot=True)
-def _stops(parts, i, t, xi, V):
+def _stops(watching, i, t, xi, V):
     """True if one of the stop events ends trajectory ``i`` at ``t``."""
     stop = False
-    for e in literal_unroll(parts.events):
+    for e in literal_unroll(watching.events):
         if event_law(e, i, t, xi, V):
             stop = True
     return stop
@@ -384,7 +384,7 @@ def _begin(P, S, i, X):
 
 
 @jit(internal=True, hot=True)
-def _begin_monitor(parts, P, S, i, X):
+def _begin_monitor(watching, P, S, i, X):
     f = S.f[i]
     for a in range(3):
         f[F_M_PREV + a] = f[F_M + a]
@@ -392,10 +392,10 @@ def _begin_monitor(parts, P, S, i, X):
     if P.monitored:
         V = f[F_V_CONTROLLER]
         if not (P.shared_monitor and V == V):
-            V = monitor_law(parts.monitor, f[F_XI:F_XI + 6], X.six[1], S.monitor_work[i])
+            V = monitor_law(watching.monitor, f[F_XI:F_XI + 6], X.six[1], S.monitor_work[i])
     f[F_V] = V
     f[F_INITIAL_V] = V
-    if P.params[i, P_EVENTS] > 0.0 and _stops(parts, i, 0.0, f[F_XI:F_XI + 6], V):
+    if P.params[i, P_EVENTS] > 0.0 and _stops(watching, i, 0.0, f[F_XI:F_XI + 6], V):
         f[F_CONVERGED] = 0.0
         S.counters[i, C_PHASE] = 2
 
@@ -417,7 +417,7 @@ def _stage_prepare(P, S, i, s, X):
 
 
 @jit(internal=True, hot=True)
-def _stage_accelerate(parts, P, S, i, s, g, X):
+def _stage_accelerate(acting, P, S, i, s, g, X):
     """The acceleration of stage ``s`` (``X.vec[stages + s]``) from its state and its controller
     torque (``V_MS``): the disturbances' torques added, Euler's equation (eq. (1b)), then the
     disturbances' accelerations added."""
@@ -433,7 +433,7 @@ def _stage_accelerate(parts, P, S, i, s, g, X):
         applied[a] = Ms[a]
         extra[a] = 0.0
     t = (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt
-    for d in literal_unroll(parts.disturbances):
+    for d in literal_unroll(acting.disturbances):
         disturbance_law(d, i, t, X.mat[M_RS], ws, P.reference[g], applied, extra)
     J = P.inertia[i]
     a0, a1, a2 = euler_acceleration(J[0], J[1], ws[0], ws[1], ws[2], applied[0], applied[1], applied[2])
@@ -442,7 +442,7 @@ def _stage_accelerate(parts, P, S, i, s, g, X):
 
 
 @jit(internal=True, hot=True)
-def _integrate_held(parts, P, S, i, X):
+def _integrate_held(acting, P, S, i, X):
     """The stages of step k with the controller's torque held (zero-order hold); returns the
     energy increment ``dt |M|^2``."""
     M = S.f[i, F_M:F_M + 3]
@@ -451,12 +451,12 @@ def _integrate_held(parts, P, S, i, X):
         g = _stage_prepare(P, S, i, s, X)
         for a in range(3):
             Ms[a] = M[a]
-        _stage_accelerate(parts, P, S, i, s, g, X)
+        _stage_accelerate(acting, P, S, i, s, g, X)
     return hold_energy(M, P.dt)
 
 
 @jit(internal=True)
-def _integrate_sampled(ctrl, parts, P, S, i, X):
+def _integrate_sampled(ctrl, acting, sensing, P, S, i, X):
     """The stages of step k with the tracker evaluated at every stage, on the stage state
     measured with the sensors' held draws.  Returns the energy increment (the stage weights on
     |M_s|^2) and leaves the torque at the sample in ``S.f[i, F_M:]``."""
@@ -469,7 +469,7 @@ def _integrate_sampled(ctrl, parts, P, S, i, X):
     for s in range(tab.b_num.shape[0]):
         g = _stage_prepare(P, S, i, s, X)
         R, w = X.mat[M_RS], _v(X, P, V_WS)
-        if p[P_SENSED] > 0.0 and _measure(parts, i, R, w, X.mat[M_RM], _v(X, P, V_WM), X.mat[M_E]):
+        if p[P_SENSED] > 0.0 and _measure(sensing, i, R, w, X.mat[M_RM], _v(X, P, V_WM), X.mat[M_E]):
             R, w = X.mat[M_RM], _v(X, P, V_WM)
         ref = P.reference[g]
         tracker_step(ctrl, S.memory[i], P.inertia[i, 2], p[P_LIMIT:P_LIMIT + 3], R, w, ref[0:3], ref[3], ref[4],
@@ -478,7 +478,7 @@ def _integrate_sampled(ctrl, parts, P, S, i, X):
         if s == 0:
             for a in range(3):
                 M[a] = Ms[a]
-        _stage_accelerate(parts, P, S, i, s, g, X)
+        _stage_accelerate(acting, P, S, i, s, g, X)
     return (P.dt / tab.b_den) * e_stage
 
 
@@ -530,7 +530,7 @@ def _commit(P, S, i, X, de):
 
 
 @jit(internal=True, hot=True)
-def _conclude(parts, P, S, i, X):
+def _conclude(watching, P, S, i, X):
     """Monitor, jump log, largest increase and early stop at the new sample."""
     f = S.f[i]
     V_ctrl = f[F_V_CONTROLLER]
@@ -543,7 +543,7 @@ def _conclude(parts, P, S, i, X):
     if not P.monitored:
         V_new = math.nan
     elif not (P.shared_monitor and V_ctrl == V_ctrl):
-        V_new = monitor_law(parts.monitor, xi, X.six[1], S.monitor_work[i])
+        V_new = monitor_law(watching.monitor, xi, X.six[1], S.monitor_work[i])
     if is_jump(before[0], before[1], before[2], xi[0], xi[1], xi[2]):
         j = c[C_JUMPS]
         if j < S.jumps.shape[1]:
@@ -561,7 +561,7 @@ def _conclude(parts, P, S, i, X):
         if inc > f[F_MAX_INCREASE]:
             f[F_MAX_INCREASE] = inc
     f[F_V] = V_new
-    if P.params[i, P_EVENTS] > 0.0 and _stops(parts, i, k1 * P.dt, xi, V_new):
+    if P.params[i, P_EVENTS] > 0.0 and _stops(watching, i, k1 * P.dt, xi, V_new):
         f[F_CONVERGED] = k1 * P.dt
         c[C_PHASE] = 2
     elif k1 >= P.n_steps:
@@ -596,22 +596,22 @@ def _begin_rows(P, S, rows, X):
 
 
 @jit(internal=True)
-def _begin_monitor_rows(parts, P, S, rows, X):
+def _begin_monitor_rows(watching, P, S, rows, X):
     for i in rows:
         if S.counters[i, C_MARK]:
             S.counters[i, C_MARK] = 0
-            _begin_monitor(parts, P, S, i, X)
+            _begin_monitor(watching, P, S, i, X)
 
 
 @jit(internal=True)
-def _steps_held(parts, P, S, rows, k_end, X):
+def _steps_held(acting, P, S, rows, k_end, X):
     """One step of every running row below ``k_end`` (held torque); marks the rows it stepped.
     Returns how many rows are still running below ``k_end``."""
     running = 0
     for i in rows:
         c = S.counters[i]
         if c[C_PHASE] == 1 and c[C_K] < k_end:
-            if _commit(P, S, i, X, _integrate_held(parts, P, S, i, X)):
+            if _commit(P, S, i, X, _integrate_held(acting, P, S, i, X)):
                 c[C_MARK] = 1
                 S.f[i, F_V_CONTROLLER] = math.nan
             if c[C_PHASE] == 1 and c[C_K] < k_end:
@@ -620,7 +620,7 @@ def _steps_held(parts, P, S, rows, k_end, X):
 
 
 @jit(internal=True)
-def _prepare_control(parts, P, S, rows, X, fresh):
+def _prepare_control(sensing, P, S, rows, X, fresh):
     """For the marked rows at a control instant (``fresh``: the parts' new draws; with stage
     sampling the tracker then waits for the integrator) or, not fresh, at their final sample: the
     measured state (``F_XI_MEASURED``, ``F_W_MEASURED`` and ``C_MEASURED`` when a sensor changed
@@ -635,12 +635,12 @@ def _prepare_control(parts, P, S, rows, X, fresh):
         p = P.params[i]
         if fresh:
             if p[P_DRAWS] > 0.0:
-                _draw(parts, i)
+                _draw(sensing, i)
             if P.stage_sampling:
                 continue
         w_m = f[F_W_MEASURED:F_W_MEASURED + 3]
         c[C_MEASURED] = 0
-        if p[P_SENSED] > 0.0 and _measure(parts, i, S.R[i], f[F_W:F_W + 3], X.mat[M_RM], w_m, X.mat[M_E]):
+        if p[P_SENSED] > 0.0 and _measure(sensing, i, S.R[i], f[F_W:F_W + 3], X.mat[M_RM], w_m, X.mat[M_E]):
             c[C_MEASURED] = 1
             ref = P.reference[sub * c[C_K]]
             tracking_error_into(X.mat[M_RM], w_m, ref[0:3], ref[3], f[F_XI_MEASURED:F_XI_MEASURED + 6],
@@ -670,11 +670,11 @@ def _control_rows(ctrl, P, S, rows, X):
 
 
 @jit(internal=True)
-def _conclude_rows(parts, P, S, rows, X):
+def _conclude_rows(watching, P, S, rows, X):
     for i in rows:
         if S.counters[i, C_MARK]:
             S.counters[i, C_MARK] = 0
-            _conclude(parts, P, S, i, X)
+            _conclude(watching, P, S, i, X)
 
 
 @jit(internal=True)
@@ -696,13 +696,13 @@ def _finish_rows(P, S, rows):
 
 
 @jit(internal=True)
-def _steps_sampled(ctrl, parts, P, S, rows, k_end, X):
+def _steps_sampled(ctrl, acting, sensing, P, S, rows, k_end, X):
     """As :func:`_steps_held`, with the tracker at every integrator stage."""
     running = 0
     for i in rows:
         c = S.counters[i]
         if c[C_PHASE] == 1 and c[C_K] < k_end:
-            if _commit(P, S, i, X, _integrate_sampled(ctrl, parts, P, S, i, X)):
+            if _commit(P, S, i, X, _integrate_sampled(ctrl, acting, sensing, P, S, i, X)):
                 c[C_MARK] = 1
                 S.f[i, F_V_CONTROLLER] = math.nan
             if c[C_PHASE] == 1 and c[C_K] < k_end:
@@ -716,17 +716,17 @@ def advance_held(ctrl, parts, P, S, rows, k_end, X):
     with the controller's torque held over each control period; ``X``: :func:`scratch` of the
     calling thread."""
     _begin_rows(P, S, rows, X)
-    _prepare_control(parts, P, S, rows, X, True)
+    _prepare_control(parts.sensing, P, S, rows, X, True)
     _control_rows(ctrl, P, S, rows, X)
-    _begin_monitor_rows(parts, P, S, rows, X)
+    _begin_monitor_rows(parts.watching, P, S, rows, X)
     running = 1
     while running > 0:
-        running = _steps_held(parts, P, S, rows, k_end, X)
-        _prepare_control(parts, P, S, rows, X, True)
+        running = _steps_held(parts.acting, P, S, rows, k_end, X)
+        _prepare_control(parts.sensing, P, S, rows, X, True)
         _control_rows(ctrl, P, S, rows, X)
-        _conclude_rows(parts, P, S, rows, X)
+        _conclude_rows(parts.watching, P, S, rows, X)
     _mark_final(P, S, rows)
-    _prepare_control(parts, P, S, rows, X, False)
+    _prepare_control(parts.sensing, P, S, rows, X, False)
     _control_rows(ctrl, P, S, rows, X)
     _finish_rows(P, S, rows)
 
@@ -735,15 +735,15 @@ def advance_held(ctrl, parts, P, S, rows, k_end, X):
 def advance_sampled(ctrl, parts, P, S, rows, k_end, X):
     """As :func:`advance_held`, with the tracker evaluated at every integrator stage."""
     _begin_rows(P, S, rows, X)
-    _prepare_control(parts, P, S, rows, X, True)
-    _begin_monitor_rows(parts, P, S, rows, X)
+    _prepare_control(parts.sensing, P, S, rows, X, True)
+    _begin_monitor_rows(parts.watching, P, S, rows, X)
     running = 1
     while running > 0:
-        running = _steps_sampled(ctrl, parts, P, S, rows, k_end, X)
-        _prepare_control(parts, P, S, rows, X, True)
-        _conclude_rows(parts, P, S, rows, X)
+        running = _steps_sampled(ctrl, parts.acting, parts.sensing, P, S, rows, k_end, X)
+        _prepare_control(parts.sensing, P, S, rows, X, True)
+        _conclude_rows(parts.watching, P, S, rows, X)
     _mark_final(P, S, rows)
-    _prepare_control(parts, P, S, rows, X, False)
+    _prepare_control(parts.sensing, P, S, rows, X, False)
     _control_rows(ctrl, P, S, rows, X)
     _finish_rows(P, S, rows)
 

@@ -26,7 +26,7 @@ and rate in homatt's conventions, ``reference`` (5, 3) the sample ``[R_d; omega_
   Sensors of one trajectory apply in the order given.
 * :data:`DRAW_LAWS` ``(p, i)`` -- at every control instant, before the tracker runs (a new noise
   draw, a new random torque), for disturbances and sensors alike; optional (only the records
-  with one are called, :attr:`Parts.drawing`).
+  with one are called, :attr:`Sensing.drawing`).
 * :data:`MONITOR_LAWS` ``(p, xi, y, work) -> V`` -- the monitored Lyapunov function at ``xi (6,)``
   (``y (6,)`` and ``work`` are scratch; ``work`` is the trajectory's row of a warm-start array of
   ``work_size`` doubles).
@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 from .._jit import LawRegistry
 
-__all__ = ["Parts", "Disturbance", "Sensor", "Monitor", "StopEvent", "DISTURBANCE_LAWS", "SENSOR_LAWS",
+__all__ = ["Parts", "Acting", "Sensing", "Watching", "Disturbance", "Sensor", "Monitor", "StopEvent", "DISTURBANCE_LAWS", "SENSOR_LAWS",
            "DRAW_LAWS", "MONITOR_LAWS", "EVENT_LAWS", "disturbance_law", "sensor_law", "draw_law",
            "monitor_law", "event_law", "compose", "drawing_records", "check_record", "standard_classes"]
 
@@ -92,14 +92,41 @@ _NAMES = {id(DISTURBANCE_LAWS): "DISTURBANCE_LAWS", id(SENSOR_LAWS): "SENSOR_LAW
           id(MONITOR_LAWS): "MONITOR_LAWS", id(EVENT_LAWS): "EVENT_LAWS"}
 
 
-class Parts(NamedTuple):
-    """The composed parts of one batch, as the engine receives them."""
+class Acting(NamedTuple):
+    """What acts on the plant: the disturbances' records."""
 
     disturbances: tuple
+
+
+class Sensing(NamedTuple):
+    """What the controller sees: the sensors' records, and every record with a draw law (the same
+    objects as in ``disturbances`` and ``sensors``)."""
+
+    drawing: tuple
     sensors: tuple
-    monitor: object  # the monitor's record
+
+
+class Watching(NamedTuple):
+    """What is watched along the run: the monitor's record and the stop events' records."""
+
+    monitor: object
     events: tuple
-    drawing: tuple  # the records above that have a draw law (the same objects)
+
+
+class Parts(NamedTuple):
+    """The composed parts of one batch, as the engine receives them: three groups, so that each
+    compiled step depends only on the group it uses (a new disturbance recompiles the stages, not
+    the monitor)."""
+
+    acting: Acting
+    sensing: Sensing
+    watching: Watching
+
+    @classmethod
+    def of(cls, disturbances: tuple, sensors: tuple, monitor, events: tuple) -> "Parts":
+        """The parts from the records of each kind (:func:`compose`) and the monitor's record."""
+        return cls(Acting(disturbances), Sensing(drawing_records(disturbances, sensors), sensors),
+                   Watching(monitor, events))
 
 
 class _Part:
@@ -175,7 +202,7 @@ def compose(kind: type, per_row: list, seeds: list, what: str, drawing: set | No
     trajectory ``i``.  Standard classes come first (always), then the others in order of first
     appearance.  A part that is not a ``kind`` is a TypeError naming ``what``.  ``drawing``, if
     given, receives the classes whose records have a draw law (the engine calls draw laws only on
-    the rows such a part acts on; :func:`drawing_records` lists those records)."""
+    the rows such a part acts on; :attr:`Sensing.drawing` holds those records)."""
     classes = standard_classes(kind)
     for items in per_row:
         for part in items:

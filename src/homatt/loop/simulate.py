@@ -53,7 +53,7 @@ from ..errors import SimulationDivergedError
 from .events import ConvergedBelow
 from ..homogeneous import HomogeneousNorm
 from .integrators import RKMK4, ExplicitRKMK
-from .parts import (MONITOR_LAWS, Disturbance, Parts, Sensor, StopEvent, check_record, compose, drawing_records,
+from .parts import (MONITOR_LAWS, Disturbance, Parts, Sensor, StopEvent, check_record, compose,
                     standard_classes)
 from .plant import RigidBody, validate_inertia
 from ..progress import as_callback
@@ -242,8 +242,7 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     drawing: set = set()
     d_records = compose(Disturbance, acting, seeds, "disturbances", drawing)
     s_records = compose(Sensor, sensed, seeds, "sensor", drawing)
-    parts = Parts(disturbances=d_records, sensors=s_records, monitor=m_record,
-                  events=compose(StopEvent, stop_rows, seeds, "events"), drawing=drawing_records(d_records, s_records))
+    parts = Parts.of(d_records, s_records, m_record, compose(StopEvent, stop_rows, seeds, "events"))
     reads_attitude = any(type(d).needs_attitude for items in acting for d in items)
 
     # the reference, tabulated once on the integrator's grid
