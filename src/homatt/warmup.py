@@ -42,7 +42,8 @@ def _paper():
 
 def _simulations() -> None:
     """The closed-loop engine (held torque): every paper controller alone and in one mixed batch,
-    noise, perturbations, saturation, a Python torque, summaries with the monitor and stop."""
+    noise, perturbations, saturation, a Python torque, summaries with the monitor and stop (the
+    implicit laws' engine is in "trackers")."""
     C, ctrls, d, fx, ref = _paper()
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
     n = 3
@@ -58,8 +59,6 @@ def _simulations() -> None:
                        0.004, sensor=[MeasurementNoise(0.05, 0.05)] * m,
                        disturbances=[RatePerturbation(mode="torque")] * (m - 1) + [RatePerturbation()],
                        seeds=list(range(m)), monitor=d.norm, torque_limit=limit)
-    for c in (ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)):
-        simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
     for p in (ConstantTorque([0.01, 0.0, 0.0]), RandomTorque(0.01)):
         simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, disturbances=p)
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004,
@@ -67,8 +66,8 @@ def _simulations() -> None:
 
 
 def _trackers() -> None:
-    """The tracker of every controller, the norms, the SO(3) maps, and the loop sampled at the
-    integrator's stages."""
+    """The tracker of every controller, the norms, the SO(3) maps, the loop sampled at the
+    integrator's stages, and the engine of the implicit laws."""
     C, ctrls, d, fx, ref = _paper()
     for c in list(ctrls.values()) + [ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)]:
         AttitudeTracker(c, C.INERTIA, ref)(0.0, C.R0, C.OMEGA0)
@@ -77,6 +76,9 @@ def _trackers() -> None:
     v = np.full((2, 3), 0.3)
     so3.log(so3.exp(v)), so3.right_jacobian(v), so3.matrix_to_quaternion(so3.exp(v))
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, sampling="stage")
+    # the implicit laws' engine here rather than in "simulations": it balances the two processes
+    for c in (ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)):
+        simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
 
 
 #: name -> the function whose calls compile that group (its docstring says what); each group runs in its own process
