@@ -4,8 +4,9 @@ and stop events.
 Each part is, like a controller (:mod:`homatt.controllers.base`), a Python object that builds a
 ``typing.NamedTuple`` *record* of float64 arrays and numbers, plus compiled *laws* registered for
 that record's class.  The engine (:mod:`homatt.loop.engine`) composes them generically: it receives a
-:class:`Parts` record of tuples of records and loops over each tuple (``numba.literal_unroll``),
-calling the law registered for each record's class.  It never names a part.
+:class:`Parts` record (three groups -- :class:`Acting`, :class:`Sensing`, :class:`Watching` -- of
+tuples of records) and loops over each tuple (``numba.literal_unroll``), calling the law
+registered for each record's class.  It never names a part.
 
 A batch of ``N`` trajectories holds *one record per part class* (a class may build several, e.g.
 one per distinct compiled function); its arrays carry one row per trajectory, and row ``i`` of a
@@ -29,7 +30,7 @@ and rate in homatt's conventions, ``reference`` (5, 3) the sample ``[R_d; omega_
   with one are called, :attr:`Sensing.drawing`).
 * :data:`MONITOR_LAWS` ``(p, xi, y, work) -> V`` -- the monitored Lyapunov function at ``xi (6,)``
   (``y (6,)`` and ``work`` are scratch; ``work`` is the trajectory's row of a warm-start array of
-  ``work_size`` doubles).
+  ``monitor_work_size()`` doubles, NaN at its start).
 * :data:`EVENT_LAWS` ``(p, i, t, xi, V) -> bool`` -- after each step: True ends trajectory ``i``
   at ``t`` (its ``converged_time``).
 
@@ -46,13 +47,13 @@ from typing import NamedTuple
 
 from .._jit import LawRegistry
 
-__all__ = ["Parts", "Acting", "Sensing", "Watching", "Disturbance", "Sensor", "Monitor", "StopEvent", "DISTURBANCE_LAWS", "SENSOR_LAWS",
-           "DRAW_LAWS", "MONITOR_LAWS", "EVENT_LAWS", "disturbance_law", "sensor_law", "draw_law",
-           "monitor_law", "event_law", "compose", "drawing_records", "check_record", "standard_classes"]
+__all__ = ["Parts", "Acting", "Sensing", "Watching", "Disturbance", "Sensor", "Monitor", "StopEvent",
+           "DISTURBANCE_LAWS", "SENSOR_LAWS", "DRAW_LAWS", "MONITOR_LAWS", "EVENT_LAWS", "disturbance_law",
+           "sensor_law", "draw_law", "monitor_law", "event_law", "compose", "drawing_records", "check_record",
+           "standard_classes"]
 
 DISTURBANCE_LAWS = LawRegistry("disturbance law", ("p", "i", "t", "R", "w", "reference", "torque", "acceleration"))
 SENSOR_LAWS = LawRegistry("sensor law", ("p", "i", "R", "w", "E"))
-
 DRAW_LAWS = LawRegistry("draw law", ("p", "i"))
 MONITOR_LAWS = LawRegistry("monitor law", ("p", "xi", "y", "work"))
 EVENT_LAWS = LawRegistry("event law", ("p", "i", "t", "xi", "V"))
