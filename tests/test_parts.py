@@ -101,8 +101,6 @@ def test_gyro_bias_settles_at_the_closed_form_equilibrium(batch):
     expected = -(KD / KP) * np.array(BIAS)
     np.testing.assert_allclose(batch[2].theta_e[-1], expected, rtol=0, atol=1e-9)
     np.testing.assert_allclose(batch[2].omega[-1], 0.0, atol=1e-9)  # the true body is at rest
-    # the controller saw omega + b: its torque is that of the measured rate, not the true one
-    assert abs(batch[2].theta_e[-1, 2] - expected[2]) < 1e-3 * abs(expected[2])
 
 
 def test_monitor_is_the_formula_at_the_recorded_error(batch):

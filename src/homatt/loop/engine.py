@@ -53,7 +53,7 @@ from .parts import disturbance_law, draw_law, event_law, monitor_law, sensor_law
 from .plant import euler_acceleration
 from ..so3 import exp_into
 from .tracker import control_torque, tracker_step
-from .tracking_error import is_jump, tracking_error_into
+from .tracking_error import is_jump, tracking_error_into, xi_norms
 
 __all__ = ["Problem", "State", "advance", "advance_held", "advance_sampled", "scratch", "STATUS", "check_state", "hold_energy", "held_energy",
            "P_COLUMNS", "F_COLUMNS", "C_COLUMNS", "REC_COLUMNS", "JUMP_COLUMNS"]
@@ -308,13 +308,6 @@ def _stops(watching, i, t, xi, V):
     return stop
 
 
-@jit(hot=True)
-def _xi_norms(xi):
-    t = math.sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2])
-    o = math.sqrt(xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5])
-    return math.sqrt(t * t + o * o), t, o
-
-
 @jit
 def _record(rec, R, f, M):
     """One record row (:data:`RECORD`)."""
@@ -332,7 +325,7 @@ def _record(rec, R, f, M):
 @jit
 def _window(f, counts, histogram, M, de, hist_lo, hist_per_decade):
     """Statistics of one sample over the window: norms, histogram, torque variation, energy."""
-    nx, nt, no = _xi_norms(f[F_XI:F_XI + 6])
+    nx, nt, no = xi_norms(f[F_XI:F_XI + 6])
     counts[C_WIN_COUNT] += 1
     B = histogram.shape[1]
     for q, v in enumerate((nx, nt, no)):

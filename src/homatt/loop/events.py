@@ -8,7 +8,6 @@ error).  A :class:`homatt.loop.parts.StopEvent` of one's own is a record and a l
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -17,6 +16,7 @@ import numpy as np
 from .._checks import positive_number
 from .._jit import jit
 from .parts import EVENT_LAWS, StopEvent
+from .tracking_error import xi_norms
 
 __all__ = ["ConvergedBelow", "BelowRecord"]
 
@@ -50,10 +50,4 @@ class ConvergedBelow(StopEvent, standard=True):
 @jit(hot=True)
 def _below_law(p, i, t, xi, V):
     tol = p.tolerance[i]
-    if tol <= 0.0:
-        return False
-    t2 = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]
-    o2 = xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5]
-    t_ = math.sqrt(t2)
-    o_ = math.sqrt(o2)
-    return math.sqrt(t_ * t_ + o_ * o_) < tol
+    return tol > 0.0 and xi_norms(xi)[0] < tol

@@ -21,7 +21,7 @@ import numpy as np
 from .._jit import jit
 from ..so3 import log_into, validate_rotation, validate_vectors
 
-__all__ = ["tracking_error", "tracking_error_into", "is_jump", "log_sign_flipped"]
+__all__ = ["tracking_error", "tracking_error_into", "is_jump", "log_sign_flipped", "xi_norms"]
 
 
 @jit(hot=True)
@@ -79,3 +79,12 @@ def tracking_error(R, omega, R_d, omega_d) -> np.ndarray:
     xi = np.empty((flat[0].shape[0], 6))
     _error_rows(*flat, xi, np.empty((3, 3)))
     return xi.reshape(shape + (6,))
+
+
+@jit(hot=True)
+def xi_norms(xi):
+    """``(|xi|, |theta_e|, |omega_e|)`` of ``xi (6,)`` (the window statistics and the stop at
+    ``|xi| < stop_tolerance``)."""
+    t = math.sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2])
+    o = math.sqrt(xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5])
+    return math.sqrt(t * t + o * o), t, o
