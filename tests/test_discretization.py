@@ -111,8 +111,14 @@ def test_quick_sampling_study(tmp_path, capfd):
     df = pd.read_csv(tmp_path / "runs.csv")
     # the period-2 orbit in closed form: w* = sqrt(k1) (k2 h/2)^(-1/mu) (docs/discretization.md)
     ex = df[(df["scenario"] == "constant") & (df["controller"].isin(["u_hom", "u_fxt"])) & (df["period"] <= 5e-3)]
-    ratio = ex["floor_max"] / period2_amplitude(ex["period"].to_numpy(), -1 / 3, 12.0, 6.0)
-    assert np.all(np.abs(ratio - 1) < 2e-3), ratio.describe()  # measured up to 8.9e-4 (quick runs, 5 ms)
+    h = ex["period"].to_numpy()
+    w_star = period2_amplitude(h, -1 / 3, 12.0, 6.0)
+    ratio = ex["floor_max"].to_numpy() / w_star
+    # to the resolution of float64: the orbit's attitude step h w* is applied to R, whose entries
+    # resolve 2.2e-16, so the orbit can be rounded by ~eps / (h w*) relative (2.4e-2 at h = 0.1 ms,
+    # where 8.9e-4 and 3.0e-3 were measured with two warm starts of the norm solver; 6e-8 at 0.8 ms)
+    resolution = 1e-6 + 0.25 * np.finfo(float).eps / (h * w_star)
+    assert np.all(np.abs(ratio - 1) < resolution), list(zip(h, ratio - 1, resolution))
     imp = df[(df["scenario"] == "constant") & df["controller"].str.endswith("(implicit)")]
     assert imp["floor_max"].max() < 1e-9 and imp["converged"].all()
     for name in ("floors.md", "slopes.csv", "sampling.png", "summary.json"):

@@ -238,3 +238,38 @@ def test_invalid_inputs_raise(norm):
         norm.gradient(np.zeros(6))
     with pytest.raises(TypeError):
         norm("abc")
+
+
+def test_warm_start_extrapolates_smooth_sequences_and_holds_noisy_ones():
+    from homatt.homogeneous import warm_start
+
+    s = 0.3 - 1.6e-3 * np.arange(4) + 2e-6 * np.arange(4) ** 2  # a sampled smooth ln||xi||_d
+    assert warm_start(s[2], s[1], s[0]) == pytest.approx(s[3], abs=1e-15)  # quadratic: exact to rounding
+    assert warm_start(0.5, 0.4, 0.45) == 0.5  # second difference above the first: noise, hold
+    assert warm_start(0.5, 0.4995, 0.52) == pytest.approx(0.5005)  # not smooth, but close: linear
+    assert warm_start(0.5, math.nan, math.nan) == 0.5 and math.isnan(warm_start(math.nan, 0.5, 0.5))
+
+
+def test_root_does_not_depend_on_the_warm_start(norm):
+    """One caller's work array carried along a smooth sampled trajectory, a noisy one and a
+    shuffled one (every branch of warm_start): the same norms as cold solves, to 4 ulp."""
+    import numba
+
+    from homatt.homogeneous import norm_solve
+
+    @numba.njit
+    def carried(T, X, work):
+        y = np.empty(6)
+        out = np.empty(X.shape[0])
+        for k in range(X.shape[0]):
+            out[k] = norm_solve(T, X[k], y, work)[1]
+        return out
+
+    t = np.arange(3000) * 1e-3
+    smooth = np.stack([np.exp(-t) * np.cos(3 * t + a) * (1 + a) for a in range(6)], axis=1)
+    rng = np.random.default_rng(4)
+    noisy = smooth + 0.05 * rng.normal(size=smooth.shape)
+    for X in (smooth, noisy, rng.permutation(smooth)):
+        X = np.ascontiguousarray(X)
+        warm = carried(norm.tables, X, np.full(32, np.nan))
+        np.testing.assert_allclose(warm, norm(X), rtol=1e-15, atol=0.0)

@@ -25,6 +25,22 @@ def test_artefacts_written(outdir):
             assert (outdir / f"{stem}.{ext}").stat().st_size > 1000
 
 
+def _assert_close(a, b, path):
+    """Same keys, lengths, strings and booleans; floats within 1e-12 relative (see the callers)."""
+    if isinstance(b, dict):
+        assert set(a) == set(b), (path, set(a) ^ set(b))
+        for k in b:
+            _assert_close(a[k], b[k], f"{path}/{k}")
+    elif isinstance(b, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_close(x, y, f"{path}[{i}]")
+    elif isinstance(b, float) and not isinstance(a, bool):
+        assert a == pytest.approx(b, rel=1e-12, abs=0.0), (path, a, b)
+    else:
+        assert a == b, (path, a, b)
+
+
 def test_summary_content(outdir):
     s = json.loads((outdir / "summary.json").read_text())
     for case in ("case1", "case2_acceleration", "case2_torque"):
@@ -46,9 +62,13 @@ def test_summary_content(outdir):
             assert abs(s["energy"][case][n] - v) <= 5e-5, (case, n)
         for n, v in spread[case].items():
             assert abs(s["energy_std"][case][n] - v) <= 5e-5, (case, n)
-    # and the committed summary is exactly what this code computes (the run is deterministic)
+    # and the committed summary (the full 10 s run) is what this code computes: every number this 6 s
+    # run shares with it within 1e-12 relative (a change of the solvers' last bits, e.g. their warm
+    # start, is allowed; a changed formula is not)
     committed = json.loads((Path(__file__).parents[1] / "docs" / "results" / "summary.json").read_text())
-    assert s["energy"] == committed["energy"]
+    for key in ("energy", "energy_std", "jumps", "jump_details_case1", "homogeneous_norm_xi0", "rho",
+                "settling_time_bound"):
+        _assert_close(s[key], committed[key], "/" + key)
     assert s["time_below"]["0.001"] == pytest.approx({"u_hom": 1.914, "u_1": 2.247, "u_2": 3.232, "u_fxt": 1.307,
                                                       "lee": 4.229}, abs=1e-9)
     assert s["time_below"]["1e-06"] == pytest.approx({"u_hom": 1.992, "u_1": 2.401, "u_2": None, "u_fxt": 1.389,

@@ -1,5 +1,5 @@
 """Fingerprint the engine: run 8 closed-loop configurations and save every summary field, record
-and jump log, so that two checkouts can be compared bit for bit.
+and jump log, so that two checkouts can be compared bit for bit (and, where they differ, by how much).
 
     PYTHONPATH=src python tools/engine_fingerprint.py new.npz
     PYTHONPATH=/path/to/other/checkout/src python tools/engine_fingerprint.py old.npz
@@ -25,6 +25,16 @@ if len(sys.argv) == 4 and sys.argv[1] == "--compare":
     differ = [k for k in a.files if k not in b.files or a[k].shape != b[k].shape
               or not np.array_equal(a[k], b[k], equal_nan=True)]
     print(f"{len(differ)} of {len(a.files)} arrays differ" + (": " + ", ".join(differ[:10]) if differ else ""))
+    for k in differ:  # how far: the largest difference relative to the array's own scale
+        if k in b.files and a[k].shape == b[k].shape and a[k].dtype.kind == "f":
+            x, y = a[k], b[k]
+            both = np.isfinite(x) & np.isfinite(y)
+            scale = max(np.abs(x[both]).max(initial=0.0), np.abs(y[both]).max(initial=0.0), 1e-300)
+            mismatch = int(np.sum(np.isfinite(x) != np.isfinite(y)))
+            print(f"  {k}: max |a - b| / max |a| = {np.abs(x[both] - y[both]).max(initial=0.0) / scale:.2g}"
+                  + (f", {mismatch} finite in one only" if mismatch else ""))
+        else:
+            print(f"  {k}: not a float array of the same shape")
     sys.exit(1 if differ else 0)
 d = homatt.design_attitude(-1 / 3, 12.0, 6.0, 0.05)
 u = homatt.HomogeneousController(d)

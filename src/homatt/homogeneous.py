@@ -157,12 +157,37 @@ class LyapunovRecord(NamedTuple):
 
 
 def norm_work_size(tables: NormTables) -> int:
-    """Length of the ``work`` array :func:`norm_solve` needs (``work[0:2]``: the warm start)."""
+    """Length of the ``work`` array :func:`norm_solve` needs (``work[0:3]``: the warm start)."""
     nb = len(tables.weights)
-    return 2 + 3 * nb + nb * nb
+    return _WARM + 3 * nb + nb * nb
 
 
 # ======================================================================= compiled solver
+#: slots ``work[0:_WARM]``: this caller's last results ``ln ||x||_d`` (newest first; NaN: none)
+_WARM = 3
+#: the linear extrapolation is used while the last two results differ by less than this ...
+_SMOOTH_STEP = 1e-3
+#: ... and the quadratic one while their second difference is below this fraction of the first
+_SMOOTH_CURVATURE = 0.25
+
+
+@jit(hot=True)
+def warm_start(s1, s2, s3):
+    """The solver's first guess from the last three roots ``s1`` (newest), ``s2``, ``s3`` of one
+    caller: their quadratic extrapolation ``3 s1 - 3 s2 + s3`` where they lie on a smooth curve
+    (second difference below a quarter of the first: along a trajectory sampled at ``dt`` the
+    error is ``O(dt^3)``, below the solver's one-step threshold, so one evaluation suffices),
+    else the linear one ``2 s1 - s2`` where the last two are within 1e-3, else ``s1`` (noisy
+    arguments: a random walk's best guess), or NaN (none: the solver starts from the data).
+    The bracket is proven at the guess, so the guess changes the iteration count, not the root."""
+    if not (math.isfinite(s1) and math.isfinite(s2)):
+        return s1
+    d1 = s1 - s2
+    if math.isfinite(s3) and abs(d1 - (s2 - s3)) <= _SMOOTH_CURVATURE * abs(d1):
+        return 3.0 * d1 + s3
+    return s1 + d1 if abs(d1) < _SMOOTH_STEP else s1
+
+
 # The direct scaling (no per-block logarithms) is used while every nonzero block maximum lies in
 # [1e-50, 1e50] and the warm start in (-40, 40): then no exponential of the iteration leaves
 # float64's range (weights of a few units); anything else takes the log-space scaling.
@@ -266,11 +291,9 @@ def norm_solve(T, x, y, work):
     """Canonical homogeneous norm of ``x`` for a diagonal generator (tables ``T``).
 
     Returns ``(ln ||x||_d, ||x||_d)`` and writes ``y <- pi_d(x)`` (zeros at ``x = 0``, where the
-    result is ``(-inf, 0)``).  ``work`` (length :func:`norm_work_size`): ``work[0]`` and
-    ``work[1]`` hold the last two results of this caller (NaN: none).  Along a smooth trajectory
-    their linear extrapolation is within O(dt^2) of the root, so one Halley step usually
-    suffices; when the last two differ by more than 1e-3 (noisy measurements) the last one alone
-    is the guess.  The bracket is proven from the evaluation at the guess, so the warm start
+    result is ``(-inf, 0)``).  ``work`` (length :func:`norm_work_size`): ``work[0:3]`` hold the
+    last three results of this caller (NaN: none), from which :func:`warm_start` extrapolates the
+    first guess.  The bracket is proven from the evaluation at the guess, so the warm start
     changes the iteration count, not the root.
 
     Stopping: a Halley step below ``1e-6`` in ``delta`` leaves an error below ``~10 * 1e-18`` (its
@@ -282,10 +305,10 @@ def norm_solve(T, x, y, work):
     g = T.weights
     nb = g.shape[0]
     block_of = T.block_of
-    m = work[2:2 + nb]
-    ell = work[2 + nb:2 + 2 * nb]
-    z = work[2 + 2 * nb:2 + 3 * nb]
-    A = work[2 + 3 * nb:2 + 3 * nb + nb * nb]
+    m = work[_WARM:_WARM + nb]
+    ell = work[_WARM + nb:_WARM + 2 * nb]
+    z = work[_WARM + 2 * nb:_WARM + 3 * nb]
+    A = work[_WARM + 3 * nb:_WARM + 3 * nb + nb * nb]
     for b in range(nb):
         m[b] = 0.0
     for i in range(n):
@@ -304,9 +327,7 @@ def norm_solve(T, x, y, work):
         for i in range(n):
             y[i] = 0.0
         return -math.inf, 0.0
-    guess = work[0]
-    if math.isfinite(guess) and math.isfinite(work[1]) and abs(guess - work[1]) < 1e-3:
-        guess = 2.0 * guess - work[1]
+    guess = warm_start(work[0], work[1], work[2])
     direct = direct and math.isfinite(guess) and abs(guess) < _DIRECT_HINT
     sigma = 0.0
     delta = math.nan
@@ -350,6 +371,7 @@ def norm_solve(T, x, y, work):
                         delta = d
         delta, evaluated = _iterate(T, delta, ell, z, A, g, nb, True)
     s = sigma + delta
+    work[2] = work[1]
     work[1] = work[0]
     work[0] = s
     if abs(s) < 30.0:
@@ -407,16 +429,16 @@ def _monitored(p, xi, y, work):
 @jit
 def _solve_rows(T, X, S, Rn, Y, work):
     for k in range(X.shape[0]):
-        work[0] = math.nan
-        work[1] = math.nan
+        for j in range(_WARM):
+            work[j] = math.nan
         S[k], Rn[k] = norm_solve(T, X[k], Y[k], work)
 
 
 @jit
 def _lyapunov_rows(L, X, V, y, work):
     for k in range(X.shape[0]):
-        work[0] = math.nan
-        work[1] = math.nan
+        for j in range(_WARM):
+            work[j] = math.nan
         V[k] = lyapunov_value(L, X[k], y, work)
 
 

@@ -120,12 +120,17 @@ def t_minus_sin_over_t3(t):
 
 
 @jit(hot=True)
+def _jr_inv_series(t2):
+    """The series of :func:`jr_inv_coefficient` in ``t2 = t^2`` (below CANCELLATION_ANGLE)."""
+    return 1.0 / 12.0 + t2 * (1.0 / 720.0 + t2 * (1.0 / 30240.0 + t2 * (
+        1.0 / 1209600.0 + t2 * (1.0 / 47900160.0 + t2 * (691.0 / 1307674368000.0)))))
+
+
+@jit(hot=True)
 def jr_inv_coefficient(t):
     """Coefficient of ``hat(x)^2`` in ``J_r^{-1}``: ``(1 - (t/2) cot(t/2))/t^2`` (see module doc)."""
     if t < CANCELLATION_ANGLE:
-        t2 = t * t
-        return 1.0 / 12.0 + t2 * (1.0 / 720.0 + t2 * (1.0 / 30240.0 + t2 * (
-            1.0 / 1209600.0 + t2 * (1.0 / 47900160.0 + t2 * (691.0 / 1307674368000.0)))))
+        return _jr_inv_series(t * t)
     h = 0.5 * t
     return (1.0 - h * math.cos(h) / math.sin(h)) / (t * t)
 
@@ -225,8 +230,15 @@ def log_into(R, out):
 
 @jit(hot=True)
 def jr_inv_times(s0, s1, s2, w0, w1, w2):
-    """``J_r^{-1}(s) w = w + s x w / 2 + c(|s|) s x (s x w)`` on scalars (eq. (38))."""
-    c = jr_inv_coefficient(angle3(s0, s1, s2))
+    """``J_r^{-1}(s) w = w + s x w / 2 + c(|s|) s x (s x w)`` on scalars (eq. (38)).
+
+    An integrator stage's ``s`` is small (``|omega| dt``): the series then takes ``|s|^2`` as it
+    is, with no square root."""
+    t2 = s0 * s0 + s1 * s1 + s2 * s2
+    if t2 < CANCELLATION_ANGLE * CANCELLATION_ANGLE:
+        c = _jr_inv_series(t2)
+    else:
+        c = jr_inv_coefficient(angle3(s0, s1, s2))
     a0 = s1 * w2 - s2 * w1
     a1 = s2 * w0 - s0 * w2
     a2 = s0 * w1 - s1 * w0

@@ -31,7 +31,7 @@ class HomogeneousRecord(NamedTuple):
     outer: NormTables
 
 
-@jit
+@jit(hot=True)
 def homogeneous_control(K, mu, norm, xi, u, memory):
     """``u <- ||xi||_d^{1+mu} K pi_d(xi)``; returns ``||xi||_d`` (0 and u = 0 at xi = 0).
 

@@ -105,19 +105,26 @@ LIE_EULER = ExplicitRKMK("Lie-Euler", [[0]], [1], [0], order=1)
 def stage_state(tab, s, h, w, Kv, ka, sig, ws):
     """Stage ``s``: ``sig <- h sum_j a_sj Kv_j`` and ``ws <- w + h sum_j a_sj ka_j``; returns
     ``J_r^{-1}(sig) ws`` (the stage's so(3) velocity) as three scalars."""
-    for c in range(3):
-        sg = 0.0
-        acc = 0.0
-        for j in range(s):
-            a = tab.a[s, j]
-            if a != 0.0:
-                sg += (h * a) * Kv[j, c]
-                acc += (h * a) * ka[j, c]
-        sig[c] = sg
-        ws[c] = w[c] + acc
+    g0 = g1 = g2 = 0.0
+    v0 = v1 = v2 = 0.0
+    for j in range(s):  # one pass over the earlier stages, the sums in registers
+        a = tab.a[s, j]
+        if a != 0.0:
+            ha = h * a
+            g0 += ha * Kv[j, 0]
+            g1 += ha * Kv[j, 1]
+            g2 += ha * Kv[j, 2]
+            v0 += ha * ka[j, 0]
+            v1 += ha * ka[j, 1]
+            v2 += ha * ka[j, 2]
+    sig[0], sig[1], sig[2] = g0, g1, g2
+    v0 += w[0]
+    v1 += w[1]
+    v2 += w[2]
+    ws[0], ws[1], ws[2] = v0, v1, v2
     if s == 0:  # sigma = 0: J_r^{-1}(0) w = w exactly
-        return ws[0], ws[1], ws[2]
-    return jr_inv_times(sig[0], sig[1], sig[2], ws[0], ws[1], ws[2])
+        return v0, v1, v2
+    return jr_inv_times(g0, g1, g2, v0, v1, v2)
 
 
 @jit(hot=True)
