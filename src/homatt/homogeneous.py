@@ -221,8 +221,9 @@ def _evaluate(delta, ell, z, A, g, nb, normalise):
                 q += term
                 dq -= w * term
                 d2q += w * w * term
-    slope = dq / q
-    return 2.0 * F + math.log(q), slope, d2q / q - slope * slope
+    inv_q = 1.0 / q
+    slope = dq * inv_q
+    return 2.0 * F + math.log(q), slope, d2q * inv_q - slope * slope
 
 
 @jit(hot=True)

@@ -96,9 +96,9 @@ def angle3(x0, x1, x2):
 @jit(hot=True)
 def sinc(t):
     """``sin(t)/t`` (Taylor series below SMALL_ANGLE)."""
-    if t < SMALL_ANGLE:
+    if t < SMALL_ANGLE:  # (constant reciprocals, folded by Python: multiplications, not divisions)
         t2 = t * t
-        return 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0))
+        return 1.0 - t2 * (1.0 / 6.0) * (1.0 - t2 * (1.0 / 20.0) * (1.0 - t2 * (1.0 / 42.0)))
     return math.sin(t) / t
 
 

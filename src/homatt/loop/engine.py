@@ -100,11 +100,13 @@ class Schema:
 PARAMS = Schema("Problem.params", (
     ("LIMIT", 3, "per-axis torque limit (inf: none)"),
     # which kinds of part act on the row (1.0) -- the engine calls no law where none does
+    ("DISTURBED", 1, "a disturbance acts"),
     ("SENSED", 1, "a sensor acts"),
     ("DRAWS", 1, "a part that draws at control instants acts"),
     ("EVENTS", 1, "a stop event acts"),
 ))
-P_LIMIT, P_SENSED, P_DRAWS, P_EVENTS, P_COLUMNS = PARAMS.offsets("LIMIT", "SENSED", "DRAWS", "EVENTS")
+P_LIMIT, P_DISTURBED, P_SENSED, P_DRAWS, P_EVENTS, P_COLUMNS = PARAMS.offsets("LIMIT", "DISTURBED", "SENSED", "DRAWS",
+                                                                             "EVENTS")
 
 #: State.f: the float state of a trajectory and its summary
 FLOATS = Schema("State.f", (
@@ -425,9 +427,10 @@ def _stage_accelerate(acting, P, S, i, s, g, X):
             f[F_MAX_ABS_M + a] = abs(Ms[a])
         applied[a] = Ms[a]
         extra[a] = 0.0
-    t = (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt
-    for d in literal_unroll(acting.disturbances):
-        disturbance_law(d, i, t, X.mat[M_RS], ws, P.reference[g], applied, extra)
+    if P.params[i, P_DISTURBED] > 0.0:
+        t = (S.counters[i, C_K] + tab.c_index[s] / tab.subdivisions) * P.dt
+        for d in literal_unroll(acting.disturbances):
+            disturbance_law(d, i, t, X.mat[M_RS], ws, P.reference[g], applied, extra)
     J = P.inertia[i]
     a0, a1, a2 = euler_acceleration(J[0], J[1], ws[0], ws[1], ws[2], applied[0], applied[1], applied[2])
     n_st = tab.b_num.shape[0]

@@ -253,6 +253,7 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
 
     params = np.zeros((n, E.P_COLUMNS))
     E.PARAMS.take(params, "LIMIT")[:] = np.stack([t._limit for t in trackers])
+    E.PARAMS.take(params, "DISTURBED")[:] = [bool(items) for items in acting]
     E.PARAMS.take(params, "SENSED")[:] = [bool(items) for items in sensed]
     E.PARAMS.take(params, "DRAWS")[:] = [any(type(p) in drawing for p in a + s) for a, s in zip(acting, sensed)]
     E.PARAMS.take(params, "EVENTS")[:] = [bool(items) for items in stop_rows]
