@@ -37,7 +37,7 @@ from .loop.parts import MONITOR_LAWS
 from .so3 import as_float_array
 
 __all__ = ["Dilation", "HomogeneousNorm", "SwitchedNorm", "NormTables", "LyapunovRecord",
-           "validate_spd", "norm_solve", "lyapunov_value", "norm_work_size"]
+           "validate_spd", "norm_solve", "warm_start", "lyapunov_value", "norm_work_size"]
 
 _EPS = float(np.finfo(np.float64).eps)
 TOLERANCE = 4.0 * _EPS

@@ -36,8 +36,8 @@ def homogeneous_control(K, mu, norm, xi, u, memory):
     """``u <- ||xi||_d^{1+mu} K pi_d(xi)``; returns ``||xi||_d`` (0 and u = 0 at xi = 0).
 
     ``d(-ln||xi||_d) xi = pi_d(xi)`` lies on ``||y||_P = 1``, so the evaluation stays bounded for
-    every size of xi.  ``memory[0]`` carries the previous ``ln||xi||_d`` as the solver's warm start;
-    ``memory[MEMORY - 6:]`` holds the projection."""
+    every size of xi.  ``memory[0:3]`` carry the last three ``ln||xi||_d`` as the solver's warm start
+    (:func:`homatt.homogeneous.warm_start`); ``memory[MEMORY - 6:]`` holds the projection."""
     y = memory[MEMORY - 6:MEMORY]
     s, r = norm_solve(norm, xi, y, memory)
     scale = math.exp((1.0 + mu) * s) if r > 0.0 else 0.0 ** (1.0 + mu)  # r^{1+mu}
