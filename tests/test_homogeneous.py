@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -155,7 +155,10 @@ def test_homogeneity_property(x, s):
     if not np.any(x):
         assert N(x) == 0.0
         return
-    lhs = N.log_norm(N.dilate(s, x))
+    y = N.dilate(s, x)
+    # where d(s) x is subnormal it has lost digits itself (found by hypothesis: 7.3e-302 at s = -23)
+    assume(np.all((y == 0.0) | (np.abs(y) >= np.finfo(np.float64).tiny)))
+    lhs = N.log_norm(y)
     rhs = s + N.log_norm(x)
     assert abs(lhs - rhs) <= 1e-13 * (1 + abs(rhs))
 
