@@ -14,6 +14,12 @@ import pytest
 
 NO_SKIP = os.environ.get("HOMATT_NO_SKIP") == "1"
 
+# One BLAS thread per process: the two workers (and the warm-up's two compilers) already fill the
+# two cores, and an idle OpenBLAS thread spins on its core -- the LMI test took 49 s with a cold
+# cache under -n 2 against 8 s alone.  Set before the workers start, so they inherit it.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
 
 def _fail(report, what: str) -> None:
     report.outcome = "failed"
