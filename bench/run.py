@@ -171,7 +171,39 @@ def bench_batch(quick: bool) -> dict:
         simulate_batch(ctrl, C.INERTIA, reference, R0[:8], w0[:8], 0.01, saveat=SaveAt.summary(), **kw)
         t = best_time(lambda: simulate_batch(ctrl, C.INERTIA, reference, R0, w0, T, saveat=SaveAt.summary(), **kw), 2)
         res[f"{label}_traj_steps_per_s"] = N * round(T / 1e-3) / t
+    res.update(bench_verify_loop(quick))
     return res
+
+
+def bench_verify_loop(quick: bool) -> dict:
+    """``homatt verify``'s closed loop on one thread: its samples (theta_e in B^3[pi], omega_e in
+    B^3[5]), u_hom with its norm monitored, each run to |xi| < 1e-5 (what one Dask worker does)."""
+    from homatt import HomogeneousController, SaveAt, paper_reference, set_num_threads, simulate_batch, so3
+    from homatt._jit import get_num_threads
+    from homatt.experiments import constants as C
+    from homatt.studies.verify import sample_initial_errors
+
+    n = 250 if quick else 1000
+    xi0, _ = sample_initial_errors(np.random.default_rng(1), n, 5.0)
+    reference = paper_reference(horizon=5.0)
+    R_d, w_d, _ = reference.evaluate(np.array(0.0))
+    R0 = so3.exp(xi0[:, :3]) @ R_d  # tracking error exactly xi0 at t = 0
+    w0 = w_d + xi0[:, 3:] @ R_d
+    d = paper_design()
+    ctrl = HomogeneousController(d)
+    threads = get_num_threads()
+    set_num_threads(1)
+    try:
+        def run():
+            return simulate_batch(ctrl, C.INERTIA, reference, R0, w0, 4.0, saveat=SaveAt.summary(), monitor=d.norm,
+                                  stop_tolerance=1e-5)
+        steps = float(np.sum(run().summary.converged_time)) / 1e-3
+        if not np.isfinite(steps):
+            raise RuntimeError("a verify sample did not reach |xi| < 1e-5 within 4 s")
+        t = best_time(run, 3)
+    finally:
+        set_num_threads(threads)
+    return {"verify_loop_samples": n, "verify_loop_steps_per_s_one_thread": steps / t}
 
 
 def _timed(cmd, env=None) -> float:
@@ -262,6 +294,8 @@ def main() -> None:
         b["noisy_traj_steps_per_s"] / free)
     row("  the same, monitor=None [traj-steps/s]", b["noisy_unmonitored_traj_steps_per_s"], free,
         b["noisy_unmonitored_traj_steps_per_s"] / free)
+    row(f"verify's loop, {b['verify_loop_samples']} samples to |xi| < 1e-5, 1 thread [steps/s]",
+        b["verify_loop_steps_per_s_one_thread"])
     row("homatt reproduce, warm [s]", r["warm_s"])
     if "cold_s" in r:
         row("homatt reproduce, empty kernel cache (compiles) [s]", r["cold_s"])
