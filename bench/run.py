@@ -176,31 +176,22 @@ def bench_batch(quick: bool) -> dict:
 
 
 def bench_verify_loop(quick: bool) -> dict:
-    """``homatt verify``'s closed loop on one thread: its samples (theta_e in B^3[pi], omega_e in
-    B^3[5]), u_hom with its norm monitored, each run to |xi| < 1e-5 (what one Dask worker does)."""
-    from homatt import HomogeneousController, SaveAt, paper_reference, set_num_threads, simulate_batch, so3
-    from homatt._jit import get_num_threads
-    from homatt.experiments import constants as C
-    from homatt.studies.verify import sample_initial_errors
+    """``homatt verify``'s closed loop on one thread: one chunk of its samples (theta_e in B^3[pi],
+    omega_e in B^3[5]), u_hom with its norm monitored, each run to |xi| < 1e-5 -- what one Dask
+    worker does (:func:`homatt.studies.verify.verify_chunk`, which sets one thread)."""
+    from homatt import get_num_threads, set_num_threads
+    from homatt.studies.verify import INCREASE_TOLERANCE, SHELL_FRACTION, TOLERANCE, verify_chunk
 
     n = 250 if quick else 1000
-    xi0, _ = sample_initial_errors(np.random.default_rng(1), n, 5.0)
-    reference = paper_reference(horizon=5.0)
-    R_d, w_d, _ = reference.evaluate(np.array(0.0))
-    R0 = so3.exp(xi0[:, :3]) @ R_d  # tracking error exactly xi0 at t = 0
-    w0 = w_d + xi0[:, 3:] @ R_d
-    d = paper_design()
-    ctrl = HomogeneousController(d)
+    settings = {"controller": "u_hom", "samples": 2 * n, "chunk_size": n, "seed": 0, "omega_max": 5.0,
+                "t_final": None, "tolerance": TOLERANCE, "increase_tolerance": INCREASE_TOLERANCE,
+                "shell_fraction": SHELL_FRACTION}
     threads = get_num_threads()
-    set_num_threads(1)
     try:
-        def run():
-            return simulate_batch(ctrl, C.INERTIA, reference, R0, w0, 4.0, saveat=SaveAt.summary(), monitor=d.norm,
-                                  stop_tolerance=1e-5)
-        steps = float(np.sum(run().summary.converged_time)) / 1e-3
+        steps = float(np.sum(verify_chunk(settings, 1)["converged_time"])) / 1e-3
         if not np.isfinite(steps):
-            raise RuntimeError("a verify sample did not reach |xi| < 1e-5 within 4 s")
-        t = best_time(run, 3)
+            raise RuntimeError("a verify sample did not converge within its horizon")
+        t = best_time(lambda: verify_chunk(settings, 1), 3)
     finally:
         set_num_threads(threads)
     return {"verify_loop_samples": n, "verify_loop_steps_per_s_one_thread": steps / t}
