@@ -34,7 +34,7 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of tables")
     ap.add_argument("--basilisk", action="store_true", help="also mrpFeedback flown in Basilisk (basilisk extra)")
     args = ap.parse_args(argv)
-    out_rows, text = {}, []
+    out_rows, text = {}, ["# Slews of docs/slews.md, every axis (`python bench/slews.py --basilisk --out docs/slews`)", ""]
     for name, (J, limit, angle, rate, h) in VEHICLES.items():
         t0 = time.perf_counter()
         vd = homatt.design_for_vehicle(J, limit, math.radians(angle), rate, control_period=h, certify=False)
@@ -42,7 +42,7 @@ def main(argv=None):
         seconds = time.perf_counter() - t0
         out_rows[name] = {"rows": rows, "seconds": seconds, "proven_lower_bound": vd.specs.time_optimal_bound,
                           "settling_time_bound": vd.guarantee.settling_time_bound}
-        text += [f"### {name}: J = {np.asarray(J).tolist()}, limit {limit} N m, {angle:g} deg, "
+        text += [f"## {name}: J = {np.asarray(J).tolist()}, limit {limit} N m, {angle:g} deg, "
                  f"initial rate up to {rate} rad/s, control period {h:g} s", ""]
         text += table_lines(rows, vd.specs.time_optimal_bound)
         text += ["", f"(homatt's certified settling-time bound over the set: {vd.guarantee.settling_time_bound:.4g} s; "

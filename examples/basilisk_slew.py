@@ -1,4 +1,7 @@
-"""A 150-degree slew of a small satellite with reaction wheels in Basilisk: homatt's u_hom against
+"""A reaction-wheel slew in Basilisk
+=================================
+
+A 150-degree slew of a small satellite with reaction wheels in Basilisk: homatt's u_hom against
 Basilisk's mrpFeedback.
 
     pip install ".[basilisk]" && python examples/basilisk_slew.py --out basilisk_slew
@@ -7,13 +10,18 @@ The satellite: hub inertia J = diag(0.02, 0.025, 0.03) kg m^2 (wheels included, 
 IHubPntBc_B), three Blue Canyon RWP015 wheels from Basilisk's rwFactory on the body axes
 (4 mN m, 15 mN m s, 6000 rpm each; Basilisk clips each motor torque at 4 mN m), at rest, to a
 target 150 degrees away about (1, 2, 2)/3.  u_hom is designed for this body and the wheels' torque
-limit by homatt's specs design (certified over |theta_e(0)| <= 150 deg at rest); mrpFeedback gets
+limit by homatt's specs design (certified over ``|theta_e(0)|`` <= 150 deg at rest); mrpFeedback gets
 the gains of the same linearization (the PD equal to u_hom on its unit level set: K = 4 k1 j,
 P = k2 j, j = trace(J)/3).  Both see the same flight-software inertia and wheel states.
 
 Writes ``table.md`` and ``slew.png`` into ``--out``; ``--quick`` runs a shorter horizon and fewer
 cases (for a smoke test).  The committed ``docs/basilisk/`` was written by
 ``python examples/basilisk_slew.py --out docs/basilisk``.
+
+The figure as committed (``docs/basilisk``):
+
+.. image:: /basilisk/slew.png
+   :alt: the figure this example writes
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""homatt in python-control: the paper's Case 1 closed loop through ``control.input_output_response``
+"""homatt in python-control
+========================
+
+homatt in python-control: the paper's Case 1 closed loop through ``control.input_output_response``
 and the linearized error dynamics against LinearPD's closed loop.
 
     pip install ".[control]" && python examples/control_bridge.py

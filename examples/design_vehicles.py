@@ -1,10 +1,18 @@
-"""Designs from specs for a few vehicles: certified settling bound and torque bound against the
+"""Designs from specs for three vehicles
+=====================================
+
+Designs from specs for a few vehicles: certified settling bound and torque bound against the
 torque limit, and the sampled loop simulated over each initial set (docs/design.md).
 
     python examples/design_vehicles.py --out design-out
 
 writes ``design-out/design_vehicles.png`` and ``design-out/design_vehicles.json`` (the numbers of
 docs/design.md's table) and prints the table.
+
+The figure as committed (``docs/design``):
+
+.. image:: /design/design_vehicles.png
+   :alt: the figure this example writes
 """
 
 import argparse

@@ -1,9 +1,17 @@
-"""The paper's Case 1 in MuJoCo next to homatt's own simulator (u_hom, u_1, u_2).
+"""The paper's Case 1 in MuJoCo
+============================
+
+The paper's Case 1 in MuJoCo next to homatt's own simulator (u_hom, u_1, u_2).
 
     pip install ".[mujoco]" && python examples/mujoco_tracking.py [--out docs/mujoco]
 
-Writes OUT/mujoco_vs_homatt.png (|xi| of both engines and their difference) and OUT/agreement.json,
+Writes OUT/mujoco_vs_homatt.png (``|xi|`` of both engines and their difference) and OUT/agreement.json,
 and prints the agreement and the run times.
+
+The figure as committed (``docs/mujoco``):
+
+.. image:: /mujoco/mujoco_vs_homatt.png
+   :alt: the figure this example writes
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""The real loop against its control period: for three vehicles and the three digital laws, the
+"""The real loop against its control period
+========================================
+
+The real loop against its control period: for three vehicles and the three digital laws, the
 verified practical guarantee (pointing accuracy, rate stability, time to both) and the worst of
 new simulated runs, from 1 ms up to the largest period at which the design search still finds a
 loop that settles (docs/real-loop.md).
@@ -8,6 +11,11 @@ loop that settles (docs/real-loop.md).
 writes ``real_loop_periods.png`` (one column per vehicle) and ``real_loop_periods.json`` and
 prints the table.  Each point: ``design_for_real_loop`` (check on ``--check`` runs), then
 ``verify_guarantee`` on ``--verify`` runs of another seed.
+
+The figure as committed (``docs/real-loop``):
+
+.. image:: /real-loop/real_loop_periods.png
+   :alt: the figure this example writes
 """
 
 import argparse

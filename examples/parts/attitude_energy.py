@@ -1,4 +1,7 @@
-"""A monitored Lyapunov function of one's own: one file, no edits in homatt.
+"""A monitored Lyapunov function of one's own
+==========================================
+
+A monitored Lyapunov function of one's own: one file, no edits in homatt.
 
 ``V(xi) = k (1 - cos|theta_e|) + |omega_e|^2 / 2`` -- the energy of the PD u = -k theta_e -
 c omega_e's pendulum analogue.  Pass it as ``monitor=AttitudeEnergy(k)``: the records'

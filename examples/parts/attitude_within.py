@@ -1,4 +1,7 @@
-"""A stop event of one's own: one file, no edits in homatt.
+"""A stop event of one's own
+=========================
+
+A stop event of one's own: one file, no edits in homatt.
 
 End a trajectory at the first sample where the attitude error ``|theta_e|`` is below ``angle``
 (rad), whatever the rate -- a pointing requirement rather than convergence of the whole error.

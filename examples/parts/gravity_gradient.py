@@ -1,4 +1,7 @@
-"""A gravity-gradient torque as a homatt disturbance: one file, no edits in homatt.
+"""A gravity-gradient torque as a disturbance
+==========================================
+
+A gravity-gradient torque as a homatt disturbance: one file, no edits in homatt.
 
 ``M = 3 mu / r^3  c x (J c)`` with ``c = R^T n`` the unit nadir direction in the body frame
 (``n`` in the inertial frame, R body to inertial; Wie, *Space Vehicle Dynamics and Control*,

@@ -1,4 +1,7 @@
-"""A rate-gyro bias as a homatt sensor: one file, no edits in homatt.
+"""A rate-gyro bias as a sensor
+============================
+
+A rate-gyro bias as a homatt sensor: one file, no edits in homatt.
 
 The controller sees ``omega~ = omega + b`` (body frame, rad/s).  Listed after a
 :class:`homatt.MeasurementNoise` in a tuple, it acts on the noisy measurement.

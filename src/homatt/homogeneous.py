@@ -461,6 +461,8 @@ class HomogeneousNorm:
         Symmetric positive definite with ``P G + G^T P > 0`` (eq. (3)); otherwise
         ``ValueError``.
 
+    Notes
+    -----
     All methods take ``x`` of shape ``(..., n)`` and are vectorised over the leading dimensions.
     Relative error <= 1e-13 for ``|x|`` from 1e-200 to 1e200.
     """

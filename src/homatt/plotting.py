@@ -54,7 +54,7 @@ def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
 
 
 def figure_xi_norm(results: dict, title: str):
-    """|xi(t)| on a log scale for each controller (Fig. 1)."""
+    """``|xi(t)|`` on a log scale for each controller (Fig. 1)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 3.8), layout="constrained")
     level = 1e-6
@@ -84,7 +84,7 @@ def figure_xi_norm(results: dict, title: str):
 
 
 def figure_jump(res, window: float = 0.15):
-    """The jump of theta_e at |theta_e| = pi and the homogeneous norm across it (Fig. 2)."""
+    """The jump of theta_e at ``|theta_e|`` = pi and the homogeneous norm across it (Fig. 2)."""
     plt = _plt()
     t_jump = res.jumps[0].time if res.jumps else 0.0
     sel = (res.time >= max(0.0, t_jump - window)) & (res.time <= t_jump + window)
@@ -114,7 +114,7 @@ def figure_jump(res, window: float = 0.15):
 
 
 def figure_case2(per_mode: dict, seed_index: int = 0):
-    """|xi(t)| in Case 2 for each delta_2 reading: one seed drawn, and the mean over seeds."""
+    """``|xi(t)|`` in Case 2 for each delta_2 reading: one seed drawn, and the mean over seeds."""
     plt = _plt()
     modes = list(per_mode)
     # each panel has its own y-range from its data: the two readings of delta_2 leave errors two

@@ -8,8 +8,8 @@ measurement noise, the paper's ``delta_2`` perturbation, torque disturbances, sa
 sampling, ``t_final`` and seeds.  :func:`load_scenario` checks every key and value and names the
 offending key in its error; :func:`run_scenario` runs one closed loop per seed and writes, per
 seed, the result (``.npz``, and ``.csv``, plus ``.parquet`` when pyarrow is installed), a figure
-(|xi| on a log scale, theta_e, omega_e, the torque with its limits) and a summary (energy, time to
-1e-3 and 1e-6, jumps, max |M_i|, the Theorem 3 / Corollary 2 bound) as ``summary.json``.
+(``|xi|`` on a log scale, theta_e, omega_e, the torque with its limits) and a summary (energy, time to
+1e-3 and 1e-6, jumps, max ``|M_i|``, the Theorem 3 / Corollary 2 bound) as ``summary.json``.
 Conventions as everywhere in homatt: R maps body to inertial frame, omega in the body frame, SI.
 """
 

@@ -122,7 +122,8 @@ class GeometricController(Controller):
 
     @classmethod
     def matching(cls, kp, kd, inertia) -> "GeometricController":
-
+        """The controller whose linearization at zero error is the PD ``u = -kp theta_e - kd omega_e``
+        on a body of inertia ``inertia`` (3x3): ``kR = kp J``, ``kOmega = kd J``."""
         J = validate_inertia(inertia)
         if J.shape != (3, 3):
             raise ValueError(f"inertia must be one 3x3 matrix, got shape {J.shape}")

@@ -127,6 +127,8 @@ class LoopSpecs:
 
     @classmethod
     def from_dict(cls, d: dict) -> "LoopSpecs":
+        """The specs from the dict :meth:`as_dict` wrote (a saved design's ``"practical"``); an
+        unknown key is a ValueError naming it, a missing one takes its default."""
         keys = ("control_period", "delay", "digital_law", "attitude_noise", "rate_noise", "inertia_uncertainty",
                 "disturbance_torque")
         unknown = sorted(set(d) - set(keys))
@@ -194,6 +196,7 @@ class PracticalGuarantee:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PracticalGuarantee":
+        """The guarantee from the dict :meth:`as_dict` wrote (its loop specs included)."""
         keys = ("control_period", "delay", "digital_law", "attitude_noise", "rate_noise", "inertia_uncertainty",
                 "disturbance_torque")
         loop = LoopSpecs.from_dict({k: d[k] for k in keys})

@@ -190,6 +190,8 @@ class VehicleSpecs:
 
     @classmethod
     def from_dict(cls, d: dict) -> "VehicleSpecs":
+        """The specs from the dict :meth:`as_dict` wrote (a saved design's ``"specs"``); the first
+        three keys are required, the others take their defaults."""
         keys = ("inertia", "torque_limit", "max_angle", "max_rate", "reference_rate", "reference_acceleration",
                 "control_period", "torque_margin", "reference_windows")
         missing = [k for k in keys[:3] if k not in d]
@@ -241,8 +243,8 @@ class SetGuarantee:
     """What Theorem 3 guarantees for a design over a vehicle's initial set (continuous-time loop).
 
     ``level`` (r0, the largest ``||xi||_d`` on the set; the switched norm for u_fxt),
-    ``settling_time_bound`` (s, for every initial error of the set), ``u_bound`` (rad/s^2, |u|)
-    and ``rate_error_bound`` (rad/s, |omega_e|) at t = 0, ``torque_bound`` (N m, per body axis)
+    ``settling_time_bound`` (s, for every initial error of the set), ``u_bound`` (rad/s^2, ``|u|``)
+    and ``rate_error_bound`` (rad/s, ``|omega_e|``) at t = 0, ``torque_bound`` (N m, per body axis)
     and its ``torque_terms`` (control, reference and gyroscopic parts in the deciding window),
     ``within_limit`` (the bound fits the design limit and, for a known reference, its horizon
     covers the settling time).

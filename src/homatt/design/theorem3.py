@@ -331,6 +331,8 @@ def design_attitude(mu, K1, k2, epsilon=None) -> AttitudeDesign:
         Off-diagonal entry of P; must lie in ``(0, min(eps_mu, eps_tilde))``.  ``None`` picks the
         admissible epsilon that maximises rho-tilde (the paper gives no rule; homatt's choice).
 
+    Notes
+    -----
     Raises ``ValueError`` naming the violated condition.
     """
     mu = _check_mu(mu)

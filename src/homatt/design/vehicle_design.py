@@ -116,7 +116,7 @@ class _Shape:
 
 class _ScaledFamily:
     """A shape's guarantee as a function of the time scale, from its scale-1 constants
-    (``docs/design.md``: rho ~ lam, r0(lam) = r0_1(a, b/lam), |u| ~ lam^2, |omega_e| ~ lam)."""
+    (``docs/design.md``: rho ~ lam, r0(lam) = r0_1(a, b/lam), ``|u|`` ~ lam^2, ``|omega_e|`` ~ lam)."""
 
     def __init__(self, shape: _Shape, specs: VehicleSpecs):
         self.shape, self.specs = shape, specs
@@ -477,6 +477,8 @@ def design_for_vehicle(inertia, torque_limit, max_angle, max_rate: float = 0.0, 
         Check every condition in interval arithmetic (needs python-flint: ``pip install
         "homatt[certify]"``); a design that fails is refused.
 
+    Notes
+    -----
     Returns a :class:`VehicleDesign`; ``.controller()`` gives its controller.
     """
     specs = _specs_from(inertia, torque_limit, max_angle, max_rate, reference_rate, reference_acceleration,

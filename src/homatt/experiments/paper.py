@@ -230,12 +230,12 @@ def _of_seeds(seeds: int) -> str:
 
 
 def _max_abs_torque(results) -> list:
-    """Largest |M_i| per axis over time and over the runs given (N m)."""
+    """Largest ``|M_i|`` per axis over time and over the runs given (N m)."""
     return np.max([np.abs(r.torque).max(axis=0) for r in results], axis=0).tolist()
 
 
 def _saturation(runs, saturated_runs, t_final) -> dict:
-    """max |M_i| per controller and case (unsaturated), and the saturated rerun's energy, times to
+    """max ``|M_i|`` per controller and case (unsaturated), and the saturated rerun's energy, times to
     1e-3 and 1e-6 (Case 1) and Case 2 accuracy."""
     cases = ("case1",) + tuple(f"case2_{m}" for m in MODES)
     peak = {case: {n: _max_abs_torque(runs[case][n]) for n in CONTROLLERS} for case in cases}

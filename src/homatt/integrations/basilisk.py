@@ -260,12 +260,14 @@ class AttitudeControl(_Base):
 
     Parameters
     ----------
-    controller:
-        any :class:`homatt.controllers.base.Controller` whose record holds arrays and numbers.
-    torque_limit:
-        per-axis limit of the commanded body torque, N m (scalar or 3; default: none).  With
+    controller : Controller
+        Any :class:`homatt.controllers.base.Controller` whose record holds arrays and numbers.
+    torque_limit : float or (3,), optional
+        Per-axis limit of the commanded body torque, N m (scalar or 3; default: none).  With
         reaction wheels Basilisk's wheel model enforces the wheels' own limits as well.
 
+    Notes
+    -----
     Messages: ``guidInMsg``, ``vehConfigInMsg`` (required), ``attRefInMsg``, ``rwParamsInMsg``,
     ``rwSpeedsInMsg`` (optional), ``cmdTorqueOutMsg``.  After a period, :attr:`lyapunov_value`
     and :attr:`error_norm` hold the law's Lyapunov value and ``|xi|``.

@@ -79,6 +79,8 @@ def tracking_system(tracker: AttitudeTracker, inertia=None, *, name: str = "homa
     inertia : (3, 3) array, optional
         The plant's inertia J (kg m^2); default the tracker's (no model mismatch).
 
+    Notes
+    -----
     States ``STATE_NAMES`` (quaternion scalar first, body rate), inputs ``INPUT_NAMES`` (external
     body torque, N m), outputs ``OUTPUT_NAMES`` (``theta_e``, ``omega_e``, the tracker's torque).
     ``q`` is renormalised wherever it is read, and its dynamics carry a small pull back to the

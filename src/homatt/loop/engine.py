@@ -21,7 +21,7 @@ each: numba's compile time grows with the number of fields a record passes, and 
 compiled once per controller type.
 
 One step ``k`` (``t_k = k dt``) of one trajectory
------------------------------------------------
+-------------------------------------------------
 1. For each stage ``s`` of the integrator: stage state ``(R_s, w_s)``; the controller's torque
    (held, or with ``stage_sampling`` the tracker evaluated at the measured stage state); the
    applied torque adds the disturbances' torques; Euler's equation gives the stage acceleration,
@@ -455,7 +455,7 @@ def _integrate_held(acting, P, S, i, X):
 def _integrate_sampled(ctrl, acting, sensing, P, S, i, X):
     """The stages of step k with the tracker evaluated at every stage, on the stage state
     measured with the sensors' held draws.  Returns the energy increment (the stage weights on
-    |M_s|^2) and leaves the torque at the sample in ``S.f[i, F_M:]``."""
+    ``|M_s|^2``) and leaves the torque at the sample in ``S.f[i, F_M:]``."""
     tab = P.tableau
     p = P.params[i]
     f = S.f[i]

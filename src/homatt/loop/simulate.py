@@ -96,6 +96,7 @@ class SaveAt:
 
     @classmethod
     def summary(cls, **kw) -> "SaveAt":
+        """Keep no samples, only each trajectory's summary (and no jump log unless ``jumps=k``)."""
         return cls(every=0, jumps=kw.pop("jumps", 0), **kw)
 
 
@@ -561,6 +562,8 @@ def simulate(controller, inertia, reference, R0, omega0, t_final: float, *, dt: 
     progress : bool or callable ``(done_steps, total_steps)``, optional
         True shows a progress bar on stderr.
 
+    Notes
+    -----
     Raises ``ValueError``/``TypeError`` on bad input and :class:`SimulationDivergedError` if the
     state becomes non-finite or rotates more than pi per step (with the time).
     """

@@ -215,6 +215,8 @@ class AttitudeTracker:
     torque_limit : float or (3,) array, optional
         Per-axis saturation ``|M_i| <= limit_i`` applied to the returned torque.
 
+    Notes
+    -----
     ``R`` maps body to inertial frame (validated as a rotation), ``omega`` is the body rate.  A
     call with one state and a compiled reference (constant attitude, polynomial-rate integrated
     reference) is one compiled kernel; the tracker keeps the controller's warm start between

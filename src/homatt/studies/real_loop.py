@@ -229,8 +229,8 @@ def check_real_loop(vd: VehicleDesign, loop: LoopSpecs, runs: int = DEFAULT_CHEC
 
 def _references(specs, horizon: float, dt: float, seed: int) -> list:
     """The references the check flies: the constant attitude for pointing; with reference bounds
-    W = |omega_d|max and A = |domega_d/dt|max, constant spins at W about two random axes and,
-    if A > 0, a rate vector of norm W turning at A / W rad/s (|domega_d/dt| = A) -- the extremes
+    W = ``|omega_d|max`` and A = ``|domega_d/dt|max``, constant spins at W about two random axes and,
+    if A > 0, a rate vector of norm W turning at A / W rad/s (``|domega_d/dt|`` = A) -- the extremes
     of the bounds' set of references, each run flying one of them."""
     W, A = specs.reference_rate, specs.reference_acceleration
     if W == 0.0 and A == 0.0:

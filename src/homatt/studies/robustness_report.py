@@ -132,7 +132,7 @@ def figure(df, slopes, path) -> None:
 
 
 def best_controller_ranges(df, kind: str) -> list:
-    """``[(a_from, a_to, controller, error)]``: which controller has the smallest steady mean |xi|
+    """``[(a_from, a_to, controller, error)]``: which controller has the smallest steady mean ``|xi|``
     over which amplitudes (diverged runs excluded)."""
     names = list(dict.fromkeys(df["controller"]))
     table = {}

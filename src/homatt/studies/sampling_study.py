@@ -11,9 +11,9 @@ explicit -- three scenarios:
   disturbance of order h);
 * ``case2``: the paper's Case 2 noise and delta_2 (acceleration reading), several seeds.
 
-Per run: the floor (mean and max |xi| over the late window), the torque chattering (total
+Per run: the floor (mean and max ``|xi|`` over the late window), the torque chattering (total
 variation of M per second over the window), the energy ``(int |M|^2)^(1/2)`` over the run, the
-time to |xi| < 1e-3 and whether the run converged (|xi| < 1e-3 reached and the window's max
+time to ``|xi|`` < 1e-3 and whether the run converged (``|xi|`` < 1e-3 reached and the window's max
 below 1e-2).  :func:`predicted_floor_slope` gives the explicit scheme's floor law from
 homogeneity, :func:`fit_floor_slopes` fits it.  Runs as chunks on Dask like the other studies
 (:mod:`homatt.studies.chunked`).
@@ -137,7 +137,7 @@ def predicted_floor_slope(controller: str, scenario: str):
 
     ``constant``: the zero-order-hold loop of a degree-mu law is invariant under
     ``x -> d(s) x``, ``t -> e^{-mu s} t``, ``h -> e^{-mu s} h``, so its limit cycle has
-    ``||x||_d ~ h^{-1/mu}``: |omega_e| ~ h^{-1/mu} (3 for mu = -1/3) dominates |xi|; u_2 (mu = 0)
+    ``||x||_d ~ h^{-1/mu}``: ``|omega_e|`` ~ h^{-1/mu} (3 for mu = -1/3) dominates ``|xi|``; u_2 (mu = 0)
     has no cycle and converges to rounding.  ``paper``: the held feed-forward of the torque law is
     a slowly varying disturbance of order h, so the floor follows the robustness law
     ``h^{(1 - mu)/(1 + mu)}`` (2 for mu = -1/3, 1 for u_2) wherever it exceeds the cycle."""
@@ -153,12 +153,12 @@ def period2_amplitude(h, mu: float, k1: float, k2: float):
     """The explicit held u_hom's period-2 orbit on the double integrator, in closed form
     (``docs/discretization.md``): ``theta_e = 0`` and ``omega_e = +-w*`` at the sample instants,
     ``w* = sqrt(k1) (k2 h / 2)^(-1/mu)`` for ``K1 = k1 I`` (any direction), ``|theta_e| <= w* h/4``
-    in between; so the late window's max of |xi| is ``w*`` and its mean over a fine grid ``~w*/2``."""
+    in between; so the late window's max of ``|xi|`` is ``w*`` and its mean over a fine grid ``~w*/2``."""
     return math.sqrt(k1) * (k2 * np.asarray(h, dtype=float) / 2.0) ** (-1.0 / mu)
 
 
 def fit_floor_slopes(df, h_max: float = 5e-3, floor_min: float = 1e-12, metric: str = "floor_max"):
-    """Fitted log-log slope of the floor (seed mean of the late window's max |xi|, or of ``metric``)
+    """Fitted log-log slope of the floor (seed mean of the late window's max ``|xi|``, or of ``metric``)
     against h, over the periods up to ``h_max`` where the run converged and the floor is above
     ``floor_min`` (rounding: the consistent laws sit at 1e-14 .. 2e-13), with a 95 % interval, next to :func:`predicted_floor_slope`.  The max
     is the orbit's amplitude at the sample instants; the window's mean on the plant grid would

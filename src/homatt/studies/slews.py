@@ -45,7 +45,7 @@ from ..so3 import exp
 
 __all__ = ["compare_slews", "slew_axes", "bang_bang_time", "eigenaxis_acceleration", "budget_pd", "ACCURACY"]
 
-#: "settled": |theta_e| stays below 0.01 deg
+#: "settled": ``|theta_e|`` stays below 0.01 deg
 ACCURACY = math.radians(0.01)
 
 

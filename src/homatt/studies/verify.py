@@ -52,7 +52,7 @@ SHELL_WIDTH = 1e-3
 
 def sample_initial_errors(rng: np.random.Generator, n: int, omega_max: float,
                           shell_fraction: float = SHELL_FRACTION, shell_width: float = SHELL_WIDTH):
-    """``(xi0 (n, 6), in_shell (n,))``: theta uniform in B^3[pi] or in the shell near |theta| = pi,
+    """``(xi0 (n, 6), in_shell (n,))``: theta uniform in B^3[pi] or in the shell near ``|theta|`` = pi,
     omega_e uniform in B^3[omega_max]."""
     def directions(k):
         v = rng.normal(size=(k, 3))
@@ -130,8 +130,8 @@ def _horizon(t_final: float) -> float:
 
 
 def _chunk_samples(settings: dict, chunk: int, vd=None):
-    """A chunk's initial errors; with a vehicle design (``vd``) over its own set: |theta_e| <= its
-    max_angle (the shell near pi when the set reaches it), |omega_e| <= its max_rate, and chunk 0
+    """A chunk's initial errors; with a vehicle design (``vd``) over its own set: ``|theta_e|`` <= its
+    max_angle (the shell near pi when the set reaches it), ``|omega_e|`` <= its max_rate, and chunk 0
     starting with the set's corners (:func:`homatt.design.vehicle_design.set_samples`)."""
     start = chunk * settings["chunk_size"]
     n = min(settings["chunk_size"], settings["samples"] - start)
