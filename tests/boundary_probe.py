@@ -410,7 +410,7 @@ def _build():
         for label, kw, word in [("samples 0", dict(samples=0), "samples"), ("chunk 0", dict(chunk_size=0), "chunk_size"),
                                 ("shell 2", dict(shell_fraction=2), "shell_fraction"), ("shell nan", dict(shell_fraction=np.nan), "shell_fraction"),
                                 ("omega -1", dict(omega_max=-1.0), "omega_max"), ("t_final 0", dict(t_final=0.0), "t_final"),
-                                ("seed -1", dict(seed=-1), "seed"), ("controller", dict(controller="u_2"), "controller"),
+                                ("seed -1", dict(seed=-1), "seed"), ("controller", dict(controller="u_9"), "controller"),
                                 ("workers 0", dict(workers=0), "workers"), ("tolerance 0", dict(tolerance=0.0), "tolerance"),
                                 ("out is a file", dict(out=tmp / "a_file"), "file"), ("scheduler empty", dict(scheduler=" "), "scheduler")]:
             args = dict(samples=10, out=vout, progress=False)

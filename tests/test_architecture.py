@@ -4,7 +4,11 @@ cycle, and every module is named in the document.  The graph is read here from t
 with ``ast``, not through homatt's own cache stamps."""
 
 import ast
+import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -228,3 +232,117 @@ def test_imports_inside_functions_are_only_of_optional_dependencies():
                 if top not in LAZY:
                     found.append(f"{path.relative_to(SRC.parent)}:{node.lineno} ({top or 'homatt'})")
     assert not found, "imports inside functions of modules that are not optional: " + ", ".join(sorted(set(found)))
+
+
+_KIND_FILE = '''"""A controller kind of one's own, in one file: a PD with its gains by name."""
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from homatt import jit
+from homatt.controllers.base import CONTROL_LAWS, Controller
+from homatt.controllers.kinds import ControllerKind, Parameter, register_controller_kind
+
+
+class PlainPDRecord(NamedTuple):
+    kp: float
+    kd: float
+
+
+@CONTROL_LAWS.register(PlainPDRecord)
+@jit
+def _law(p, xi, u, memory):
+    for a in range(3):
+        u[a] = -p.kp * xi[a] - p.kd * xi[3 + a]
+    return math.nan
+
+
+class PlainPD(Controller):
+    name = "plain_pd"
+
+    def __init__(self, kp, kd):
+        self._record = PlainPDRecord(float(kp), float(kd))
+
+    def record(self):
+        return self._record
+
+
+register_controller_kind(ControllerKind("plain_pd", "u = -kp theta_e - kd omega_e",
+                                        {"kp": Parameter(1.0), "kd": Parameter(2.0)},
+                                        lambda p, context: (PlainPD(p["kp"], p["kd"]), None)))
+'''
+
+_PART_FILE = '''"""A disturbance of one's own, in one file, named by a scenario's [wind] table."""
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from homatt import jit
+from homatt.loop.parts import DISTURBANCE_LAWS, Disturbance, register_scenario_part
+
+
+class WindRecord(NamedTuple):
+    torque: np.ndarray   # (N, 3) N m
+
+
+@dataclass(frozen=True)
+class Wind(Disturbance):
+    torque: Any = (0.0, 0.0, 0.0)
+
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        return [WindRecord(np.array([np.sum([d.torque for d in items], axis=0) if items else np.zeros(3)
+                                     for items in acting], dtype=np.float64))]
+
+
+@DISTURBANCE_LAWS.register(WindRecord)
+@jit
+def _wind(p, i, t, R, w, reference, torque, acceleration):
+    for a in range(3):
+        torque[a] += p.torque[i, a]
+
+
+def _wind_of(values):
+    gust = np.asarray(values["gust"], dtype=np.float64)
+    if gust.shape != (3,):
+        raise ValueError(f"wind.gust: 3 numbers, got {values['gust']!r}")
+    return Wind(gust)
+
+
+register_scenario_part("wind", ("gust",), _wind_of)
+'''
+
+
+@pytest.mark.slow
+def test_a_new_controller_kind_and_disturbance_are_one_file_each(tmp_path):
+    """A controller kind and a disturbance, each one file of a temporary package, run from a scenario
+    through the CLI with no edit in homatt: the scenario names the kind by ``type`` and its keys, the
+    disturbance by its own ``[wind]`` table.  On a unit-inertia body at rest on the reference, the
+    PD held against a constant torque d settles at ``theta_e = J^-1 d / kp`` (here 1e-3 rad), which
+    the run must show; a key the part does not know is one line and exit 2."""
+    package = tmp_path / "my_parts"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "plain_pd.py").write_text(_KIND_FILE)
+    (package / "wind.py").write_text(_PART_FILE)
+    scenario = tmp_path / "wind.toml"
+    scenario.write_text('import = ["my_parts.plain_pd", "my_parts.wind"]\nt_final = 12.0\ndt = 0.01\n'
+                        '[plant]\ninertia = [1.0, 1.0, 1.0]\n[initial]\nomega = [0.0, 0.0, 0.0]\n'
+                        '[controller]\ntype = "plain_pd"\nkp = 1.0\nkd = 2.0\n[wind]\ngust = [0.001, 0.0, 0.0]\n')
+    cli = [sys.executable, "-c", "import sys; from homatt.cli import main; sys.exit(main())"]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    out = tmp_path / "out"
+    proc = subprocess.run(cli + ["simulate", str(scenario), "--out", str(out)], capture_output=True, text=True,
+                          timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["controller"] == "plain_pd"
+    late = summary["runs"][0]["last_quarter"]["attitude"]
+    assert abs(late - 1e-3) < 2e-5, late  # the wind acted, with the steady error a PD predicts
+    scenario.write_text(scenario.read_text().replace("gust = ", "speed = 3.0\ngust = "))
+    proc = subprocess.run(cli + ["simulate", str(scenario), "--out", str(tmp_path / "bad")], capture_output=True,
+                          text=True, timeout=600, env=env)
+    assert proc.returncode == 2 and "wind.speed" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, \
+        proc.stderr

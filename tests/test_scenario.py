@@ -10,7 +10,8 @@ import pytest
 import homatt
 from homatt.cli import main
 from homatt.experiments import constants as C
-from homatt.scenario import _unknown_keys, TEMPLATE, ScenarioError, load_scenario, run_scenario, scenario_summary_lines
+from homatt.scenario import TEMPLATE, ScenarioError, load_scenario, run_scenario, scenario_summary_lines
+from homatt.scenario.parse import _unknown_keys
 
 
 def _short(text: str, t_final: float = 3.0) -> str:

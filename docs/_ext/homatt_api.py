@@ -78,6 +78,23 @@ def undocumented(modname: str, module) -> list:
     return missing
 
 
+def _data_owner(name: str, obj):
+    """The homatt module a value (a constant, a registry) is defined in: the deepest one listing
+    ``name`` in its ``__all__`` with this very object (a package re-exports it from there)."""
+    owners = [m for m, mod in list(sys.modules.items()) if m.startswith("homatt") and mod is not None
+              and name in getattr(mod, "__all__", ()) and getattr(mod, name, None) is obj]
+    return max(owners, key=lambda m: m.count("."), default=None)
+
+
+def _drop_type_docstrings(app, what, name, obj, options, lines) -> None:
+    """A constant without a ``#:`` comment would show its type's docstring (``float``'s, ``dict``'s):
+    show nothing instead."""
+    if what in ("data", "attribute") and lines and not inspect.isclass(obj) and not callable(obj):
+        own = inspect.getdoc(type(obj)) or ""
+        if "\n".join(lines).strip() == own.strip():
+            lines.clear()
+
+
 def _page(modname: str, module, error: str | None) -> str:
     title = f"``{modname}``"
     lines = [title, "=" * len(title), ""]
@@ -90,7 +107,8 @@ def _page(modname: str, module, error: str | None) -> str:
         obj = getattr(module, name, None)
         if obj is None or inspect.ismodule(obj):
             continue
-        owner = getattr(obj, "__module__", modname)
+        owner = getattr(obj, "__module__", None) if (inspect.isclass(obj) or callable(obj)) else _data_owner(name, obj)
+        owner = owner or modname
         if owner != modname and owner.startswith("homatt") and owner in sys.modules and hasattr(
                 sys.modules[owner], name):
             elsewhere.append((name, owner))
@@ -139,4 +157,5 @@ def write_pages(app) -> None:
 
 def setup(app):
     app.connect("builder-inited", write_pages)
+    app.connect("autodoc-process-docstring", _drop_type_docstrings)
     return {"version": "1", "parallel_read_safe": True}

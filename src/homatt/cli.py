@@ -699,8 +699,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "with the same arguments is resumed, one with other arguments refused")
     p.add_argument("--overwrite", action="store_true", help="replace a run with other arguments in --out")
     p.add_argument("--controller", default="u_hom",
-                   help="u_hom: Theorem 3's bound; u_fxt: Corollary 2's fixed-time bound; lee: Lee's geometric "
-                        "controller (no bound: convergence within 20 s is checked; use --tolerance 1e-3, its floor "
+                   help="a registered kind with the paper's parameters -- u_hom: Theorem 3's bound; u_fxt: "
+                        "Corollary 2's fixed-time bound; lee (Lee's geometric controller), u_1, u_2 and the digital "
+                        "laws: no bound, convergence within 20 s is checked (for lee use --tolerance 1e-3, its floor "
                         "on the paper's trajectory is ~1e-4); or one's own, package.module:Name (a Controller, or "
                         "a class or function making one without arguments; checked like lee)")
     p.add_argument("--tolerance", type=float, default=1e-5, help="|xi| at which a sample counts as converged")

@@ -23,10 +23,10 @@ import numpy as np
 
 from . import so3
 from ._jit import CACHE
-from .controllers import ImplicitFixedTimeController, ImplicitHomogeneousController
+from .controllers import CONTROLLER_KINDS, build_controller
 from .experiments import constants as C
 from .experiments.constants import paper_reference
-from .experiments.paper import paper_controllers
+from .experiments.paper import paper_controllers, paper_parameters
 from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
 from .loop.sensors import MeasurementNoise
 from .loop.simulate import SaveAt, simulate, simulate_batch
@@ -67,18 +67,23 @@ def _simulations() -> None:
 
 def _trackers() -> None:
     """The tracker of every controller, the norms, the SO(3) maps, the loop sampled at the
-    integrator's stages, and the engine of the implicit laws."""
+    integrator's stages, and the engine of the registered kinds the paper's batch does not run."""
     C, ctrls, d, fx, ref = _paper()
-    for c in list(ctrls.values()) + [ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)]:
+    # every registered controller kind, with the paper's parameters (a new kind is warmed up here
+    # without an edit)
+    kinds = [build_controller(name, paper_parameters(name), C.INERTIA)[0] for name in CONTROLLER_KINDS]
+    for c in kinds:
         AttitudeTracker(c, C.INERTIA, ref)(0.0, C.R0, C.OMEGA0)
     x = np.ones((2, 6))
     d.norm(x), d.norm.project(x), fx.lyapunov_function(x)
     v = np.full((2, 3), 0.3)
     so3.log(so3.exp(v)), so3.right_jacobian(v), so3.matrix_to_quaternion(so3.exp(v))
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, sampling="stage")
-    # the implicit laws' engine here rather than in "simulations": it balances the two processes
-    for c in (ImplicitHomogeneousController(d, 1e-3), ImplicitFixedTimeController(fx, 1e-3)):
-        simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
+    # the engine of the kinds the paper's batch does not run (the digital laws) here rather than in
+    # "simulations": it balances the two processes
+    for name, c in zip(CONTROLLER_KINDS, kinds):
+        if name not in ctrls:
+            simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
 
 
 #: name -> the function whose calls compile that group (its docstring says what); each group runs in its own process

@@ -14,17 +14,29 @@ Every controller maps ``xi = [theta_e; omega_e]`` of shape ``(..., 6)`` to ``u``
   (consistent) digital u_hom and u_fxt for a given control period (``docs/discretization.md``);
 * :class:`GeometricController` -- Lee, Leok and McClamroch's geometric controller (a torque law);
 * :class:`PythonController` -- any Python function of xi (object mode; for prototypes).
+
+The commands name them through :data:`CONTROLLER_KINDS` (:mod:`homatt.controllers.kinds`).
 """
+
+import importlib as _importlib
+import pkgutil as _pkgutil
 
 from ..design.theorem3 import gain_matrix
 from .base import CONTROL_LAWS, MEMORY, Controller, control_law
-from .fixed_time import FixedTimeController
-from .geometric import GeometricController
+from .kinds import CONTROLLER_KINDS, ControllerKind, Parameter, build_controller, register_controller_kind
+# in this order, the order the commands list the built-in kinds in
 from .homogeneous import HomogeneousController
-from .implicit import ImplicitFixedTimeController, ImplicitHomogeneousController, SemiImplicitHomogeneousController
-from .linear import LinearPD
-from .python import PythonController
+from .fixed_time import FixedTimeController
 from .shi import ShiFiniteTime
+from .linear import LinearPD
+from .geometric import GeometricController
+from .implicit import ImplicitFixedTimeController, ImplicitHomogeneousController, SemiImplicitHomogeneousController
+from .python import PythonController
+
+# every other module of this package is a controller too: a new built-in is one file, found here
+for _info in _pkgutil.iter_modules(__path__):
+    if not _info.name.startswith("_"):
+        _importlib.import_module(f"{__name__}.{_info.name}")
 
 __all__ = [
     "Controller",
@@ -41,4 +53,9 @@ __all__ = [
     "control_law",
     "MEMORY",
     "gain_matrix",
+    "CONTROLLER_KINDS",
+    "ControllerKind",
+    "Parameter",
+    "build_controller",
+    "register_controller_kind",
 ]

@@ -24,6 +24,7 @@ from .._checks import validate_inertia
 from .._jit import jit
 from ..design.theorem3 import gain_matrix
 from .base import CONTROL_LAWS, TORQUE_LAWS, Controller
+from .kinds import ControllerKind, Parameter, register_controller_kind
 
 __all__ = ["GeometricController", "GeometricRecord"]
 
@@ -135,3 +136,17 @@ class GeometricController(Controller):
     def evaluate_with_value(self, xi):
         raise TypeError("Lee's controller gives a torque from the state and the reference, not a u(xi): run it "
                         "through AttitudeTracker, simulate or the hosts")
+
+
+def _build(p: dict, context) -> tuple:
+    if p["kR"] is None and p["kOmega"] is None:  # the gains whose linearization is u_2's (kp = 12, kd = 6)
+        return GeometricController.matching(12.0, 6.0, context.inertia), None
+    kR, kW = (np.diag(g) if np.ndim(g) == 1 else g for g in (1.0 if p["kR"] is None else p["kR"],
+                                                             1.0 if p["kOmega"] is None else p["kOmega"]))
+    return GeometricController(kR, kW), None
+
+
+register_controller_kind(ControllerKind(
+    "lee", "Lee, Leok and McClamroch's geometric controller (a torque law)",
+    {"kR": Parameter(None, "gain", help="attitude gain, N m (default: 12 J, u_2's linearization)"),
+     "kOmega": Parameter(None, "gain", help="rate gain, N m s (default: 6 J)")}, _build))

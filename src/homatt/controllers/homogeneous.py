@@ -12,11 +12,13 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jit
-from ..design.theorem3 import CONTROLLER_OF_DESIGN, AttitudeDesign
+from ..design.theorem3 import CONTROLLER_OF_DESIGN, AttitudeDesign, design_attitude
 from ..homogeneous import NormTables, norm_solve, norm_work_size, quadratic_form
 from .base import CONTROL_LAWS, MEMORY, Controller
+from .kinds import ControllerKind, Parameter, register_controller_kind
 
-__all__ = ["HomogeneousController", "HomogeneousRecord", "homogeneous_control"]
+__all__ = ["HomogeneousController", "HomogeneousRecord", "homogeneous_control", "DESIGN_PARAMETERS", "attitude_design_of",
+           "theorem3_guarantee"]
 
 
 class HomogeneousRecord(NamedTuple):
@@ -81,3 +83,32 @@ class HomogeneousController(Controller):
 
 
 CONTROLLER_OF_DESIGN[AttitudeDesign] = HomogeneousController
+
+
+#: Theorem 3's parameters as a scenario or a command gives them (the paper's gains by default)
+DESIGN_PARAMETERS = {
+    "mu": Parameter("-1/3", help="homogeneity degree in [-1, 1)"),
+    "K1": Parameter(12.0, "gain", help="K1 > 0 (a number, 3 diagonal entries or 3x3)"),
+    "k2": Parameter(6.0, "gain", help="k2 > 0"),
+    "epsilon": Parameter(None, help="P's epsilon (default: the one that maximises rho-tilde)"),
+}
+
+
+def attitude_design_of(p: dict) -> AttitudeDesign:
+    """Theorem 3's design from parsed :data:`DESIGN_PARAMETERS`."""
+    return design_attitude(p["mu"], p["K1"], p["k2"], p["epsilon"])
+
+
+def theorem3_guarantee(design: AttitudeDesign) -> tuple:
+    """What ``homatt verify`` checks of u_hom: the canonical homogeneous norm never increases and
+    every initial error ``xi0`` settles by ``||xi0||_d^{-mu} / (-mu rho)`` (Theorem 3)."""
+    return design.norm, (lambda xi0: np.asarray(design.settling_time_bound(xi0)))
+
+
+def _build(p: dict, context) -> tuple:
+    design = attitude_design_of(p)
+    return HomogeneousController(design), design
+
+
+register_controller_kind(ControllerKind("u_hom", "Theorem 3's homogeneous controller, eq. (20)", DESIGN_PARAMETERS,
+                                        _build, guarantee=theorem3_guarantee))

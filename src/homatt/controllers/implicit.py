@@ -53,6 +53,9 @@ from .._jit import jit
 from ..design.theorem3 import AttitudeDesign, FixedTimeDesign
 from ..homogeneous import NormTables, norm_solve, norm_work_size, quadratic_form
 from .base import CONTROL_LAWS, MEMORY, Controller
+from .fixed_time import FIXED_TIME_PARAMETERS, fixed_time_design_of
+from .homogeneous import DESIGN_PARAMETERS, attitude_design_of
+from .kinds import ControllerKind, register_controller_kind
 
 __all__ = ["ImplicitHomogeneousController", "ImplicitFixedTimeController", "SemiImplicitHomogeneousController",
            "ImplicitRecord", "implicit_control"]
@@ -292,3 +295,16 @@ class SemiImplicitHomogeneousController(ImplicitHomogeneousController):
 
     name = "u_hom(semi-implicit)"
     _semi = True
+
+
+# the digital laws for the scenario's control period (their guarantee is the practical one of the
+# real loop, not Theorem 3's: homatt verify does not take them)
+register_controller_kind(ControllerKind(
+    "u_hom_implicit", "the implicit (consistent) digital u_hom for the control period", DESIGN_PARAMETERS,
+    lambda p, context: (ImplicitHomogeneousController(attitude_design_of(p), context.control_period), None)))
+register_controller_kind(ControllerKind(
+    "u_hom_semi_implicit", "the semi-implicit digital u_hom for the control period", DESIGN_PARAMETERS,
+    lambda p, context: (SemiImplicitHomogeneousController(attitude_design_of(p), context.control_period), None)))
+register_controller_kind(ControllerKind(
+    "u_fxt_implicit", "the implicit digital u_fxt for the control period", FIXED_TIME_PARAMETERS,
+    lambda p, context: (ImplicitFixedTimeController(fixed_time_design_of(p), context.control_period), None)))

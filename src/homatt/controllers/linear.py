@@ -10,6 +10,7 @@ import numpy as np
 from .._jit import jit
 from ..design.theorem3 import gain_matrix
 from .base import CONTROL_LAWS, Controller
+from .kinds import ControllerKind, Parameter, register_controller_kind
 
 __all__ = ["LinearPD", "LinearRecord"]
 
@@ -41,3 +42,9 @@ class LinearPD(Controller):
 
     def record(self) -> LinearRecord:
         return self._record
+
+
+register_controller_kind(ControllerKind(
+    "u_2", "the linear PD u = -kp theta_e - kd omega_e (Section 5)",
+    {"kp": Parameter(12.0, "gain", help="attitude gain"), "kd": Parameter(6.0, "gain", help="rate gain")},
+    lambda p, context: (LinearPD(p["kp"], p["kd"]), None)))

@@ -11,6 +11,7 @@ from .._jit import jit
 from ..design.theorem3 import gain_matrix, parse_number
 from ..so3 import jr_inv_times
 from .base import CONTROL_LAWS, Controller
+from .kinds import ControllerKind, Parameter, register_controller_kind
 
 __all__ = ["ShiFiniteTime", "ShiRecord", "JACOBIAN_OPTIONS"]
 
@@ -82,3 +83,12 @@ class ShiFiniteTime(Controller):
 
     def record(self) -> ShiRecord:
         return self._record
+
+
+register_controller_kind(ControllerKind(
+    "u_1", "Shi et al.'s finite-time controller (Section 5)",
+    {"kp": Parameter(12.0, "gain", help="attitude gain"), "kd": Parameter(6.0, "gain", help="rate gain"),
+     "alpha": Parameter(0.5, help="exponent in (0, 1)"),
+     "jacobian": Parameter("inv_transpose", "choice", ("inv_transpose", "inv"),
+                           help="J_r^{-T} as printed, or J_r^{-1} (interpretation item 2)")},
+    lambda p, context: (ShiFiniteTime(p["kp"], p["kd"], p["alpha"], jacobian=p["jacobian"]), None)))

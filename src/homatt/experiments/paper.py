@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers import FixedTimeController, GeometricController, HomogeneousController, LinearPD, ShiFiniteTime
+from ..controllers import build_controller
 from ..design.theorem3 import design_attitude, design_fixed_time
 from ..files import atomic_write_text, output_dir, strict_json
 from ..loop.disturbances import MeasurementNoise, RatePerturbation
@@ -31,7 +31,7 @@ from ..progress import as_callback
 from . import constants as C
 from .constants import paper_reference
 
-__all__ = ["reproduce", "paper_controllers", "CONTROLLERS", "MODES"]
+__all__ = ["reproduce", "paper_controllers", "paper_parameters", "CONTROLLERS", "MODES"]
 
 CONTROLLERS = ("u_hom", "u_1", "u_2", "u_fxt", "lee")
 MODES = ("acceleration", "torque")
@@ -43,16 +43,19 @@ TORQUE_BOUND = 0.5
 def paper_controllers(jacobian: str = "inv_transpose") -> dict:
     """The controllers with the paper's gains (K1 = kp = 12 I, K2 = kd = 6 I, alpha = 1/2), and Lee's
     geometric controller with kR = 12 J, kOmega = 6 J (the same linearization as u_2)."""
-    d = design_attitude(C.MU, C.K1, C.K2, C.EPSILON)
-    fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
-    return {
-        "u_hom": HomogeneousController(d),
-        "u_1": ShiFiniteTime(C.K1, C.K2, C.ALPHA, jacobian=jacobian),
-        "u_2": LinearPD(C.K1, C.K2),
-        "u_fxt": FixedTimeController(fx),
-        # Lee, Leok, McClamroch's geometric law with the gains of u_2's linearization
-        "lee": GeometricController.matching(C.K1, C.K2, C.INERTIA),
-    }, d, fx
+    built = {name: build_controller(name, paper_parameters(name, jacobian), C.INERTIA) for name in CONTROLLERS}
+    return {name: c for name, (c, _) in built.items()}, built["u_hom"][1], built["u_fxt"][1]
+
+
+def paper_parameters(name: str, jacobian: str = "inv_transpose") -> dict:
+    """The parameters of controller kind ``name`` (:data:`homatt.controllers.CONTROLLER_KINDS`) in
+    the paper's Section 5: its gains (K1 = kp = 12, k2 = kd = 6, mu = -1/3, alpha = 1/2), epsilon =
+    0.05 and u_1's Jacobian reading; Lee's controller takes the gains of u_2's linearization
+    (kR = 12 J, kOmega = 6 J, its kind's default)."""
+    return {"u_hom": {"mu": C.MU, "K1": C.K1, "k2": C.K2, "epsilon": C.EPSILON},
+            "u_fxt": {"mu": C.MU, "K1": C.K1, "k2": C.K2, "epsilon": C.EPSILON},
+            "u_1": {"kp": C.K1, "kd": C.K2, "alpha": C.ALPHA, "jacobian": jacobian},
+            "u_2": {"kp": C.K1, "kd": C.K2}}.get(name, {})
 
 
 def _mean_over(res, t0: float, t1: float) -> float:

@@ -30,9 +30,9 @@ import numpy as np
 from numba import objmode
 from numba.core.registry import CPUDispatcher
 
-from .._checks import as_float_array, real_number
+from .._checks import as_float_array, import_object, real_number
 from .._jit import call_python, jit, python_callback
-from .parts import DISTURBANCE_LAWS, DRAW_LAWS, Disturbance
+from .parts import DISTURBANCE_LAWS, DRAW_LAWS, Disturbance, register_scenario_part
 from .sensors import MeasurementNoise, draw_direction, pcg64_state
 
 __all__ = [
@@ -306,3 +306,41 @@ class TorqueDisturbance(Disturbance):
             else:
                 records.append(PythonTorque(d._callback, active))
         return records
+
+
+# how a scenario names these parts (homatt simulate; homatt.scenario reads the registry)
+
+def _perturbation_of(values: dict):
+    """``[perturbation] factor, mode``: ``factor`` times the paper's delta_2 in either reading."""
+    factor = real_number(values.get("factor", 0.0), "perturbation.factor", text=True)
+    mode = values.get("mode", "acceleration")
+    if mode not in ("acceleration", "torque"):
+        raise ValueError(f"perturbation.mode: 'acceleration' or 'torque', got {mode!r}")
+    return RatePerturbation(factor * 0.01 * np.diag([2.0, 2.0, 1.0]), mode=mode) if factor != 0.0 else None
+
+
+def _constant_torque_of(values: dict):
+    """``[disturbance] constant_torque = [x, y, z]`` (N m, body frame)."""
+    ct = as_float_array(values["constant_torque"], "disturbance.constant_torque")
+    if ct.shape != (3,) or not np.isfinite(ct).all():
+        raise ValueError(f"disturbance.constant_torque: expected 3 finite numbers, got {values['constant_torque']!r}")
+    return ConstantTorque(ct) if np.any(ct != 0.0) else None
+
+
+def _random_torque_of(values: dict):
+    """``[disturbance] random_torque = norm`` (N m, redrawn every control period)."""
+    rt = real_number(values["random_torque"], "disturbance.random_torque", text=True)
+    if rt < 0:
+        raise ValueError(f"disturbance.random_torque: must be >= 0, got {rt:g}")
+    return RandomTorque(rt) if rt > 0 else None
+
+
+def _torque_function_of(values: dict):
+    """``[disturbance] torque = "package.module:f"``: one's own body torque ``f(t, R, omega)``."""
+    return TorqueDisturbance(import_object(values["torque"], "disturbance.torque"))
+
+
+register_scenario_part("perturbation", ("factor", "mode"), _perturbation_of)
+register_scenario_part("disturbance", ("constant_torque",), _constant_torque_of)
+register_scenario_part("disturbance", ("random_torque",), _random_torque_of)
+register_scenario_part("disturbance", ("torque",), _torque_function_of, slot="disturbance")

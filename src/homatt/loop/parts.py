@@ -43,14 +43,15 @@ when it acts.  ``docs/architecture.md`` ("Adding a part") walks through one of e
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
 
 from .._jit import LawRegistry
 
 __all__ = ["Parts", "Acting", "Sensing", "Watching", "Disturbance", "Sensor", "Monitor", "StopEvent",
            "DISTURBANCE_LAWS", "SENSOR_LAWS", "DRAW_LAWS", "MONITOR_LAWS", "EVENT_LAWS", "disturbance_law",
            "sensor_law", "draw_law", "monitor_law", "event_law", "compose", "drawing_records", "check_record",
-           "standard_classes"]
+           "standard_classes", "ScenarioPart", "SCENARIO_PARTS", "register_scenario_part", "scenario_sections"]
 
 DISTURBANCE_LAWS = LawRegistry("disturbance law", ("p", "i", "t", "R", "w", "reference", "torque", "acceleration"))
 SENSOR_LAWS = LawRegistry("sensor law", ("p", "i", "R", "w", "E"))
@@ -239,3 +240,45 @@ def check_record(record, registry: LawRegistry, source: str) -> None:
 def drawing_records(*groups: tuple) -> tuple:
     """The records of ``groups`` (tuples of records) that have a draw law, in order."""
     return tuple(r for group in groups for r in group if type(r) in DRAW_LAWS._laws)
+
+
+
+@dataclass(frozen=True)
+class ScenarioPart:
+    """How a scenario (``homatt simulate``) names a part: the keys ``keys`` of its TOML table
+    ``[section]``.  ``build(values)`` gets the keys given (a dict, raw TOML values) and returns the
+    part, or None when the values make it inactive (an amplitude of 0); a bad value is a
+    ValueError whose message starts with ``section.key:``.  ``slot`` says where the part goes:
+    ``"noise"`` (the measurement noise, at most one), ``"sensors"`` (further sensors, after the
+    noise), ``"perturbation"`` (disturbances) or ``"disturbance"`` (one's own torque function)."""
+
+    section: str
+    keys: tuple
+    build: Callable
+    slot: str = "perturbation"
+
+
+#: every registered scenario part, in registration order (the order of a run's disturbances)
+SCENARIO_PARTS: list = []
+
+
+def register_scenario_part(section: str, keys, build: Callable, slot: str = "perturbation") -> ScenarioPart:
+    """Let scenarios name a part: ``[section]`` with ``keys`` built by ``build`` (see
+    :class:`ScenarioPart`).  A key already taken in that section is a ValueError."""
+    if slot not in ("noise", "sensors", "perturbation", "disturbance"):
+        raise ValueError(f"slot must be 'noise', 'sensors', 'perturbation' or 'disturbance', got {slot!r}")
+    keys = tuple(keys)
+    taken = scenario_sections().get(section, set()) & set(keys)
+    if taken:
+        raise ValueError(f"scenario keys {', '.join(f'{section}.{k}' for k in sorted(taken))} are already taken")
+    entry = ScenarioPart(section, keys, build, slot)
+    SCENARIO_PARTS.append(entry)
+    return entry
+
+
+def scenario_sections() -> dict:
+    """``{section: set of keys}`` of every registered scenario part."""
+    out: dict = {}
+    for entry in SCENARIO_PARTS:
+        out.setdefault(entry.section, set()).update(entry.keys)
+    return out

@@ -25,7 +25,7 @@ import numpy as np
 
 from .._checks import nonnegative_integer, real_number
 from .._jit import jit
-from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor
+from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor, register_scenario_part
 from ..so3 import exp_into
 
 __all__ = ["MeasurementNoise", "SensorBias", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
@@ -340,3 +340,14 @@ def _delay_law(p, i, R, w, E):
         prev[9 + a] = v
     p.phase[i] = 1.0
     return ph > 0.0
+
+
+def _noise_of(values: dict):
+    """``[noise] attitude, rate`` (bounds of the uniform noise, rad and rad/s; interpretation item 9)."""
+    na, nr = (real_number(values.get(k, 0.0), f"noise.{k}", text=True) for k in ("attitude", "rate"))
+    if na < 0 or nr < 0:
+        raise ValueError("noise.attitude / noise.rate: amplitudes must be >= 0")
+    return MeasurementNoise(na, nr) if (na > 0 or nr > 0) else None
+
+
+register_scenario_part("noise", ("attitude", "rate"), _noise_of, slot="noise")

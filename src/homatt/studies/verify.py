@@ -30,12 +30,12 @@ import numpy as np
 
 from .._checks import nonnegative_integer, number_in, positive_integer, positive_number
 from .._jit import set_num_threads
-from ..controllers import FixedTimeController, GeometricController, HomogeneousController
+from ..controllers import CONTROLLER_KINDS, build_controller
 from ..controllers.base import load_controller
-from ..design.theorem3 import design_attitude, design_fixed_time
 from ..design.vehicle_design import VehicleDesign, set_samples
 from ..experiments import constants as C
 from ..experiments.constants import paper_reference
+from ..experiments.paper import paper_parameters
 from ..files import atomic_write_text, output_dir, read_json, strict_json
 from ..loop.simulate import SaveAt, simulate, simulate_batch
 from ..loop.trajectories import ConstantAttitude
@@ -82,28 +82,23 @@ def _setup(controller: str, design: dict | None = None):
         moving = vd.notes.get("reference") == "paper"
         return _Setup((vd.controller(), norm, (lambda xi0: np.full(len(xi0), T)), vd.specs.inertia,
                        _reference if moving else _pointing, vd))
-    if controller == "u_hom":
-        d = design_attitude(C.MU, C.K1, C.K2, C.EPSILON)
-        return _Setup((HomogeneousController(d), d.norm, (lambda xi0: np.asarray(d.settling_time_bound(xi0))),
-                       C.INERTIA, _reference, None))
-    if controller == "u_fxt":
-        fx = design_fixed_time(None, C.MU, C.K1, C.K2, C.EPSILON)
-        return _Setup((FixedTimeController(fx), fx.lyapunov_function,
-                       (lambda xi0: np.full(len(xi0), fx.fixed_time_bound)), C.INERTIA, _reference, None))
-    if controller == "lee":
-        # Lee's geometric law (kR = 12 J, kOmega = 6 J): no homogeneous norm and no settling bound of
-        # the paper's; verify checks that every sample converges within the horizon
-
-        return _Setup((GeometricController.matching(C.K1, C.K2, C.INERTIA), None,
-                       (lambda xi0: np.full(len(xi0), np.nan)), C.INERTIA, _reference, None))
+    if isinstance(controller, str) and controller in CONTROLLER_KINDS:
+        # a registered kind with the paper's parameters; its guarantee (Theorem 3's bound and norm for
+        # u_hom, Corollary 2's for u_fxt) where it has one, else (Lee's, u_1, u_2, the digital laws)
+        # convergence within the horizon is what is checked
+        kind = CONTROLLER_KINDS[controller]
+        ctrl, d = build_controller(controller, paper_parameters(controller), C.INERTIA)
+        norm, bound_of = (None, (lambda xi0: np.full(len(xi0), np.nan))) if kind.guarantee is None or d is None \
+            else kind.guarantee(d)
+        return _Setup((ctrl, norm, bound_of, C.INERTIA, _reference, None))
     if isinstance(controller, str) and ":" in controller:
         # one's own controller by import path: no bound of the paper's; convergence within the
         # horizon is what is checked, as for Lee's (the workers import the same path)
 
         return _Setup((load_controller(controller, None, "--controller"), None, (lambda xi0: np.full(len(xi0), np.nan)),
                        C.INERTIA, _reference, None))
-    raise ValueError(f"controller must be 'u_hom', 'u_fxt', 'lee' or an import path 'package.module:Name', "
-                     f"got {controller!r}")
+    raise ValueError(f"controller must be one of {', '.join(CONTROLLER_KINDS)} or an import path "
+                     f"'package.module:Name', got {controller!r}")
 
 
 #: horizon of a verification without a settling bound (Lee's controller) [s]
