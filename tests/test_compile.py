@@ -72,7 +72,10 @@ def test_editing_one_module_recompiles_only_its_kernels(tmp_path):
 
 
 def test_a_kernels_stamp_covers_its_imports_and_its_records():
-    assert _jit._closure("homatt.so3") == ["homatt._checks", "homatt._jit", "homatt.so3"]
+    so3 = _jit._closure("homatt.so3")
+    assert [m for m in so3 if not m.startswith("homatt._jit.")] == ["homatt._checks", "homatt._compat", "homatt._jit",
+                                                                    "homatt.so3"]
+    assert {"homatt._jit.cache", "homatt._jit.decorator", "homatt._jit.registry"} <= set(so3)  # the package's modules
     linear = _jit._closure("homatt.controllers.linear")
     assert "homatt.controllers.homogeneous" not in linear and "homatt.controllers.base" in linear
     engine = _jit._closure("homatt.loop.engine")

@@ -189,3 +189,19 @@ def test_small_defect_is_reorthonormalised():
     fixed = so3.validate_rotation(noisy)
     np.testing.assert_allclose(fixed.T @ fixed, np.eye(3), atol=1e-15)
     np.testing.assert_allclose(fixed, R, atol=1e-7)
+
+
+@pytest.mark.parametrize("old, new", [("matrix_of_quaternion", "quaternion_to_matrix_into"),
+                                      ("matrix_of_mrp", "mrp_to_matrix_into"), ("mrp_of_matrix_into", "matrix_to_mrp_into"),
+                                      ("quaternion_of", "matrix_to_quaternion_parts"),
+                                      ("quaternion_of_unnormalised", "matrix_to_quaternion_parts_unnormalised")])
+def test_the_kernels_former_names_warn_and_give_the_renamed_kernel(old, new):
+    import warnings
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        kernel = getattr(so3, old)
+    assert kernel is getattr(so3, new)
+    assert [w.category for w in seen] == [FutureWarning] and new in str(seen[0].message)
+    with pytest.raises(AttributeError, match="no attribute"):
+        so3.matrix_of_nothing

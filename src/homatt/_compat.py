@@ -112,6 +112,20 @@ def moved_names(module_name: str, names: dict):
     return __getattr__
 
 
+def renamed_names(module_name: str, names: dict):
+    """A module ``__getattr__`` (PEP 562) for names ``module_name`` now spells differently:
+    ``names[old]`` is the new name; reading the old one warns and returns the new one."""
+
+    def __getattr__(attr):
+        if attr in names:
+            warnings.warn(f"{module_name}.{attr} is now {module_name}.{names[attr]}; the old name goes in homatt "
+                          f"{REMOVED_IN}", FutureWarning, stacklevel=2)
+            return getattr(importlib.import_module(module_name), names[attr])
+        raise AttributeError(f"module {module_name!r} has no attribute {attr!r}")
+
+    return __getattr__
+
+
 class _SimulateModule(types.ModuleType):
     """``homatt.simulate`` used as a module path: forwards to ``homatt.loop.simulate``, warning once."""
 

@@ -20,8 +20,13 @@ Conventions (used throughout homatt)
   ``phi <= pi``, and the shadow set ``-sigma/|sigma|^2`` is the same rotation.
 
 Every public function is batched over leading dimensions (vectors ``(..., 3)``, matrices
-``(..., 3, 3)``), float64, and a thin wrapper over one compiled kernel per formula (the
-``*_into`` functions below, which the simulator and the tracker call directly).
+``(..., 3, 3)``), float64, and a thin wrapper over one compiled kernel per formula, which the
+simulator and the tracker call directly.  One naming scheme: a map is ``exp``, ``log``, a
+conversion ``source_to_target`` (``matrix_to_quaternion``); its kernel is the same name with
+``_into`` when it writes its result into ``out`` (``exp_into``, ``quaternion_to_matrix_into``) or
+``_parts`` when it returns the components (``matrix_to_quaternion_parts``: x, y, z, w).  The
+kernels' names of 0.3.0 (``matrix_of_quaternion``, ``matrix_of_mrp``, ``mrp_of_matrix_into``,
+``quaternion_of``, ``quaternion_of_unnormalised``) still read, with a ``FutureWarning``.
 
 Numerical branches
 ------------------
@@ -49,6 +54,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ._checks import as_float_array
+from ._compat import renamed_names
 from ._jit import jit, run_chunked
 
 __all__ = [
@@ -169,7 +175,7 @@ def rodrigues_fill(x0, x1, x2, t2, a, b, out):
 
 
 @jit(hot=True)
-def quaternion_of_unnormalised(R):
+def matrix_to_quaternion_parts_unnormalised(R):
     """``c (x, y, z, w)`` with ``c > 0``: the unit quaternion of a rotation matrix times a scale.
 
     Largest-pivot extraction (Shepperd 1978): the pivot, the largest of ``1 + trace R`` and the
@@ -203,11 +209,11 @@ def quaternion_of_unnormalised(R):
 
 
 @jit(hot=True)
-def quaternion_of(R):
+def matrix_to_quaternion_parts(R):
     """Unit quaternion ``(x, y, z, w)`` of a rotation matrix, ``w >= 0`` (see
-    :func:`quaternion_of_unnormalised`; at ``w == 0``, exactly pi, the pivot component is
+    :func:`matrix_to_quaternion_parts_unnormalised`; at ``w == 0``, exactly pi, the pivot component is
     positive)."""
-    qx, qy, qz, qw = quaternion_of_unnormalised(R)
+    qx, qy, qz, qw = matrix_to_quaternion_parts_unnormalised(R)
     n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     if qw < 0.0:
         n = -n
@@ -221,7 +227,7 @@ def log_into(R, out):
     Sign rule at ``|theta| = pi`` (theta and -theta are the same rotation): theta follows the
     quaternion with ``w >= 0``; at ``w == 0`` exactly, its largest-magnitude component is positive.
     """
-    qx, qy, qz, qw = quaternion_of_unnormalised(R)
+    qx, qy, qz, qw = matrix_to_quaternion_parts_unnormalised(R)
     if qw < 0.0:
         qx, qy, qz, qw = -qx, -qy, -qz, -qw
     nv = angle3(qx, qy, qz)
@@ -267,7 +273,7 @@ def jacobian_into(x, out, inverse):
 
 
 @jit
-def matrix_of_quaternion(w, x, y, z, out):
+def quaternion_to_matrix_into(w, x, y, z, out):
     """``out (3, 3) <-`` the rotation of the quaternion ``(w, x, y, z)`` (normalised here)."""
     n = math.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
@@ -283,7 +289,7 @@ def matrix_of_quaternion(w, x, y, z, out):
 
 
 @jit(hot=True)
-def matrix_of_mrp(s0, s1, s2, out):
+def mrp_to_matrix_into(s0, s1, s2, out):
     """``out (3, 3) <- R = [BN]^T`` for the MRP ``sigma = sigma_BN`` (any set, ``|sigma| < inf``).
 
     Schaub & Junkins (MRP to DCM): ``[BN] = I + (8 S^2 - 4 (1 - |s|^2) S) / (1 + |s|^2)^2`` with
@@ -305,10 +311,10 @@ def matrix_of_mrp(s0, s1, s2, out):
 
 
 @jit
-def mrp_of_matrix_into(R, out):
+def matrix_to_mrp_into(R, out):
     """``out (3,) <- sigma_BN`` of ``R = [BN]^T`` in the short set ``|sigma| <= 1``: the unit
     quaternion ``(v, w)`` of R with ``w >= 0`` gives ``sigma = v / (1 + w)`` (no 0/0 anywhere)."""
-    x, y, z, w = quaternion_of(R)
+    x, y, z, w = matrix_to_quaternion_parts(R)
     c = 1.0 / (1.0 + w)
     out[0] = x * c
     out[1] = y * c
@@ -387,7 +393,7 @@ def _jacobian_rows(X, out, inverse):
 @jit
 def _quaternion_rows(R, out, scalar_first):
     for k in range(R.shape[0]):
-        qx, qy, qz, qw = quaternion_of(R[k])
+        qx, qy, qz, qw = matrix_to_quaternion_parts(R[k])
         if scalar_first:
             out[k, 0], out[k, 1], out[k, 2], out[k, 3] = qw, qx, qy, qz
         else:
@@ -398,21 +404,21 @@ def _quaternion_rows(R, out, scalar_first):
 def _matrix_rows(Q, out, scalar_first):
     for k in range(Q.shape[0]):
         if scalar_first:
-            matrix_of_quaternion(Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3], out[k])
+            quaternion_to_matrix_into(Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3], out[k])
         else:
-            matrix_of_quaternion(Q[k, 3], Q[k, 0], Q[k, 1], Q[k, 2], out[k])
+            quaternion_to_matrix_into(Q[k, 3], Q[k, 0], Q[k, 1], Q[k, 2], out[k])
 
 
 @jit
 def _mrp_matrix_rows(S, out):
     for k in range(S.shape[0]):
-        matrix_of_mrp(S[k, 0], S[k, 1], S[k, 2], out[k])
+        mrp_to_matrix_into(S[k, 0], S[k, 1], S[k, 2], out[k])
 
 
 @jit
 def _matrix_mrp_rows(R, out):
     for k in range(R.shape[0]):
-        mrp_of_matrix_into(R[k], out[k])
+        matrix_to_mrp_into(R[k], out[k])
 
 
 @jit
@@ -620,3 +626,10 @@ def to_scipy(R):
     """``scipy.spatial.transform.Rotation`` of rotation matrices ``(..., 3, 3)`` (validated)."""
     R = validate_rotation(R)
     return Rotation.from_matrix(R.reshape(-1, 3, 3) if R.ndim > 3 else R)
+
+
+# the kernels' names of homatt 0.3.0 (one naming scheme since: see the module doc)
+__getattr__ = renamed_names(__name__, {
+    "matrix_of_quaternion": "quaternion_to_matrix_into", "matrix_of_mrp": "mrp_to_matrix_into",
+    "mrp_of_matrix_into": "matrix_to_mrp_into", "quaternion_of": "matrix_to_quaternion_parts",
+    "quaternion_of_unnormalised": "matrix_to_quaternion_parts_unnormalised"})

@@ -44,7 +44,7 @@ from ..controllers.python import PythonController
 from ..loop.plant import validate_inertia
 from ..loop.tracker import AttitudeTracker, add_wheel_momentum, tracker_step, validate_torque_limit
 from ..loop.trajectories import ConstantAttitude, Reference, reference_at
-from ..so3 import exp, matrix_of_mrp, mrp_of_matrix_into
+from ..so3 import exp, mrp_to_matrix_into, matrix_to_mrp_into
 
 try:  # Basilisk is an optional extra; the compiled kernels below do not need it
     from Basilisk.architecture import messaging as _messaging
@@ -92,9 +92,9 @@ def guidance_to_state_into(sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, sigma_
     """Basilisk's attitude guidance -> homatt's ``(R, omega, R_d, omega_d, domega_d)`` (see
     module doc and ``docs/basilisk.md``).  ``inertial``: use ``sigma_RN`` for the inertial frame
     (else the reference frame is the inertial frame, ``R_d = I``).  ``RB``: left holding [RB]."""
-    matrix_of_mrp(sigma_BR[0], sigma_BR[1], sigma_BR[2], RB)
+    mrp_to_matrix_into(sigma_BR[0], sigma_BR[1], sigma_BR[2], RB)
     if inertial:
-        matrix_of_mrp(sigma_RN[0], sigma_RN[1], sigma_RN[2], Rd)
+        mrp_to_matrix_into(sigma_RN[0], sigma_RN[1], sigma_RN[2], Rd)
         for a in range(3):
             for b in range(3):
                 R[a, b] = Rd[a, 0] * RB[0, b] + Rd[a, 1] * RB[1, b] + Rd[a, 2] * RB[2, b]
@@ -149,7 +149,7 @@ def reference_message(record, t, Rd, wd, dwd, sigma_RN, omega_RN_N, domega_RN_N)
     ``omega_RN_N = R_d omega_d``, ``domega_RN_N = R_d domega_d`` (the inertial derivative of
     ``R_d omega_d`` is ``R_d domega_d``, since ``omega_d x omega_d = 0``)."""
     ok = reference_at(record, t, Rd, wd, dwd)
-    mrp_of_matrix_into(Rd, sigma_RN)
+    matrix_to_mrp_into(Rd, sigma_RN)
     for a in range(3):
         omega_RN_N[a] = Rd[a, 0] * wd[0] + Rd[a, 1] * wd[1] + Rd[a, 2] * wd[2]
         domega_RN_N[a] = Rd[a, 0] * dwd[0] + Rd[a, 1] * dwd[1] + Rd[a, 2] * dwd[2]

@@ -27,7 +27,7 @@ import numpy as np
 
 from .._checks import as_float_array, positive_number
 from .._jit import LawRegistry, jit, run_chunked
-from ..so3 import matrix_of_quaternion, matrix_to_quaternion, validate_rotation
+from ..so3 import quaternion_to_matrix_into, matrix_to_quaternion, validate_rotation
 
 __all__ = [
     "Reference",
@@ -235,7 +235,7 @@ def hermite_attitude(q, dq, step, horizon, t, out):
     qx = h00 * q[k, 1] + h10 * dq[k, 1] + h01 * q[k + 1, 1] + h11 * dq[k + 1, 1]
     qy = h00 * q[k, 2] + h10 * dq[k, 2] + h01 * q[k + 1, 2] + h11 * dq[k + 1, 2]
     qz = h00 * q[k, 3] + h10 * dq[k, 3] + h01 * q[k + 1, 3] + h11 * dq[k + 1, 3]
-    matrix_of_quaternion(qw, qx, qy, qz, out)
+    quaternion_to_matrix_into(qw, qx, qy, qz, out)
     return True
 
 
