@@ -347,3 +347,28 @@ def test_a_new_controller_kind_and_disturbance_are_one_file_each(tmp_path):
                           text=True, timeout=600, env=env)
     assert proc.returncode == 2 and "wind.speed" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, \
         proc.stderr
+
+
+def test_a_built_in_controller_and_disturbance_are_found_as_one_new_file_each(tmp_path):
+    """The same two parts as files of homatt itself (``controllers/plain_pd.py``, ``loop/wind.py`` in
+    a copy of the package): importing homatt registers both, and a scenario names them, with no
+    other file edited.  (Loading only: running them is the test above.)"""
+    import shutil
+
+    copy = tmp_path / "homatt"
+    shutil.copytree(SRC, copy, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    (copy / "controllers" / "plain_pd.py").write_text(
+        _KIND_FILE.replace("from homatt import jit", "from .._jit import jit")
+        .replace("from homatt.controllers.base", "from .base").replace("from homatt.controllers.kinds", "from .kinds"))
+    (copy / "loop" / "wind.py").write_text(
+        _PART_FILE.replace("from homatt import jit", "from .._jit import jit").replace("from homatt.loop.parts", "from .parts"))
+    probe = ("import homatt\nfrom homatt.controllers import CONTROLLER_KINDS\nfrom homatt.scenario import load_scenario\n"
+             "assert homatt.__file__.startswith(%r), homatt.__file__\n"
+             "scn = load_scenario('t_final = 1\\n[controller]\\ntype = \"plain_pd\"\\nkp = 3.0\\n[wind]\\ngust = [0.0, 0.0, 1e-3]\\n')\n"
+             "print(type(scn.controller).__name__, scn.controller.record().kp, type(scn.options['perturbation'][0]).__name__)\n"
+             % str(copy))
+    env = dict(os.environ, PYTHONPATH=str(tmp_path), HOMATT_NO_CACHE="1")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300, env=env,
+                          cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.split() == ["PlainPD", "3.0", "Wind"]

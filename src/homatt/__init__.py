@@ -12,6 +12,8 @@ Conventions: R maps body to inertial frame, omega is the body angular velocity,
 ``xi = [theta_e; omega_e]``; SI units, float64; arrays carry leading batch dimensions.
 """
 
+import importlib as _importlib
+import pkgutil as _pkgutil
 from importlib.metadata import PackageNotFoundError, version
 
 from . import _compat, so3
@@ -37,6 +39,13 @@ from .loop.simulate import SaveAt, simulate, simulate_batch, solve
 from .loop.tracker import AttitudeTracker, torque_law
 from .loop.tracking_error import tracking_error
 from .loop.trajectories import ConstantAttitude, FunctionReference, IntegratedReference, PolynomialRate
+from . import loop as _loop
+
+# every other module of the loop is a part too (a built-in disturbance, sensor or stop event is
+# one file, registered when imported), after the modules above so their parts keep their order
+for _info in _pkgutil.iter_modules(_loop.__path__):
+    if not _info.name.startswith("_"):
+        _importlib.import_module(f"{_loop.__name__}.{_info.name}")
 from .experiments.constants import paper_reference
 from .studies.real_loop import design_for_real_loop
 
