@@ -27,7 +27,8 @@ from .controllers import CONTROLLER_KINDS, build_controller
 from .experiments import constants as C
 from .experiments.constants import paper_reference
 from .experiments.paper import paper_controllers, paper_parameters
-from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+from .loop.disturbances import RatePerturbation, TorqueDisturbance
+from .loop.parts import SCENARIO_PARTS
 from .loop.sensors import MeasurementNoise
 from .loop.simulate import SaveAt, simulate, simulate_batch
 from .loop.tracker import AttitudeTracker
@@ -59,8 +60,13 @@ def _simulations() -> None:
                        0.004, sensor=[MeasurementNoise(0.05, 0.05)] * m,
                        disturbances=[RatePerturbation(mode="torque")] * (m - 1) + [RatePerturbation()],
                        seeds=list(range(m)), monitor=d.norm, torque_limit=limit)
-    for p in (ConstantTorque([0.01, 0.0, 0.0]), RandomTorque(0.01)):
-        simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, disturbances=p)
+    # every registered scenario part with warm-up values (a new one is warmed up without an edit)
+    for entry in SCENARIO_PARTS:
+        part = entry.build(entry.warmup) if entry.warmup is not None else None
+        if part is not None:
+            sensing = entry.slot in ("noise", "sensors")
+            simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, sensor=part if sensing else None,
+                     disturbances=None if sensing else part)
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004,
              disturbances=TorqueDisturbance(lambda t, R, w: np.zeros(3)))
 

@@ -340,7 +340,8 @@ def _torque_function_of(values: dict):
     return TorqueDisturbance(import_object(values["torque"], "disturbance.torque"))
 
 
-register_scenario_part("perturbation", ("factor", "mode"), _perturbation_of)
-register_scenario_part("disturbance", ("constant_torque",), _constant_torque_of)
-register_scenario_part("disturbance", ("random_torque",), _random_torque_of)
+register_scenario_part("perturbation", ("factor", "mode"), _perturbation_of, warmup={"factor": 1.0})
+register_scenario_part("disturbance", ("constant_torque",), _constant_torque_of,
+                       warmup={"constant_torque": [0.01, 0.0, 0.0]})
+register_scenario_part("disturbance", ("random_torque",), _random_torque_of, warmup={"random_torque": 0.01})
 register_scenario_part("disturbance", ("torque",), _torque_function_of, slot="disturbance")

@@ -250,19 +250,23 @@ class ScenarioPart:
     part, or None when the values make it inactive (an amplitude of 0); a bad value is a
     ValueError whose message starts with ``section.key:``.  ``slot`` says where the part goes:
     ``"noise"`` (the measurement noise, at most one), ``"sensors"`` (further sensors, after the
-    noise), ``"perturbation"`` (disturbances) or ``"disturbance"`` (one's own torque function)."""
+    noise), ``"perturbation"`` (disturbances) or ``"disturbance"`` (one's own torque function).
+    ``warmup``: values ``homatt compile`` builds the part from to compile its laws ahead (None:
+    nothing to compile ahead, e.g. a part that imports a user's function)."""
 
     section: str
     keys: tuple
     build: Callable
     slot: str = "perturbation"
+    warmup: dict | None = None
 
 
 #: every registered scenario part, in registration order (the order of a run's disturbances)
 SCENARIO_PARTS: list = []
 
 
-def register_scenario_part(section: str, keys, build: Callable, slot: str = "perturbation") -> ScenarioPart:
+def register_scenario_part(section: str, keys, build: Callable, slot: str = "perturbation",
+                           warmup: dict | None = None) -> ScenarioPart:
     """Let scenarios name a part: ``[section]`` with ``keys`` built by ``build`` (see
     :class:`ScenarioPart`).  A key already taken in that section is a ValueError."""
     if slot not in ("noise", "sensors", "perturbation", "disturbance"):
@@ -271,7 +275,7 @@ def register_scenario_part(section: str, keys, build: Callable, slot: str = "per
     taken = scenario_sections().get(section, set()) & set(keys)
     if taken:
         raise ValueError(f"scenario keys {', '.join(f'{section}.{k}' for k in sorted(taken))} are already taken")
-    entry = ScenarioPart(section, keys, build, slot)
+    entry = ScenarioPart(section, keys, build, slot, warmup)
     SCENARIO_PARTS.append(entry)
     return entry
 

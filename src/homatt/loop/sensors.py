@@ -350,4 +350,4 @@ def _noise_of(values: dict):
     return MeasurementNoise(na, nr) if (na > 0 or nr > 0) else None
 
 
-register_scenario_part("noise", ("attitude", "rate"), _noise_of, slot="noise")
+register_scenario_part("noise", ("attitude", "rate"), _noise_of, slot="noise", warmup={"attitude": 0.05, "rate": 0.05})
