@@ -25,7 +25,7 @@ LAYERS = {
     "so3": 2,
     "homogeneous": 3,
     "design": 4, "design.theorem3": 4, "design.set_bounds": 4, "design.certificate": 4, "design.linear_design": 4,
-    "design.real_loop": 4,
+    "design.real_loop": 4, "design.integral": 4,
     "loop.tracking_error": 6, "loop.plant": 6, "loop.integrators": 6, "loop.sensors": 6, "loop.disturbances": 6,
     "loop.trajectories": 6, "loop.tracker": 6, "loop.events": 6, "loop.monitors": 6,
     "loop.engine": 7, "loop.simulate": 7, "loop.results": 7,

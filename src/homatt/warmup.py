@@ -77,8 +77,13 @@ def _trackers() -> None:
     C, ctrls, d, fx, ref = _paper()
     # every registered controller kind, with the paper's parameters (a new kind is warmed up here
     # without an edit)
-    kinds = [build_controller(name, paper_parameters(name), C.INERTIA)[0] for name in CONTROLLER_KINDS]
-    for c in kinds:
+    kinds = {}
+    for name in CONTROLLER_KINDS:
+        try:
+            kinds[name] = build_controller(name, paper_parameters(name), C.INERTIA)[0]
+        except ImportError:  # a kind whose design needs an extra this machine lacks (cvxpy)
+            continue
+    for c in kinds.values():
         AttitudeTracker(c, C.INERTIA, ref)(0.0, C.R0, C.OMEGA0)
     x = np.ones((2, 6))
     d.norm(x), d.norm.project(x), fx.lyapunov_function(x)
@@ -87,7 +92,7 @@ def _trackers() -> None:
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, sampling="stage")
     # the engine of the kinds the paper's batch does not run (the digital laws) here rather than in
     # "simulations": it balances the two processes
-    for name, c in zip(CONTROLLER_KINDS, kinds):
+    for name, c in kinds.items():
         if name not in ctrls:
             simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
 

@@ -36,8 +36,9 @@ from ..so3 import validate_vectors
 __all__ = ["Controller", "load_controller", "CONTROL_LAWS", "control_law", "MEMORY", "control_rows", "TORQUE_LAWS", "is_torque_law",
            "torque_law_of"]
 
-#: doubles of per-trajectory memory every law may use
-MEMORY = 32
+#: doubles of per-trajectory memory every law may use (the homogeneous PID's state and its
+#: 9-dimensional norm solve need 42)
+MEMORY = 48
 
 CONTROL_LAWS = LawRegistry("control law", ("p", "xi", "u", "memory"))
 

@@ -19,6 +19,7 @@ increase and the settling-time bound of an initial error ``xi0 (N, 6)``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -35,9 +36,9 @@ __all__ = ["Parameter", "ControllerKind", "BuildContext", "CONTROLLER_KINDS", "r
 class Parameter:
     """One parameter of a controller kind.
 
-    ``kind`` is ``"number"`` (a finite number, or a fraction written ``"-1/3"``), ``"gain"`` (a
-    number, 3 numbers for a diagonal matrix or a 3x3 matrix; given as a list it arrives as a float
-    array) or ``"choice"`` (one of ``choices``).  ``default`` None means "not given" (the builder
+    ``kind`` is ``"number"`` (a finite number, or a fraction written ``"-1/3"``), ``"limit"`` (a
+    number > 0, or ``inf`` for none), ``"gain"`` (a number, 3 numbers for a diagonal matrix or a
+    3x3 matrix; given as a list it arrives as a float array) or ``"choice"`` (one of ``choices``).  ``default`` None means "not given" (the builder
     decides)."""
 
     default: object = None
@@ -70,9 +71,9 @@ class ControllerKind:
 
     def __post_init__(self):
         for key, p in self.parameters.items():
-            if not isinstance(p, Parameter) or p.kind not in ("number", "gain", "choice"):
+            if not isinstance(p, Parameter) or p.kind not in ("number", "limit", "gain", "choice"):
                 raise TypeError(f"controller kind {self.name!r}: parameter {key!r} must be a Parameter of kind "
-                                f"'number', 'gain' or 'choice'")
+                                f"'number', 'limit', 'gain' or 'choice'")
 
 
 #: name -> ControllerKind, in registration order
@@ -123,6 +124,15 @@ def _number(value, key: str) -> float:
         raise ValueError(f"{key}: expected a finite number (or a fraction such as \"-1/3\"), got {value!r}") from None
 
 
+def _limit(value, key: str) -> float:
+    if isinstance(value, (float, str)) and str(value).strip().lower() in ("inf", "+inf", "infinity"):
+        return math.inf
+    out = _number(value, key)
+    if not out > 0:
+        raise ValueError(f"{key}: must be > 0 (or inf for none), got {out:g}")
+    return out
+
+
 def parse_parameters(kind: ControllerKind, raw: dict, where: str = "controller") -> dict:
     """``raw`` (a TOML table's keys other than ``type``) checked against ``kind``'s parameters,
     with the defaults filled in.  Unknown keys are one ValueError naming all of them."""
@@ -137,6 +147,8 @@ def parse_parameters(kind: ControllerKind, raw: dict, where: str = "controller")
             out[key] = None
         elif p.kind == "number":
             out[key] = _number(value, f"{where}.{key}")
+        elif p.kind == "limit":
+            out[key] = _limit(value, f"{where}.{key}")
         elif p.kind == "gain":
             out[key] = _gain(value, f"{where}.{key}")
         elif value not in p.choices:

@@ -241,8 +241,15 @@ class AttitudeTracker:
         self._buffers = tuple(np.empty(n) for n in (3, 6, 3, 3, 3)) + (np.empty((3, 3)), np.empty((3, 3)))
 
     def reset(self) -> None:
-        """Forget the controller's warm start (e.g. after a jump in time)."""
+        """Forget the controller's warm start and state (e.g. after a jump in time; a homogeneous
+        PID's integral restarts at zero)."""
         self._memory[:] = np.nan
+
+    @property
+    def memory(self) -> np.ndarray:
+        """A copy of the controller's memory between calls (its warm start, or the state of a
+        law with one, e.g. :meth:`HomogeneousIntegralController.integral` reads the integral)."""
+        return self._memory.copy()
 
     def _single(self, t: float, R, omega, h=None) -> TrackerOutput:
         M, xi, u, wd, dwd, Rd, Re = self._buffers
