@@ -11,9 +11,11 @@ wheels deliver and an integral limit of 0.01 rad s (3x the integral that cancels
 torque, 1e-4 N m on the 0.02 kg m^2 axis: ``|J^-1 tau| / ki`` = 3.6e-3); noise-free and with
 measurement noise; and the same loop without the integral limit, to show the windup it removes.
 
-    pip install ".[lmi]" && python examples/integral_action.py --out docs/integral
+    pip install ".[lmi,basilisk]" && python examples/integral_action.py --basilisk --out docs/integral
 
-writes ``integral.png``, ``integral.json`` and ``integral.md`` (the table of docs/integral.md).
+writes ``integral.png``, ``integral.json`` and ``integral.md`` (the tables of docs/integral.md);
+``--basilisk`` also flies u_hom, u_hom_pi and Basilisk's mrpFeedback (without and with its
+integral term, Ki matched to u_hom_pi's k_i) in Basilisk under the same torques.
 
 The figure as committed (``docs/integral``):
 
@@ -56,6 +58,31 @@ def controllers(integral_limit=INTEGRAL_LIMIT):
     return vd, {"u_hom": hom, "u_hom_pi": pi}
 
 
+def basilisk_rows(vd, ctrls, R0, ref):
+    """u_hom, u_hom_pi and mrpFeedback flown in Basilisk under the torques along (1, -2, 0.5):
+    mrpFeedback with the linear part of u_hom_pi (K = 4 kp j, P = kd j, j = trace(J)/3: sigma ~
+    theta/4) and Ki = ki j / (P K / 4), its integral torque -P Ki K int(sigma) then matching
+    -ki j int(theta); its integralLimit 1e-3 N m."""
+    from homatt.integrations.basilisk_runs import MrpFeedbackGains, fly
+
+    d = ctrls["u_hom_pi"].design
+    j = sum(J) / 3.0
+    K, P = 4.0 * d.kp * j, d.kd * j
+    flown = {"u_hom": ctrls["u_hom"], "u_hom_pi": ctrls["u_hom_pi"], "mrpFeedback (no Ki)": MrpFeedbackGains(K, P),
+             "mrpFeedback (Ki)": MrpFeedbackGains(K, P, d.ki * j / (P * K / 4.0), 1e-3)}
+    direction = np.asarray(DIRECTIONS["(1, -2, 0.5)"]) / np.linalg.norm(DIRECTIONS["(1, -2, 0.5)"])
+    rows = []
+    for mag in MAGNITUDES[1:]:
+        for name, c in flown.items():
+            limit = None if isinstance(c, MrpFeedbackGains) else LIMIT
+            r = fly(c, np.diag(J), ref, R0, np.zeros(3), T_FINAL, dt=H, control_period=H, torque_limit=limit,
+                    disturbance_torque=mag * direction)
+            rows.append({"torque": mag, "controller": name, "time_to_0.01deg": r.time_to(ACCURACY),
+                         "steady_attitude_deg": math.degrees(float(r.error_angle[r.time >= LATE].max())),
+                         "peak_torque": float(np.abs(r.torque).max())})
+    return rows
+
+
 def time_to(res, level):
     err = np.linalg.norm(res.theta_e, axis=1)
     above = np.nonzero(err > level)[0]
@@ -66,6 +93,7 @@ def time_to(res, level):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="integral-out")
+    ap.add_argument("--basilisk", action="store_true", help="also fly them, and mrpFeedback, in Basilisk")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -103,6 +131,7 @@ def main(argv=None):
                        "overshoot_deg": float(e[first:].max()), "steady_attitude_deg": float(e[res.time >= LATE].max())})
         if lim == math.inf:
             traces["u_hom_pi, no integral limit"] = (res.time, e)
+    basilisk = basilisk_rows(vd, ctrls, R0, ref) if args.basilisk else []
     seconds = time.perf_counter() - t0
     lines = ["# Integral action: every run (`python examples/integral_action.py --out docs/integral`)", "",
              "| noise | torque direction | torque [N m] | controller | steady max \\|theta_e\\| [deg] | "
@@ -116,8 +145,16 @@ def main(argv=None):
               "steady [deg] |", "|---|---|---|---|"]
     lines += [f"| {w['integral_limit']:g} | {w['time_to_0.01deg']:.1f} | {w['overshoot_deg']:.2f} | "
               f"{w['steady_attitude_deg']:.2g} |" for w in windup]
+    if basilisk:
+        lines += ["", "In Basilisk (external torque, 10 ms flight software, 10 ms dynamics step; mrpFeedback has no torque "
+                  "limit):", "", "| torque [N m] | controller | steady max \\|theta_e\\| [deg] | time to 0.01 deg [s] | "
+                  "peak torque [N m] |", "|---|---|---|---|---|"]
+        for r in basilisk:
+            t = r["time_to_0.01deg"]
+            lines.append(f"| {r['torque']:g} | {r['controller']} | {r['steady_attitude_deg']:.3g} | "
+                         f"{'never' if not math.isfinite(t) else f'{t:.1f}'} | {r['peak_torque']:.3g} |")
     (out / "integral.md").write_text("\n".join(lines) + "\n")
-    (out / "integral.json").write_text(json.dumps({"rows": rows, "windup": windup, "seconds": seconds, "u_hom": {
+    (out / "integral.json").write_text(json.dumps({"rows": rows, "windup": windup, "basilisk": basilisk, "seconds": seconds, "u_hom": {
         "mu": vd.design.mu, "K1": float(np.max(np.linalg.eigvalsh(np.atleast_2d(vd.design.K1)))), "k2": vd.design.k2},
         "u_hom_pi": ctrls["u_hom_pi"].design.summary()}, indent=1, default=float) + "\n")
     import matplotlib

@@ -293,3 +293,29 @@ def test_slews_fly_mrp_feedback_in_basilisk():
     for m, o in zip(mrp, ours):
         assert np.isfinite(m["time"]) and m["time"] > 2 * o["time"]
         assert m["peak_share"] < 1.0
+
+
+def test_the_homogeneous_pid_flies_in_basilisk_and_cancels_a_constant_torque():
+    """u_hom_pi (its integral in the law's memory) in Basilisk's flight software, with a constant
+    torque on the hub: the same settling as homatt's own engine, zero steady error, and the
+    commanded torque cancelling the disturbance; mrpFeedback without Ki keeps an error."""
+    pytest.importorskip("cvxpy")
+    from homatt.controllers import build_controller
+    from homatt.integrations.basilisk_runs import MrpFeedbackGains
+
+    J = np.diag([0.02, 0.025, 0.03])
+    pi, _ = build_controller("u_hom_pi", {"mu": "-1/3", "kp": 2.38, "kd": 2.357, "ki": 1.403, "integral_limit": 0.01},
+                             J, 0.01)
+    tau = np.array([4e-5, -8e-5, 2e-5])
+    R0 = so3.exp(np.radians(30.0) * np.ones(3) / math.sqrt(3.0))
+    ref = homatt.ConstantAttitude(np.eye(3))
+    run = fly(pi, J, ref, R0, np.zeros(3), 40.0, dt=0.01, control_period=0.01, disturbance_torque=tau)
+    own = simulate(pi, J, ref, R0, np.zeros(3), 40.0, dt=0.01, disturbances=homatt.ConstantTorque(tau))
+    accuracy = math.radians(0.01)
+    above = np.nonzero(np.linalg.norm(own.theta_e, axis=1) > accuracy)[0]
+    own_time = own.time[above[-1] + 1]
+    assert abs(run.time_to(accuracy) - own_time) <= 0.02  # two hosts, one law
+    assert run.error_angle[-1] < 1e-12
+    assert np.allclose(run.torque[-1], -tau, rtol=1e-6, atol=1e-14)
+    plain = fly(MrpFeedbackGains(0.238, 0.0589), J, ref, R0, np.zeros(3), 40.0, dt=0.01, disturbance_torque=tau)
+    assert plain.error_angle[-1] > 1e-4

@@ -61,11 +61,13 @@ class Wheels:
 
 @dataclass(frozen=True)
 class MrpFeedbackGains:
-    """``mrpFeedback``'s K, P (and its integral gain Ki, -1: off)."""
+    """``mrpFeedback``'s K, P (and its integral gain Ki, -1: off, and ``integral_limit``, its
+    ``integralLimit``: the clamp of each component of its integral term, N m)."""
 
     K: float
     P: float
     Ki: float = -1.0
+    integral_limit: float = 0.0
 
 
 def mrp_feedback_gains(k1: float, k2: float, inertia) -> MrpFeedbackGains:
@@ -121,7 +123,7 @@ class SpacecraftRun:
 
 def fly(controller, inertia, reference, R0=None, omega0=None, t_final: float = 10.0, *, dt: float = 1e-3,
         control_period: float | None = None, wheels: Wheels | None = None, nav_noise: tuple | None = None,
-        torque_limit=None, flight_inertia=None, seed: int = 0) -> SpacecraftRun:
+        torque_limit=None, flight_inertia=None, seed: int = 0, disturbance_torque=None) -> SpacecraftRun:
     """Run a spacecraft in Basilisk under ``controller`` and return its :class:`SpacecraftRun`.
 
     ``controller``: a homatt :class:`~homatt.controllers.base.Controller` (flown by
@@ -134,7 +136,8 @@ def fly(controller, inertia, reference, R0=None, omega0=None, t_final: float = 1
     rad, rate_sigma rad/s)`` of ``simpleNav``'s white noise (its random walk bounded at 3 sigma).
     ``torque_limit``: the controller's per-axis limit of the commanded torque (N m).
     ``flight_inertia``: the flight software's ``ISCPntB_B`` if it differs from the hub's (model
-    mismatch).
+    mismatch).  ``disturbance_torque``: a constant body torque (3,) N m acting on the hub (its own
+    ``extForceTorque``, ``extTorquePntB_B``), unknown to the flight software.
     """
     b = _bsk()
     J = validate_inertia(inertia)
@@ -167,6 +170,16 @@ def fly(controller, inertia, reference, R0=None, omega0=None, t_final: float = 1
     sc.hub.sigma_BNInit = [[float(v)] for v in matrix_to_mrp(R0)]
     sc.hub.omega_BN_BInit = [[float(v)] for v in omega0]
     sim.AddModelToTask("dynamics", sc, 100)
+
+    if disturbance_torque is not None:
+        tau = validate_vectors(disturbance_torque, "disturbance_torque")
+        if tau.shape != (3,):
+            raise ValueError(f"disturbance_torque must be one body torque (3,), got shape {tau.shape}")
+        disturbance = b["extForceTorque"].ExtForceTorque()
+        disturbance.ModelTag = "disturbance"
+        disturbance.extTorquePntB_B = [[float(v)] for v in tau]
+        sc.addDynamicEffector(disturbance)
+        sim.AddModelToTask("dynamics", disturbance, 90)
 
     n_wheels = 0
     if wheels is not None:
@@ -220,6 +233,8 @@ def fly(controller, inertia, reference, R0=None, omega0=None, t_final: float = 1
     if isinstance(controller, MrpFeedbackGains):
         control = b["mrpFeedback"].mrpFeedback()
         control.K, control.P, control.Ki = controller.K, controller.P, controller.Ki
+        if controller.integral_limit > 0:
+            control.integralLimit = controller.integral_limit
         if torque_limit is not None:
             raise ValueError("torque_limit applies to homatt's module; mrpFeedback has none (the wheels limit it)")
         name = "mrpFeedback"
@@ -277,5 +292,6 @@ def fly(controller, inertia, reference, R0=None, omega0=None, t_final: float = 1
     else:
         speeds = applied = np.zeros((len(t), 0))
     settings = dict(controller=name, dt=dt, control_period=control_period, t_final=t_final,
-                    wheels=None if wheels is None else wheels.model, n_wheels=n_wheels, nav_noise=nav_noise)
+                    wheels=None if wheels is None else wheels.model, n_wheels=n_wheels, nav_noise=nav_noise,
+                    disturbance_torque=None if disturbance_torque is None else tau.tolist())
     return SpacecraftRun(t, R, omega, xi, torque, speeds, applied, wall, settings)
