@@ -152,3 +152,24 @@ def test_the_readmes_integral_block_loads_and_its_numbers_are_the_examples():
     for key in ("ki", "kp", "kd"):
         assert getattr(d, key) == pytest.approx(saved[key], abs=1e-3)
     assert d.integral_limit == saved["integral_limit"] and d.windup_limit == pytest.approx(saved["windup_limit"], abs=1e-3)
+
+
+def test_homatt_design_integral_prints_a_scenario_table_that_loads(capsys):
+    from homatt.cli import main
+
+    argv = ["design", "--integral", "--from-pid", "2.38,1.403,2.357", "--mu", "-1/3", "--inertia", "0.02,0.025,0.03",
+            "--torque-limit", "0.01", "--integral-limit", "0.01", "--control-period", "0.01"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    table = out[out.index("[controller]"):]
+    scn = load_scenario("t_final = 1\ndt = 0.01\n[plant]\ninertia = [0.02, 0.025, 0.03]\n"
+                        + "\n".join(line.strip() for line in table.splitlines()))
+    d = scn.controller.design
+    assert (d.kp, d.ki, d.kd, d.integral_limit) == (2.38, 1.403, 2.357, 0.01)
+    assert d.windup_limit == pytest.approx(0.01 / 0.03)  # what the weakest axis delivers
+    assert np.array_equal(d.K, np.hstack([-1.403 * np.eye(3), -2.38 * np.eye(3), -2.357 * np.eye(3)]))
+    assert "verified by simulation only" in out and "certified" not in out
+    assert main(["design", "--integral", "--max-angle", "30"]) == 2
+    assert "not available yet" in capsys.readouterr().err
+    assert main(["design", "--integral", "--from-pid", "1,100,1"]) == 2
+    assert "kd kp > ki" in capsys.readouterr().err

@@ -8,6 +8,7 @@ and exits 2; a missing optional package exits 3.  Anything else is a bug and kee
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from dataclasses import replace
 import sys
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .design.integral import DEFAULT_PID, design_integral
 from .design.theorem3 import design_attitude, design_fixed_time, parse_number
 from .design.real_loop import LoopSpecs
 from .design.vehicle_design import VehicleDesign, design_for_vehicle, design_from_pd
@@ -37,7 +39,7 @@ from .studies.verify import default_out, run_verification, summary_lines
 from .warmup import GROUPS, compile_kernels
 
 # options that take a value which may look like a negative number ("-1/3")
-_VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level", "--from-pd"}
+_VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level", "--from-pd", "--from-pid"}
 _SPEC_OPTIONS = ("inertia", "torque_limit", "max_angle", "max_rate", "settling_time", "reference_rate",
                  "reference_acceleration", "from_pd", "control_period", "reference", "save", "torque_margin",
                  "delay", "digital_law", "attitude_noise", "rate_noise", "inertia_uncertainty", "disturbance_torque",
@@ -314,7 +316,60 @@ def _cmd_certify(args) -> int:
     return 0 if cert.passed else 1
 
 
+def _cmd_design_integral(args) -> int:
+    """``homatt design --integral``: the homogeneous PID of ``--from-pid KP,KI,KD`` (docs/integral.md),
+    with the anti-windup limit of the vehicle's actuator when ``--inertia`` and ``--torque-limit``
+    are given; prints the design and the scenario's ``[controller]`` table."""
+    other = [f"--{k.replace('_', '-')}" for k in _SPEC_OPTIONS
+             if k not in ("inertia", "torque_limit", "control_period") and getattr(args, k, None) is not None]
+    if args.fixed_time or args.compare or other:
+        raise ValueError("--integral designs the homogeneous PID of --from-pid KP,KI,KD (with --mu, --inertia, "
+                         "--torque-limit, --integral-limit, --windup-limit); a design from specs with integral action "
+                         f"is not available yet (got {', '.join(other + (['--fixed-time'] if args.fixed_time else []) + (['--compare'] if args.compare else []))})")
+    ki, kp, kd = DEFAULT_PID[0], DEFAULT_PID[1], DEFAULT_PID[2]
+    if args.from_pid is not None:
+        gains = _numbers(args.from_pid, "--from-pid")
+        if len(gains) != 3:
+            raise ValueError(f"--from-pid takes KP,KI,KD (u = -KP theta_e - KI int theta_e - KD omega_e), "
+                             f"got {args.from_pid!r}")
+        kp, ki, kd = gains
+    windup = math.inf
+    if args.windup_limit is not None:
+        windup = _one_number(args.windup_limit, "--windup-limit")
+    elif (args.inertia is None) != (args.torque_limit is None):
+        raise ValueError("the actuator's anti-windup limit needs both --inertia and --torque-limit")
+    elif args.inertia is not None:
+        J = _inertia_text(args.inertia)
+        J = np.diag(J) if np.ndim(J) == 1 else np.asarray(J)
+        limit = np.broadcast_to(np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,))
+        # the largest virtual control every axis can deliver: |(J u)_i| <= |J_i| |u| <= limit_i
+        windup = float(np.min(limit / np.linalg.norm(J, axis=1)))
+    limit_z = math.inf if args.integral_limit is None else _one_number(args.integral_limit, "--integral-limit")
+    design = design_integral("-1/5" if args.mu is None else args.mu, ki, kp, kd, limit_z, windup)
+    period = _one_number(args.control_period or "0.001", "--control-period")
+    table = [f"[controller]", 'type = "u_hom_pi"', f'mu = {design.mu!r}', f"ki = {design.ki!r}", f"kp = {design.kp!r}",
+             f"kd = {design.kd!r}"]
+    table += [f"{name} = {value!r}" for name, value in (("integral_limit", design.integral_limit),
+                                                       ("windup_limit", design.windup_limit)) if math.isfinite(value)]
+    if args.json:
+        print(strict_json(dict(design.summary(), control_period=period, scenario="\n".join(table))))
+        return 0
+    print(f"homatt design --integral: the homogeneous PID (docs/integral.md), mu = {design.mu:g}")
+    print(f"  PID on the unit sphere  kp = {design.kp:.6g}, ki = {design.ki:.6g}, kd = {design.kd:.6g}")
+    print(f"  chain rate rho          {design.rho:.6g} (the LMI of the linear chain, checked in floating point)")
+    print(f"  anti-windup             integral limit {design.integral_limit:g} rad s, no integration while "
+          f"max |u_i| > {design.windup_limit:g} rad/s^2")
+    print("  guarantee               verified by simulation only: zero steady error under constant torques "
+          "(docs/integral.md); no certificate")
+    print(f"  scenario (control_period = {period:g} s):")
+    for line in table:
+        print(f"    {line}")
+    return 0
+
+
 def _cmd_design(args) -> int:
+    if args.integral:
+        return _cmd_design_integral(args)
     if any(getattr(args, k) is not None for k in _SPEC_OPTIONS if k != "save") or args.save:
         return _cmd_design_specs(args)
     if args.compare:
@@ -587,6 +642,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--from-pd", default=None, help="KP,KD of a tuned PD u = -KP theta_e - KD omega_e: its homogeneous "
                    "version, equal on the unit level set")
     g.add_argument("--control-period", default=None, help="(default 0.001) controller period [s]")
+    i = p.add_argument_group("integral action (the homogeneous PID, docs/integral.md; needs cvxpy)")
+    i.add_argument("--integral", action="store_true", help="design the homogeneous PID u_hom_pi instead")
+    i.add_argument("--from-pid", default=None, help="KP,KI,KD of the PID it equals on the unit sphere (default 12,8,6)")
+    i.add_argument("--integral-limit", default=None, help="(default none) clamp of each integral component [rad s]")
+    i.add_argument("--windup-limit", default=None, help="no integration while max |u_i| exceeds it [rad/s^2] "
+                   "(default: what --torque-limit delivers on --inertia, else none)")
     r = p.add_argument_group("the loop as flown (the practical guarantee, verified by simulation: docs/real-loop.md)")
     r.add_argument("--delay", default=None, help="(default 0) 0 or 1 control period of computation delay")
     r.add_argument("--digital-law", default=None, choices=("zoh", "implicit", "semi-implicit", "auto"),

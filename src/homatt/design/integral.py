@@ -113,5 +113,6 @@ def design_integral(mu=-0.2, ki: float = DEFAULT_PID[0], kp: float = DEFAULT_PID
     if np.abs(G - hpc.G).max() > 1e-9:
         raise ValueError(f"unexpected generator of the chain's dilation: {np.diag(hpc.G)}")
     rho = chain_rate(A + B @ K_pid, G, hpc.P)
-    return IntegralDesign(float(mu), ki, kp, kd, G, hpc.P, hpc.K, rho, HomogeneousNorm(G, hpc.P),
+    # K is the PID's own (lpc2hpc's K - K0 differs from it by K0's rounding, 1e-16)
+    return IntegralDesign(float(mu), ki, kp, kd, G, hpc.P, K_pid, rho, HomogeneousNorm(G, hpc.P),
                           float(integral_limit), float(windup_limit))
