@@ -188,3 +188,35 @@ def test_export_c_cli_and_make_test(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "homatt.cli", "export-c", "--out", str(out), "--k2", "-1"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "k2" in bad.stderr
+
+
+def test_the_homogeneous_pid_in_c_equals_the_tracker_call_by_call(libs):
+    """homatt_pi_torque against AttitudeTracker with u_hom_pi over a sequence of calls (the integral
+    carried in both states), with the integral clamp and the conditional integration acting: the
+    torques within 1e-10 of their size (double), 1e-4 (float), and the integrals alike."""
+    pytest.importorskip("cvxpy")
+    from homatt.controllers import build_controller
+    from homatt.integrations.c_export import CIntegralParams
+
+    J = np.array([[0.02, 0.001, 0.0], [0.001, 0.025, 0.0], [0.0, 0.0, 0.03]])
+    rng = np.random.default_rng(7)
+    for params in ({}, {"mu": "-1/3", "integral_limit": 0.002, "windup_limit": 2.0}):
+        ctrl, _ = build_controller("u_hom_pi", params, J, 0.01)
+        for kind, tol in (("double", 1e-10), ("float", 1e-4)):
+            tracker = homatt.AttitudeTracker(ctrl, J, homatt.ConstantAttitude(), 0.05)
+            lib = CIntegralParams(libs[kind], ctrl, J, 0.05, single=kind == "float")
+            theta = rng.normal(size=3) * 0.3
+            for k in range(60):
+                theta = 0.93 * theta + rng.normal(size=3) * 0.01  # an error that shrinks, as in a loop
+                q = Rotation.from_rotvec(theta).as_quat(scalar_first=True)
+                w, wd, dwd = rng.normal(size=3) * 0.05, np.zeros(3), np.zeros(3)
+                if kind == "float":
+                    q, w = (np.asarray(x, np.float32).astype(float) for x in (q, w))
+                R = Rotation.from_quat(q, scalar_first=True).as_matrix()
+                M = tracker.step_with_reference(R, w, np.eye(3), wd, dwd).torque
+                code, Mc = lib.torque(q, w, [1.0, 0.0, 0.0, 0.0], wd, dwd)
+                assert code == 0
+                assert np.abs(Mc - M).max() <= tol * max(np.abs(M).max(), 1e-3), (kind, k, M, Mc)
+            assert np.allclose(lib.integral, ctrl.integral(tracker.memory), rtol=tol, atol=1e-12)
+            if params:
+                assert np.abs(lib.integral).max() <= 0.002 * (1 + tol)  # the clamp (in the real type)

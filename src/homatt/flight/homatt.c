@@ -128,51 +128,53 @@ int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], co
     return HOMATT_OK;
 }
 
-/* h(s) = ln ||d(-s) xi||_P^2 = ln(A e^{-2 g s} + 2 B e^{-(1 + g) s} + C e^{-2 s}), g = 1 - mu, with
- * A = |theta|^2, B = eps theta.omega, C = omega^T K1^-1 omega (eq. (P)); its derivative in *dh.
- * Evaluated in the log domain so that |xi| from 1e-150 to 1e150 neither overflows nor underflows. */
-static homatt_real log_norm_P(homatt_real A, homatt_real B, homatt_real C, homatt_real g, homatt_real s,
-                              homatt_real *dh)
+/* h(s) = ln sum_t c_t e^{-a_t s}: the squared P-norm of d(-s) x as a sum of exponentials, one per
+ * pair of blocks of equal weight (c_t may be negative for a cross term, the sum is positive); its
+ * derivative in *dh.  For u_hom, g = 1 - mu: h(s) = ln(A e^{-2 g s} + 2 B e^{-(1 + g) s} + C e^{-2 s}),
+ * A = |theta|^2, B = eps theta.omega, C = omega^T K1^-1 omega (eq. (P)).  Evaluated in the log
+ * domain so that |x| from 1e-150 to 1e150 neither overflows nor underflows. */
+#define HM_MAX_TERMS 6
+static homatt_real log_norm_terms(int n, const homatt_real c[], const homatt_real a[], homatt_real s,
+                                  homatt_real *dh)
 {
-    homatt_real la = A > HR(0.0) ? HM_LOG(A) - HR(2.0) * g * s : -HR(1e30);
-    homatt_real lc = C > HR(0.0) ? HM_LOG(C) - HR(2.0) * s : -HR(1e30);
-    homatt_real lb = B != HR(0.0) ? HM_LOG(HR(2.0) * HM_FABS(B)) - (HR(1.0) + g) * s : -HR(1e30);
-    homatt_real m = la > lc ? la : lc;
-    homatt_real ta, tb, tc, f, df;
-    if (lb > m) {
-        m = lb;
+    homatt_real l[HM_MAX_TERMS], m = -HR(1e30), f = HR(0.0), df = HR(0.0);
+    int t;
+    for (t = 0; t < n; ++t) {
+        l[t] = c[t] != HR(0.0) ? HM_LOG(HM_FABS(c[t])) - a[t] * s : -HR(1e30);
+        if (l[t] > m) {
+            m = l[t];
+        }
     }
-    ta = A > HR(0.0) ? HM_EXP(la - m) : HR(0.0);
-    tc = C > HR(0.0) ? HM_EXP(lc - m) : HR(0.0);
-    tb = B != HR(0.0) ? (B > HR(0.0) ? HM_EXP(lb - m) : -HM_EXP(lb - m)) : HR(0.0);
-    f = ta + tb + tc;
-    df = -HR(2.0) * g * ta - (HR(1.0) + g) * tb - HR(2.0) * tc;
+    for (t = 0; t < n; ++t) {
+        homatt_real e = c[t] != HR(0.0) ? (c[t] > HR(0.0) ? HM_EXP(l[t] - m) : -HM_EXP(l[t] - m)) : HR(0.0);
+        f += e;
+        df -= a[t] * e;
+    }
     *dh = df / f;
     return m + HM_LOG(f);
 }
 
-/* ln ||xi||_d: the root of h(s) = 0 (Definition 1), bracketed by the slope bounds
+/* ln ||x||_d: the root of h(s) = 0 (Definition 1), bracketed by the slope bounds
  * (h' in [-slope_max, -slope_min], so s* lies between h(0)/slope_max and h(0)/slope_min) and found
  * by Newton steps kept inside the bracket (bisection when a step leaves it), at most
  * max_iterations of them: homatt.homogeneous's solver, ported. */
-static homatt_real solve_log_norm(const homatt_degree *d, homatt_real A, homatt_real B, homatt_real C, int budget,
-                                  homatt_real warm, int have_warm, int *iterations)
+static homatt_real solve_log_norm(homatt_real slope_min, homatt_real slope_max, int n, const homatt_real c[],
+                                  const homatt_real a[], int budget, homatt_real warm, int have_warm, int *iterations)
 {
-    homatt_real g = HR(1.0) - d->mu;
-    homatt_real dh, h0 = log_norm_P(A, B, C, g, HR(0.0), &dh);
+    homatt_real dh, h0 = log_norm_terms(n, c, a, HR(0.0), &dh);
     homatt_real lo, hi, s, h;
     int k;
     if (h0 >= HR(0.0)) {
-        lo = h0 / d->slope_max;
-        hi = h0 / d->slope_min;
+        lo = h0 / slope_max;
+        hi = h0 / slope_min;
     } else {
-        lo = h0 / d->slope_min;
-        hi = h0 / d->slope_max;
+        lo = h0 / slope_min;
+        hi = h0 / slope_max;
     }
     s = (have_warm && warm > lo && warm < hi) ? warm : HR(0.5) * (lo + hi);
     for (k = 0; k < budget; ++k) {
         homatt_real step;
-        h = log_norm_P(A, B, C, g, s, &dh);
+        h = log_norm_terms(n, c, a, s, &dh);
         if (h > HR(0.0)) { /* h decreases in s: the root is above s */
             lo = s;
         } else {
@@ -192,7 +194,7 @@ static homatt_real solve_log_norm(const homatt_degree *d, homatt_real A, homatt_
 int homatt_control(const homatt_params *p, homatt_state *st, const homatt_real xi[6], homatt_real u[3])
 {
     const homatt_real *th = xi, *om = xi + 3;
-    homatt_real A, B, C, Kw[3], s, r2mu, rmu;
+    homatt_real A, B, C, Kw[3], s, r2mu, rmu, g, c[3], a[3];
     int which = 0, i, it = 0;
     if (!finite_all(xi, 6)) {
         return HOMATT_ERR_NONFINITE;
@@ -212,7 +214,15 @@ int homatt_control(const homatt_params *p, homatt_state *st, const homatt_real x
     if (p->kind == HOMATT_U_FXT && A + HR(2.0) * B + C >= HR(1.0)) {
         which = 1; /* Corollary 2: the outer degree mu1 where xi^T P xi >= 1 */
     }
-    s = solve_log_norm(&p->degree[which], A, B, C, p->max_iterations, st->s_prev[which], st->have_prev[which], &it);
+    g = HR(1.0) - p->degree[which].mu;
+    c[0] = A;
+    c[1] = HR(2.0) * B;
+    c[2] = C;
+    a[0] = HR(2.0) * g;
+    a[1] = HR(1.0) + g;
+    a[2] = HR(2.0);
+    s = solve_log_norm(p->degree[which].slope_min, p->degree[which].slope_max, 3, c, a, p->max_iterations,
+                       st->s_prev[which], st->have_prev[which], &it);
     st->s_prev[which] = s;
     st->have_prev[which] = 1;
     st->last_iterations = it;
@@ -228,37 +238,14 @@ int homatt_control(const homatt_params *p, homatt_state *st, const homatt_real x
     return HOMATT_OK;
 }
 
-int homatt_torque(const homatt_params *p, homatt_state *st,
-                  const homatt_real q[4], const homatt_real omega[3],
-                  const homatt_real q_d[4], const homatt_real omega_d[3],
-                  const homatt_real domega_d[3], homatt_real torque[3])
+/* eq. (att_control) after u: a = R_d^T u - omega_d x omega + domega_d, M = J a + omega x (J omega + h_w)
+ * (h_w: the wheels' momentum, or 0), then the per-axis saturation (a limit <= 0: none) */
+static void torque_of_u(const homatt_real J[9], const homatt_real limit[3], const homatt_real Rd[9],
+                        const homatt_real w[3], const homatt_real wd[3], const homatt_real domega_d[3],
+                        const homatt_real h_w[3], const homatt_real u[3], homatt_real torque[3])
 {
-    return homatt_torque_wheels(p, st, q, omega, q_d, omega_d, domega_d, 0, torque);
-}
-
-int homatt_torque_wheels(const homatt_params *p, homatt_state *st,
-                         const homatt_real q[4], const homatt_real omega[3],
-                         const homatt_real q_d[4], const homatt_real omega_d[3],
-                         const homatt_real domega_d[3], const homatt_real h_w[3], homatt_real torque[3])
-{
-    homatt_real qn[4], qdn[4], Rd[9], xi[6], u[3], a[3], Jw[3];
-    const homatt_real *J = p->inertia;
-    const homatt_real *w = omega, *wd = omega_d;
-    int i, code;
-    torque[0] = torque[1] = torque[2] = HR(0.0);
-    if (!finite_all(q, 4) || !finite_all(omega, 3) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)
-        || !finite_all(domega_d, 3) || (h_w != 0 && !finite_all(h_w, 3))) {
-        return HOMATT_ERR_NONFINITE;
-    }
-    if (!normalised(q, qn) || !normalised(q_d, qdn)) {
-        return HOMATT_ERR_QUATERNION;
-    }
-    quat_to_matrix(qdn, Rd);
-    error_map(qn, omega, qdn, omega_d, Rd, xi);
-    code = homatt_control(p, st, xi, u);
-    if (code != HOMATT_OK) {
-        return code;
-    }
+    homatt_real a[3], Jw[3];
+    int i;
     /* eq. (att_control): a = R_d^T u - omega_d x omega + domega_d; M = J a + omega x J omega */
     a[0] = Rd[0] * u[0] + Rd[3] * u[1] + Rd[6] * u[2] - (wd[1] * w[2] - wd[2] * w[1]) + domega_d[0];
     a[1] = Rd[1] * u[0] + Rd[4] * u[1] + Rd[7] * u[2] - (wd[2] * w[0] - wd[0] * w[2]) + domega_d[1];
@@ -277,7 +264,7 @@ int homatt_torque_wheels(const homatt_params *p, homatt_state *st,
     torque[1] = J[3] * a[0] + J[4] * a[1] + J[5] * a[2] + (w[2] * Jw[0] - w[0] * Jw[2]);
     torque[2] = J[6] * a[0] + J[7] * a[1] + J[8] * a[2] + (w[0] * Jw[1] - w[1] * Jw[0]);
     for (i = 0; i < 3; ++i) {
-        homatt_real lim = p->torque_limit[i];
+        homatt_real lim = limit[i];
         if (lim > HR(0.0)) {
             if (torque[i] > lim) {
                 torque[i] = lim;
@@ -286,5 +273,143 @@ int homatt_torque_wheels(const homatt_params *p, homatt_state *st,
             }
         }
     }
+}
+
+int homatt_torque(const homatt_params *p, homatt_state *st,
+                  const homatt_real q[4], const homatt_real omega[3],
+                  const homatt_real q_d[4], const homatt_real omega_d[3],
+                  const homatt_real domega_d[3], homatt_real torque[3])
+{
+    return homatt_torque_wheels(p, st, q, omega, q_d, omega_d, domega_d, 0, torque);
+}
+
+int homatt_torque_wheels(const homatt_params *p, homatt_state *st,
+                         const homatt_real q[4], const homatt_real omega[3],
+                         const homatt_real q_d[4], const homatt_real omega_d[3],
+                         const homatt_real domega_d[3], const homatt_real h_w[3], homatt_real torque[3])
+{
+    homatt_real qn[4], qdn[4], Rd[9], xi[6], u[3];
+    int code;
+    torque[0] = torque[1] = torque[2] = HR(0.0);
+    if (!finite_all(q, 4) || !finite_all(omega, 3) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)
+        || !finite_all(domega_d, 3) || (h_w != 0 && !finite_all(h_w, 3))) {
+        return HOMATT_ERR_NONFINITE;
+    }
+    if (!normalised(q, qn) || !normalised(q_d, qdn)) {
+        return HOMATT_ERR_QUATERNION;
+    }
+    quat_to_matrix(qdn, Rd);
+    error_map(qn, omega, qdn, omega_d, Rd, xi);
+    code = homatt_control(p, st, xi, u);
+    if (code != HOMATT_OK) {
+        return code;
+    }
+    torque_of_u(p->inertia, p->torque_limit, Rd, omega, omega_d, domega_d, h_w, u, torque);
+    return HOMATT_OK;
+}
+
+/* ----------------------------------------------------------- the homogeneous PID (u_hom_pi) */
+void homatt_pi_init(homatt_pi_state *s)
+{
+    s->z[0] = s->z[1] = s->z[2] = HR(0.0);
+    s->s_prev = HR(0.0);
+    s->have_prev = 0;
+    s->last_iterations = 0;
+    s->last_norm = HR(0.0);
+}
+
+/* homatt.controllers.integral._law: the 9-state norm of eta = [z; theta; omega] with three blocks
+ * of weights (1 - 2 mu, 1 - mu, 1): eta^T d(-s) P d(-s) eta = sum over block pairs b <= c of
+ * Q_bc e^{-(g_b + g_c) s} (Q_bc doubled off the diagonal) */
+int homatt_pi_control(const homatt_pi_params *p, homatt_pi_state *st, const homatt_real xi[6], homatt_real u[3])
+{
+    homatt_real eta[9], Q[3][3], g[3], c[HM_MAX_TERMS], a[HM_MAX_TERMS], s, scale, e[3], peak = HR(0.0);
+    int i, j, b, t = 0, it = 0, zero = 1;
+    if (!finite_all(xi, 6)) {
+        return HOMATT_ERR_NONFINITE;
+    }
+    for (i = 0; i < 3; ++i) {
+        eta[i] = st->z[i];
+    }
+    for (i = 0; i < 6; ++i) {
+        eta[3 + i] = xi[i];
+    }
+    for (i = 0; i < 9; ++i) {
+        zero = zero && eta[i] == HR(0.0);
+    }
+    g[0] = HR(1.0) - HR(2.0) * p->mu;
+    g[1] = HR(1.0) - p->mu;
+    g[2] = HR(1.0);
+    if (zero) {
+        u[0] = u[1] = u[2] = HR(0.0);
+        st->last_iterations = 0;
+        st->last_norm = HR(0.0);
+        return HOMATT_OK; /* theta_e = 0: the integral does not move */
+    }
+    for (b = 0; b < 3; ++b) {
+        for (j = 0; j < 3; ++j) {
+            Q[b][j] = HR(0.0);
+        }
+    }
+    for (i = 0; i < 9; ++i) {
+        for (j = 0; j < 9; ++j) {
+            Q[i / 3][j / 3] += eta[i] * p->P[9 * i + j] * eta[j];
+        }
+    }
+    for (b = 0; b < 3; ++b) {
+        for (j = b; j < 3; ++j) {
+            c[t] = b == j ? Q[b][j] : Q[b][j] + Q[j][b];
+            a[t] = g[b] + g[j];
+            ++t;
+        }
+    }
+    s = solve_log_norm(p->slope_min, p->slope_max, t, c, a, p->max_iterations, st->s_prev, st->have_prev, &it);
+    st->s_prev = s;
+    st->have_prev = 1;
+    st->last_iterations = it;
+    st->last_norm = HM_EXP(s);
+    /* u = r^(1+mu) K d(-ln r) eta = -r^(1+mu) (ki r^-g0 z + kp r^-g1 theta + kd r^-g2 omega), r = e^s */
+    scale = HM_EXP((HR(1.0) + p->mu) * s);
+    for (b = 0; b < 3; ++b) {
+        e[b] = HM_EXP(-g[b] * s);
+    }
+    for (i = 0; i < 3; ++i) {
+        u[i] = -scale * (p->ki * e[0] * eta[i] + p->kp * e[1] * eta[3 + i] + p->kd * e[2] * eta[6 + i]);
+        peak = HM_FABS(u[i]) > peak ? HM_FABS(u[i]) : peak;
+    }
+    if (!(p->windup_limit > HR(0.0)) || peak <= p->windup_limit) { /* conditional integration */
+        for (i = 0; i < 3; ++i) {
+            homatt_real z = st->z[i] + p->period * xi[i];
+            if (p->integral_limit > HR(0.0)) {
+                z = z > p->integral_limit ? p->integral_limit : (z < -p->integral_limit ? -p->integral_limit : z);
+            }
+            st->z[i] = z;
+        }
+    }
+    return HOMATT_OK;
+}
+
+int homatt_pi_torque(const homatt_pi_params *p, homatt_pi_state *st,
+                     const homatt_real q[4], const homatt_real omega[3],
+                     const homatt_real q_d[4], const homatt_real omega_d[3],
+                     const homatt_real domega_d[3], homatt_real torque[3])
+{
+    homatt_real qn[4], qdn[4], Rd[9], xi[6], u[3];
+    int code;
+    torque[0] = torque[1] = torque[2] = HR(0.0);
+    if (!finite_all(q, 4) || !finite_all(omega, 3) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)
+        || !finite_all(domega_d, 3)) {
+        return HOMATT_ERR_NONFINITE;
+    }
+    if (!normalised(q, qn) || !normalised(q_d, qdn)) {
+        return HOMATT_ERR_QUATERNION;
+    }
+    quat_to_matrix(qdn, Rd);
+    error_map(qn, omega, qdn, omega_d, Rd, xi);
+    code = homatt_pi_control(p, st, xi, u);
+    if (code != HOMATT_OK) {
+        return code;
+    }
+    torque_of_u(p->inertia, p->torque_limit, Rd, omega, omega_d, domega_d, 0, u, torque);
     return HOMATT_OK;
 }

@@ -83,6 +83,45 @@ int homatt_torque_wheels(const homatt_params *p, homatt_state *s,
  * torque law; returns HOMATT_OK or HOMATT_ERR_NONFINITE. */
 int homatt_control(const homatt_params *p, homatt_state *s, const homatt_real xi[6], homatt_real u[3]);
 
+/* The homogeneous PID u_hom_pi (homatt.controllers.integral, docs/integral.md): u_hom's law on
+ * eta = [z; theta_e; omega_e], z = int theta_e dt, G_d = diag((1 - 2 mu) I, (1 - mu) I, I),
+ * u = ||eta||_d^(1+mu) K d(-ln ||eta||_d) eta with K = [-ki I, -kp I, -kd I]; z advances once per
+ * call by z <- z + period theta_e (after u), clamped to integral_limit and not advanced while
+ * max |u_i| > windup_limit (either <= 0: none).  The state keeps z across calls and across the
+ * jump of theta_e at pi. */
+typedef struct {
+    homatt_real mu;
+    homatt_real slope_min;       /* bounds of -d/ds ln ||d(-s) eta||_P^2 (homatt's norm tables) */
+    homatt_real slope_max;
+    homatt_real P[81];           /* row-major 9x9, symmetric positive definite */
+    homatt_real ki, kp, kd;
+    homatt_real period;          /* the control period h [s] the integral is advanced by */
+    homatt_real integral_limit;  /* |z_i| <= integral_limit [rad s]; <= 0: none */
+    homatt_real windup_limit;    /* [rad/s^2]; <= 0: none */
+    homatt_real inertia[9];
+    homatt_real torque_limit[3];
+    int max_iterations;
+} homatt_pi_params;
+
+typedef struct {
+    homatt_real z[3];            /* the integral of theta_e [rad s] */
+    homatt_real s_prev;          /* warm start of ln ||eta||_d */
+    int have_prev;
+    int last_iterations;
+    homatt_real last_norm;
+} homatt_pi_state;
+
+void homatt_pi_init(homatt_pi_state *s);
+
+/* u of the homogeneous PID for xi = [theta_e; omega_e], advancing the integral once. */
+int homatt_pi_control(const homatt_pi_params *p, homatt_pi_state *s, const homatt_real xi[6], homatt_real u[3]);
+
+/* homatt_torque for the homogeneous PID (eq. (att_control) with its u, then saturation). */
+int homatt_pi_torque(const homatt_pi_params *p, homatt_pi_state *s,
+                     const homatt_real q[4], const homatt_real omega[3],
+                     const homatt_real q_d[4], const homatt_real omega_d[3],
+                     const homatt_real domega_d[3], homatt_real torque[3]);
+
 /* The error map alone: xi = [theta_e; omega_e] from q, omega, q_d, omega_d. */
 int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], const homatt_real q_d[4],
                           const homatt_real omega_d[3], homatt_real xi[6]);

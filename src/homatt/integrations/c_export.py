@@ -26,7 +26,7 @@ from ..loop.tracker import AttitudeTracker
 from ..loop.trajectories import ConstantAttitude
 from ..so3 import quaternion_to_matrix
 
-__all__ = ["export_c", "params_header", "build_shared", "CParams", "SOURCES"]
+__all__ = ["export_c", "params_header", "build_shared", "CParams", "CIntegralParams", "SOURCES"]
 
 SOURCES = ("homatt.h", "homatt.c", "test_homatt.c")
 WARNINGS = "-std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -Wshadow"
@@ -261,6 +261,62 @@ class CParams:
     def reset(self) -> None:
         """Forget the C library's warm start."""
         self.lib.homatt_init(ctypes.byref(self.state))
+
+
+def _pi_structs(real):
+    class PIParams(ctypes.Structure):
+        _fields_ = [("mu", real), ("slope_min", real), ("slope_max", real), ("P", real * 81), ("ki", real),
+                    ("kp", real), ("kd", real), ("period", real), ("integral_limit", real), ("windup_limit", real),
+                    ("inertia", real * 9), ("torque_limit", real * 3), ("max_iterations", ctypes.c_int)]
+
+    class PIState(ctypes.Structure):
+        _fields_ = [("z", real * 3), ("s_prev", real), ("have_prev", ctypes.c_int), ("last_iterations", ctypes.c_int),
+                    ("last_norm", real)]
+
+    return PIParams, PIState
+
+
+class CIntegralParams:
+    """The C library's homogeneous PID (``homatt_pi_torque``) with one
+    :class:`~homatt.controllers.integral.HomogeneousIntegralController`'s parameters:
+    ``torque(q, w, qd, wd, dwd) -> (code, M)``, ``integral`` (the state's z)."""
+
+    def __init__(self, lib_path, controller, inertia, torque_limit=None, single: bool = False,
+                 max_iterations: int | None = None):
+        d = controller.design
+        self.real = ctypes.c_float if single else ctypes.c_double
+        PIParams, PIState = _pi_structs(self.real)
+        self.lib = ctypes.CDLL(str(lib_path))
+        p = PIParams()
+        p.mu, (p.slope_min, p.slope_max) = d.mu, d.norm.slope_bounds
+        p.P[:] = [float(x) for x in np.asarray(d.P, float).ravel()]
+        p.ki, p.kp, p.kd, p.period = d.ki, d.kp, d.kd, controller.control_period
+        # the library's "none" is a limit <= 0 (homatt's is inf)
+        p.integral_limit = d.integral_limit if np.isfinite(d.integral_limit) else 0.0
+        p.windup_limit = d.windup_limit if np.isfinite(d.windup_limit) else 0.0
+        p.inertia[:] = [float(x) for x in np.asarray(inertia, float).reshape(9)]
+        limit = np.zeros(3) if torque_limit is None else np.broadcast_to(np.asarray(torque_limit, float), (3,))
+        p.torque_limit[:] = [float(x) for x in limit]
+        p.max_iterations = max_iterations or (12 if single else 30)
+        self.params, self.state = p, PIState()
+        self.lib.homatt_pi_init(ctypes.byref(self.state))
+
+    def _arr(self, x, n):
+        a = (self.real * n)()
+        a[:] = [float(v) for v in np.asarray(x, dtype=float).ravel()[:n]]
+        return a
+
+    def torque(self, q, w, qd, wd, dwd):
+        """The C library's body torque for one state and reference sample (advances its integral)."""
+        M = (self.real * 3)()
+        code = self.lib.homatt_pi_torque(ctypes.byref(self.params), ctypes.byref(self.state), self._arr(q, 4),
+                                         self._arr(w, 3), self._arr(qd, 4), self._arr(wd, 3), self._arr(dwd, 3), M)
+        return code, np.array(M[:], dtype=float)
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The integral z the C state holds (rad s)."""
+        return np.array(self.state.z[:], dtype=float)
 
 
 def build_shared(out, single: bool = False, extra_flags: str = "", compiler: str = "cc") -> Path:
