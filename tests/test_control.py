@@ -112,3 +112,32 @@ def test_example_script_runs():
     proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "poles, LinearPD" in proc.stdout and "before the jump" in proc.stdout
+
+
+def test_the_homogeneous_pid_in_python_control_cancels_a_constant_torque():
+    """u_hom_pi's bridge carries the integral as three states (its continuous-time limit): under a
+    constant external torque the response settles at zero error with the tracker's torque
+    cancelling it, and it follows homatt's own sampled loop (1 ms) to the period's order."""
+    pytest.importorskip("cvxpy")
+    from homatt.controllers import build_controller
+    from homatt.integrations.control import INTEGRAL_NAMES
+
+    J = np.diag([0.02, 0.025, 0.03])
+    pi, _ = build_controller("u_hom_pi", {"mu": "-1/3", "kp": 2.38, "kd": 2.357, "ki": 1.403}, J, 1e-3)
+    ref = homatt.ConstantAttitude(np.eye(3))
+    system = tracking_system(homatt.AttitudeTracker(pi, J, ref))
+    assert system.state_labels[-3:] == INTEGRAL_NAMES
+    tau = np.array([4e-5, -8e-5, 2e-5])
+    R0 = homatt.so3.exp(np.array([0.2, -0.1, 0.15]))
+    t = np.arange(0.0, 20.0 + 1e-9, 0.01)
+    response = control.input_output_response(system, t, np.tile(tau[:, None], len(t)), initial_state(R0, np.zeros(3),
+                                             np.zeros(3)), solve_ivp_method="DOP853",
+                                             solve_ivp_kwargs=dict(rtol=1e-9, atol=1e-12))
+    theta = np.linalg.norm(response.outputs[:3], axis=0)
+    own = homatt.simulate(pi, J, ref, R0, np.zeros(3), 20.0, dt=1e-3, disturbances=homatt.ConstantTorque(tau))
+    ours = np.linalg.norm(own.theta_e[::10], axis=1)
+    # both converge to zero error (1e-8 rad by 20 s, from 0.27) with the torque cancelling tau, and the
+    # 1 ms hold follows the continuous law to the period's order all the way down
+    assert theta[-1] < 1e-7 * theta[0] and np.allclose(response.outputs[6:9, -1], -tau, rtol=1e-4, atol=1e-12)
+    assert abs(theta[-1] - ours[-1]) < 0.05 * ours[-1]
+    assert np.abs(theta - ours).max() < 2e-3 * theta[0]

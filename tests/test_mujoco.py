@@ -77,3 +77,18 @@ def test_implicit_tracker_closes_the_loop_in_mujoco(h):
     with pytest.raises(ValueError, match="designed for control_period"):
         MujocoRigidBody(C.INERTIA).run(AttitudeTracker(ctrl, C.INERTIA, ref), np.eye(3), w0, 0.1,
                                        control_period=2 * h)
+
+
+def test_the_homogeneous_pid_closes_the_loop_in_mujoco():
+    """u_hom_pi (its integral in the tracker's memory) in MuJoCo: the same run as homatt's simulator."""
+    pytest.importorskip("cvxpy")
+    from homatt import ConstantAttitude, so3
+    from homatt.controllers import build_controller
+
+    ctrl, _ = build_controller("u_hom_pi", {}, C.INERTIA, 1e-3)
+    ref = ConstantAttitude(so3.exp([0.5, -0.3, 0.2]))
+    w0 = np.array([0.2, -0.5, 0.1])
+    mj = MujocoRigidBody(C.INERTIA).run(AttitudeTracker(ctrl, C.INERTIA, ref), np.eye(3), w0, 10.0, control_period=1e-3)
+    hm = simulate(ctrl, C.INERTIA, ref, np.eye(3), w0, 10.0, control_period=1e-3)
+    assert np.abs(mj.xi_norm - hm.xi_norm).max() < 1e-9 * hm.xi_norm[0]
+    assert hm.xi_norm[-1] < 1e-4 * hm.xi_norm[0]

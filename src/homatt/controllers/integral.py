@@ -94,6 +94,20 @@ class HomogeneousIntegralController(Controller):
     def record(self) -> IntegralRecord:
         return self._record
 
+    def set_integral(self, memory, z) -> None:
+        """Write the integral ``z`` (3,) into a law's ``memory`` (in place)."""
+        memory[_Z:_Z + 3] = np.asarray(z, dtype=np.float64).reshape(3)
+
+    def integral_rate(self, z, theta, u) -> np.ndarray:
+        """``dz/dt`` of the law's continuous-time limit (a host that integrates ``z`` itself, such as
+        the python-control bridge): ``theta_e``, zero while ``max |u_i|`` exceeds ``windup_limit``,
+        and zero in a component at its clamp that ``theta_e`` would push further out."""
+        z, theta, u = (np.asarray(v, dtype=np.float64).reshape(3) for v in (z, theta, u))
+        if np.abs(u).max() > self.design.windup_limit:
+            return np.zeros(3)
+        held = (np.abs(z) >= self.design.integral_limit) & (np.sign(theta) == np.sign(z))
+        return np.where(held, 0.0, theta)
+
     def integral(self, memory) -> np.ndarray:
         """The integral ``z`` (rad s) held in a law's ``memory`` (e.g. a tracker's), zeros before the
         first call."""

@@ -34,12 +34,13 @@ from ..loop.tracker import AttitudeTracker
 from ..loop.trajectories import quaternion_rate
 
 __all__ = ["tracking_system", "initial_state", "linearized_error_system", "STATE_NAMES", "OUTPUT_NAMES",
-           "INPUT_NAMES"]
+           "INPUT_NAMES", "INTEGRAL_NAMES"]
 
 STATE_NAMES = ["q_w", "q_x", "q_y", "q_z", "omega_x", "omega_y", "omega_z"]
 INPUT_NAMES = ["tau_ext_x", "tau_ext_y", "tau_ext_z"]
 OUTPUT_NAMES = [f"theta_e_{a}" for a in "xyz"] + [f"omega_e_{a}" for a in "xyz"] + [f"M_{a}" for a in "xyz"]
 ERROR_NAMES = OUTPUT_NAMES[:6]
+INTEGRAL_NAMES = [f"z_{a}" for a in "xyz"]
 
 
 def _control():
@@ -50,14 +51,20 @@ def _control():
     return control
 
 
-def initial_state(R0, omega0) -> np.ndarray:
+def initial_state(R0, omega0, z0=None) -> np.ndarray:
     """The bridge's state ``[q_w, q_x, q_y, q_z, omega]`` (7,) for attitude ``R0`` and body rate
-    ``omega0``."""
+    ``omega0``; with ``z0`` (3,), the integral of a controller that has one (10,)."""
     R0 = validate_rotation(R0, "R0")
     omega0 = validate_vectors(omega0, "omega0")
     if R0.shape != (3, 3) or omega0.shape != (3,):
         raise ValueError(f"initial_state takes one state: R0 (3, 3) and omega0 (3,), got {R0.shape} and {omega0.shape}")
-    return np.concatenate([matrix_to_quaternion(R0, scalar_first=True), omega0])
+    x = np.concatenate([matrix_to_quaternion(R0, scalar_first=True), omega0])
+    if z0 is None:
+        return x
+    z0 = validate_vectors(z0, "z0")
+    if z0.shape != (3,):
+        raise ValueError(f"z0 must be one integral (3,), got shape {z0.shape}")
+    return np.concatenate([x, z0])
 
 
 def _attitude(x) -> np.ndarray:
@@ -83,6 +90,10 @@ def tracking_system(tracker: AttitudeTracker, inertia=None, *, name: str = "homa
     -----
     States ``STATE_NAMES`` (quaternion scalar first, body rate), inputs ``INPUT_NAMES`` (external
     body torque, N m), outputs ``OUTPUT_NAMES`` (``theta_e``, ``omega_e``, the tracker's torque).
+    A controller with an integral (the homogeneous PID, ``integral_rate``) adds its integral ``z``
+    as three states ``INTEGRAL_NAMES`` (zero in :func:`initial_state`), integrated by the solver
+    in its continuous-time limit ``dz/dt = theta_e`` (with its anti-windup rules) instead of the
+    law's once-per-period step.
     ``q`` is renormalised wherever it is read, and its dynamics carry a small pull back to the
     unit sphere, ``dq/dt = q (x) [0, omega] / 2 + (1 - |q|^2) q``, which vanishes on it.
     Use :func:`initial_state` for ``initial_state`` of ``control.input_output_response``.
@@ -94,26 +105,34 @@ def tracking_system(tracker: AttitudeTracker, inertia=None, *, name: str = "homa
     if body.inertia.shape != (3, 3):
         raise ValueError(f"inertia must be one 3x3 matrix, got shape {body.inertia.shape}")
 
-    def torque_and_error(t, x):
-        out = tracker.step(float(t), _attitude(x), np.asarray(x[4:7], dtype=np.float64))
-        return out.torque, out.xi
+    integral = hasattr(tracker.controller, "integral_rate")
+
+    def evaluate(t, x):
+        if integral:  # the law sees the solver's z (its own step of z is discarded at the next call)
+            memory = tracker.memory
+            tracker.controller.set_integral(memory, x[7:10])
+            tracker.load_memory(memory)
+        return tracker.step(float(t), _attitude(x), np.asarray(x[4:7], dtype=np.float64))
 
     def update(t, x, u, params):
         x = np.asarray(x, dtype=np.float64)
         q, w = x[:4], x[4:7]
-        torque, _ = torque_and_error(t, x)
+        out = evaluate(t, x)
         tau_ext = as_float_array(u, "tau_ext").reshape(3)
-        dw = body.angular_acceleration(w, torque + tau_ext)
+        dw = body.angular_acceleration(w, out.torque + tau_ext)
         dq = quaternion_rate(q.reshape(1, 4), w.reshape(1, 3))[0]  # dR/dt = R hat(w)
         dq += (1.0 - q @ q) * q
-        return np.concatenate([dq, dw])
+        if not integral:
+            return np.concatenate([dq, dw])
+        return np.concatenate([dq, dw, tracker.controller.integral_rate(x[7:10], out.xi[:3], out.u)])
 
     def output(t, x, u, params):
-        torque, xi = torque_and_error(t, np.asarray(x, dtype=np.float64))
-        return np.concatenate([xi, torque])
+        out = evaluate(t, np.asarray(x, dtype=np.float64))
+        return np.concatenate([out.xi, out.torque])
 
+    states = list(STATE_NAMES) + (list(INTEGRAL_NAMES) if integral else [])
     return control.nlsys(update, output, inputs=list(INPUT_NAMES), outputs=list(OUTPUT_NAMES),
-                         states=list(STATE_NAMES), name=name, dt=0)
+                         states=states, name=name, dt=0)
 
 
 def _law_jacobian(controller: Controller) -> np.ndarray:

@@ -245,6 +245,14 @@ class AttitudeTracker:
         PID's integral restarts at zero)."""
         self._memory[:] = np.nan
 
+    def load_memory(self, memory) -> None:
+        """Replace the controller's memory between calls by ``memory`` (MEMORY,), e.g. a state the
+        host integrates itself (:meth:`HomogeneousIntegralController.set_integral`)."""
+        memory = np.asarray(memory, dtype=np.float64)
+        if memory.shape != self._memory.shape:
+            raise ValueError(f"memory must have shape {self._memory.shape}, got {memory.shape}")
+        self._memory[:] = memory
+
     @property
     def memory(self) -> np.ndarray:
         """A copy of the controller's memory between calls (its warm start, or the state of a
