@@ -220,3 +220,19 @@ def test_the_homogeneous_pid_in_c_equals_the_tracker_call_by_call(libs):
             assert np.allclose(lib.integral, ctrl.integral(tracker.memory), rtol=tol, atol=1e-12)
             if params:
                 assert np.abs(lib.integral).max() <= 0.002 * (1 + tol)  # the clamp (in the real type)
+
+
+def test_export_c_of_the_homogeneous_pid_and_make_test(tmp_path):
+    """`homatt export-c --integral`: the parameter header of the homogeneous PID and a make test that
+    replays 64 calls in order (the integral carried from each to the next) against the tracker."""
+    pytest.importorskip("cvxpy")
+    out = tmp_path / "pi"
+    proc = subprocess.run([sys.executable, "-m", "homatt.cli", "export-c", "--out", str(out), "--integral",
+                           "--from-pid", "2.38,1.403,2.357", "--mu", "-1/3", "--inertia", "0.02,0.025,0.03",
+                           "--torque-limit", "0.01", "--integral-limit", "0.01", "--control-period", "0.01"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    header = (out / "homatt_params.h").read_text()
+    assert "#define HOMATT_PI 1" in header and "homatt_pi_params HOMATT_PI_PARAMS" in header
+    made = subprocess.run(["make", "-s", "-C", str(out), "test"], capture_output=True, text=True, timeout=300)
+    assert made.returncode == 0 and "69 passed, 0 failed" in made.stdout, made.stdout + made.stderr

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .controllers.integral import HomogeneousIntegralController
 from .design.integral import DEFAULT_PID, design_integral
 from .design.theorem3 import design_attitude, design_fixed_time, parse_number
 from .design.real_loop import LoopSpecs
@@ -278,6 +279,17 @@ def _vehicle_design(args):
 
 
 def _cmd_export_c(args) -> int:
+    if args.integral:
+        others = [o for o, v in (("--design", args.design), ("--max-angle", args.max_angle), ("--fixed-time", args.fixed_time))
+                  if v]
+        if others:
+            raise ValueError(f"--integral exports the homogeneous PID of --from-pid; it takes no {', '.join(others)}")
+        controller, J, limit = _integral_controller(args)
+        J = INERTIA if J is None else J
+        out = export_c(controller, args.out, np.asarray(J, float).reshape(3, 3), limit, single=args.float32)
+        print(f"homatt export-c: {'float' if args.float32 else 'double'} library for u_hom_pi (homatt_pi_torque, "
+              f"control period {controller.control_period:g} s) -> {out} (make -C {out} test)")
+        return 0
     if args.design is not None:
         vd = VehicleDesign.load(args.design)
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
@@ -326,27 +338,8 @@ def _cmd_design_integral(args) -> int:
         raise ValueError("--integral designs the homogeneous PID of --from-pid KP,KI,KD (with --mu, --inertia, "
                          "--torque-limit, --integral-limit, --windup-limit); a design from specs with integral action "
                          f"is not available yet (got {', '.join(other + (['--fixed-time'] if args.fixed_time else []) + (['--compare'] if args.compare else []))})")
-    ki, kp, kd = DEFAULT_PID[0], DEFAULT_PID[1], DEFAULT_PID[2]
-    if args.from_pid is not None:
-        gains = _numbers(args.from_pid, "--from-pid")
-        if len(gains) != 3:
-            raise ValueError(f"--from-pid takes KP,KI,KD (u = -KP theta_e - KI int theta_e - KD omega_e), "
-                             f"got {args.from_pid!r}")
-        kp, ki, kd = gains
-    windup = math.inf
-    if args.windup_limit is not None:
-        windup = _one_number(args.windup_limit, "--windup-limit")
-    elif (args.inertia is None) != (args.torque_limit is None):
-        raise ValueError("the actuator's anti-windup limit needs both --inertia and --torque-limit")
-    elif args.inertia is not None:
-        J = _inertia_text(args.inertia)
-        J = np.diag(J) if np.ndim(J) == 1 else np.asarray(J)
-        limit = np.broadcast_to(np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,))
-        # the largest virtual control every axis can deliver: |(J u)_i| <= |J_i| |u| <= limit_i
-        windup = float(np.min(limit / np.linalg.norm(J, axis=1)))
-    limit_z = math.inf if args.integral_limit is None else _one_number(args.integral_limit, "--integral-limit")
-    design = design_integral("-1/5" if args.mu is None else args.mu, ki, kp, kd, limit_z, windup)
-    period = _one_number(args.control_period or "0.001", "--control-period")
+    controller, _, _ = _integral_controller(args)
+    design, period = controller.design, controller.control_period
     table = [f"[controller]", 'type = "u_hom_pi"', f'mu = {design.mu!r}', f"ki = {design.ki!r}", f"kp = {design.kp!r}",
              f"kd = {design.kd!r}"]
     table += [f"{name} = {value!r}" for name, value in (("integral_limit", design.integral_limit),
@@ -365,6 +358,35 @@ def _cmd_design_integral(args) -> int:
     for line in table:
         print(f"    {line}")
     return 0
+
+
+def _integral_controller(args):
+    """``(HomogeneousIntegralController, inertia or None, torque limit or None)`` of the integral
+    options (``homatt design --integral``, ``homatt export-c --integral``)."""
+    ki, kp, kd = DEFAULT_PID[0], DEFAULT_PID[1], DEFAULT_PID[2]
+    if args.from_pid is not None:
+        gains = _numbers(args.from_pid, "--from-pid")
+        if len(gains) != 3:
+            raise ValueError(f"--from-pid takes KP,KI,KD (u = -KP theta_e - KI int theta_e - KD omega_e), "
+                             f"got {args.from_pid!r}")
+        kp, ki, kd = gains
+    windup, J, limit = math.inf, None, None
+    if args.inertia is not None:
+        J = _inertia_text(args.inertia)
+        J = np.diag(J) if np.ndim(J) == 1 else np.asarray(J)
+    if args.torque_limit is not None:
+        limit = np.broadcast_to(np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,))
+    if args.windup_limit is not None:
+        windup = _one_number(args.windup_limit, "--windup-limit")
+    elif (J is None) != (limit is None):
+        raise ValueError("the actuator's anti-windup limit needs both --inertia and --torque-limit")
+    elif J is not None:
+        # the largest virtual control every axis can deliver: |(J u)_i| <= |J_i| |u| <= limit_i
+        windup = float(np.min(limit / np.linalg.norm(J, axis=1)))
+    limit_z = math.inf if args.integral_limit is None else _one_number(args.integral_limit, "--integral-limit")
+    design = design_integral("-1/5" if args.mu is None else args.mu, ki, kp, kd, limit_z, windup)
+    period = _one_number(args.control_period or "0.001", "--control-period")
+    return HomogeneousIntegralController(design, period), J, limit
 
 
 def _cmd_design(args) -> int:
@@ -687,6 +709,9 @@ def build_parser() -> argparse.ArgumentParser:
     for opt in ("--max-rate", "--settling-time", "--reference-rate", "--reference-acceleration", "--reference",
                 "--from-pd", "--control-period", "--torque-margin"):
         p.add_argument(opt, default=None, help=f"from specs: as homatt design {opt}")
+    p.add_argument("--integral", action="store_true", help="the homogeneous PID (as homatt design --integral)")
+    for opt, text in (("--from-pid", "KP,KI,KD"), ("--integral-limit", "[rad s]"), ("--windup-limit", "[rad/s^2]")):
+        p.add_argument(opt, default=None, help=f"with --integral: as homatt design {opt} {text}")
     p.set_defaults(func=_cmd_export_c)
 
     p = sub.add_parser("certify", help="recheck a saved design in interval arithmetic; exit 1 if a condition fails",

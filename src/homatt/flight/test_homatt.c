@@ -18,17 +18,34 @@ static int check(int ok, const char *what, int *passed, int *failed)
     return ok;
 }
 
+/* the exported law: u_hom / u_fxt (each case from a fresh state), or the homatt PID (HOMATT_PI:
+ * the cases are one sequence of calls, the integral carried from each to the next) */
+#ifdef HOMATT_PI
+typedef homatt_pi_state law_state;
+#define LAW_INIT(s) homatt_pi_init(s)
+#define LAW_TORQUE(s, q, w, qd, wd, dwd, M) homatt_pi_torque(&HOMATT_PI_PARAMS, s, q, w, qd, wd, dwd, M)
+#define FRESH_STATE_PER_CASE 0
+#else
+typedef homatt_state law_state;
+#define LAW_INIT(s) homatt_init(s)
+#define LAW_TORQUE(s, q, w, qd, wd, dwd, M) homatt_torque(&HOMATT_PARAMS, s, q, w, qd, wd, dwd, M)
+#define FRESH_STATE_PER_CASE 1
+#endif
+
 int main(void)
 {
     int passed = 0, failed = 0, k, i;
-    homatt_state st;
+    law_state st;
     homatt_real M[3];
     double worst = 0.0;
+    LAW_INIT(&st);
     for (k = 0; k < HOMATT_N_CASES; ++k) {
         const homatt_case *c = &HOMATT_CASES[k];
         double scale = 0.0, err = 0.0;
-        homatt_init(&st);
-        if (homatt_torque(&HOMATT_PARAMS, &st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) != HOMATT_OK) {
+        if (FRESH_STATE_PER_CASE) {
+            LAW_INIT(&st);
+        }
+        if (LAW_TORQUE(&st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) != HOMATT_OK) {
             check(0, "a valid state returned an error code", &passed, &failed);
             continue;
         }
@@ -48,15 +65,15 @@ int main(void)
         nan_w[0] = (homatt_real)NAN;
         nan_w[1] = 0;
         nan_w[2] = 0;
-        homatt_init(&st);
-        check(homatt_torque(&HOMATT_PARAMS, &st, bad_q, c->omega, c->q_d, c->omega_d, c->domega_d, M)
+        LAW_INIT(&st);
+        check(LAW_TORQUE(&st, bad_q, c->omega, c->q_d, c->omega_d, c->domega_d, M)
               == HOMATT_ERR_QUATERNION, "zero quaternion", &passed, &failed);
-        check(homatt_torque(&HOMATT_PARAMS, &st, far_q, c->omega, c->q_d, c->omega_d, c->domega_d, M)
+        check(LAW_TORQUE(&st, far_q, c->omega, c->q_d, c->omega_d, c->domega_d, M)
               == HOMATT_ERR_QUATERNION, "non-unit quaternion", &passed, &failed);
-        check(homatt_torque(&HOMATT_PARAMS, &st, c->q, nan_w, c->q_d, c->omega_d, c->domega_d, M)
+        check(LAW_TORQUE(&st, c->q, nan_w, c->q_d, c->omega_d, c->domega_d, M)
               == HOMATT_ERR_NONFINITE, "NaN rate", &passed, &failed);
         check(M[0] == 0 && M[1] == 0 && M[2] == 0, "torque zeroed on error", &passed, &failed);
-        check(homatt_torque(&HOMATT_PARAMS, &st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) == HOMATT_OK,
+        check(LAW_TORQUE(&st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) == HOMATT_OK,
               "state usable after errors", &passed, &failed);
     }
     printf("worst relative difference from homatt: %.3g (tolerance %.3g)\n", worst, HOMATT_CASE_TOLERANCE);
