@@ -170,6 +170,28 @@ def test_homatt_design_integral_prints_a_scenario_table_that_loads(capsys):
     assert np.array_equal(d.K, np.hstack([-1.403 * np.eye(3), -2.38 * np.eye(3), -2.357 * np.eye(3)]))
     assert "verified by simulation only" in out and "certified" not in out
     assert main(["design", "--integral", "--max-angle", "30"]) == 2
-    assert "not available yet" in capsys.readouterr().err
+    assert "needs --inertia, --torque-limit" in capsys.readouterr().err
+    assert main(["design", "--integral", "--settling-time", "5"]) == 2
+    assert "not --settling-time" in capsys.readouterr().err
+    assert main(["design", "--integral", "--disturbance-torque", "1e-4"]) == 2
+    assert "give --max-angle" in capsys.readouterr().err
     assert main(["design", "--integral", "--from-pid", "1,100,1"]) == 2
     assert "kd kp > ki" in capsys.readouterr().err
+
+
+def test_the_design_from_specs_holds_on_new_runs():
+    """design_integral_for_vehicle: the time it reports (the worst of its own runs) holds within 1.25x
+    on 24 new runs of another seed (other initial errors and torque directions), every one of which
+    ends at the accuracy, and the time scales it tried are reported."""
+    from homatt.studies.integral_design import _directions, _fly, design_integral_for_vehicle
+    from homatt.design.vehicle_design import set_samples
+
+    v = design_integral_for_vehicle([0.02, 0.025, 0.03], 0.01, math.radians(30), 0.0, 1e-4, control_period=0.01,
+                                    runs=24, time_scales=(4.0, 2.0))
+    assert [s for s, _, _ in v.tried] == [4.0, 2.0] and v.time_scale in (4.0, 2.0)
+    rng = np.random.default_rng(11)
+    xi0 = set_samples(v.base.specs, 24, seed=7)[-24:]  # random points of the set, not the corners
+    worst, peak = _fly(v.controller, v.base.specs.inertia, 0.01, xi0, 1e-4 * _directions(24, rng)[::-1], v.horizon,
+                       0.0025, 0.01, v.accuracy)
+    assert math.isfinite(worst) and worst <= 1.25 * v.time_to_accuracy, (worst, v.time_to_accuracy)
+    assert np.all(peak <= 0.01 * (1 + 1e-12))

@@ -20,6 +20,7 @@ import numpy as np
 from . import __version__
 from .controllers.integral import HomogeneousIntegralController
 from .design.integral import DEFAULT_PID, design_integral
+from .studies.integral_design import design_integral_for_vehicle
 from .design.theorem3 import design_attitude, design_fixed_time, parse_number
 from .design.real_loop import LoopSpecs
 from .design.vehicle_design import VehicleDesign, design_for_vehicle, design_from_pd
@@ -332,28 +333,67 @@ def _cmd_design_integral(args) -> int:
     """``homatt design --integral``: the homogeneous PID of ``--from-pid KP,KI,KD`` (docs/integral.md),
     with the anti-windup limit of the vehicle's actuator when ``--inertia`` and ``--torque-limit``
     are given; prints the design and the scenario's ``[controller]`` table."""
-    other = [f"--{k.replace('_', '-')}" for k in _SPEC_OPTIONS
-             if k not in ("inertia", "torque_limit", "control_period") and getattr(args, k, None) is not None]
-    if args.fixed_time or args.compare or other:
-        raise ValueError("--integral designs the homogeneous PID of --from-pid KP,KI,KD (with --mu, --inertia, "
-                         "--torque-limit, --integral-limit, --windup-limit); a design from specs with integral action "
-                         f"is not available yet (got {', '.join(other + (['--fixed-time'] if args.fixed_time else []) + (['--compare'] if args.compare else []))})")
-    controller, _, _ = _integral_controller(args)
+    specs = ("inertia", "torque_limit", "control_period", "max_angle", "max_rate", "disturbance_torque", "check",
+             "pointing_accuracy")
+    other = [f"--{k.replace('_', '-')}" for k in _SPEC_OPTIONS if k not in specs and getattr(args, k, None) is not None]
+    other += [o for o, on in (("--fixed-time", args.fixed_time), ("--compare", args.compare)) if on]
+    if other:
+        raise ValueError(f"--integral takes the PID (--from-pid, --mu, --integral-limit, --windup-limit) or the specs "
+                         f"(--inertia, --torque-limit, --max-angle, --max-rate, --disturbance-torque, --control-period, "
+                         f"--pointing-accuracy, --check); not {', '.join(other)}")
+    vehicle = None
+    if args.max_angle is not None:
+        if args.from_pid is not None or args.integral_limit is not None or args.windup_limit is not None:
+            raise ValueError("--max-angle designs the PID from the vehicle's specs: it takes no --from-pid, "
+                             "--integral-limit or --windup-limit")
+        missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit)) if v is None]
+        if missing:
+            raise ValueError(f"an integral design from specs needs {', '.join(missing)}")
+        J = _inertia_text(args.inertia)
+        limit = _numbers(args.torque_limit, "--torque-limit")
+        vehicle = design_integral_for_vehicle(
+            np.diag(J) if np.ndim(J) == 1 else J, limit if len(limit) == 3 else limit[0],
+            math.radians(_one_number(args.max_angle, "--max-angle")), _one_number(args.max_rate or "0", "--max-rate"),
+            _one_number(args.disturbance_torque or "0", "--disturbance-torque"),
+            control_period=_one_number(args.control_period or "0.01", "--control-period"), mu=args.mu,
+            accuracy=math.radians(_one_number(args.pointing_accuracy or "0.01", "--pointing-accuracy")),
+            runs=int(_one_number(args.check or "64", "--check")))
+        controller = vehicle.controller
+    elif any(getattr(args, k) is not None for k in ("disturbance_torque", "check", "pointing_accuracy", "max_rate")):
+        raise ValueError("--disturbance-torque, --max-rate, --pointing-accuracy and --check belong to a design from "
+                         "specs: give --max-angle (with --inertia and --torque-limit)")
+    else:
+        controller, _, _ = _integral_controller(args)
     design, period = controller.design, controller.control_period
     table = [f"[controller]", 'type = "u_hom_pi"', f'mu = {design.mu!r}', f"ki = {design.ki!r}", f"kp = {design.kp!r}",
              f"kd = {design.kd!r}"]
     table += [f"{name} = {value!r}" for name, value in (("integral_limit", design.integral_limit),
                                                        ("windup_limit", design.windup_limit)) if math.isfinite(value)]
     if args.json:
-        print(strict_json(dict(design.summary(), control_period=period, scenario="\n".join(table))))
+        extra = {} if vehicle is None else {"verified": vehicle.summary()}
+        print(strict_json(dict(design.summary(), control_period=period, scenario="\n".join(table), **extra)))
         return 0
     print(f"homatt design --integral: the homogeneous PID (docs/integral.md), mu = {design.mu:g}")
+    if vehicle is not None:
+        base = vehicle.base
+        print(f"  from the vehicle's u_hom K1 = {float(np.max(np.linalg.eigvalsh(np.atleast_2d(base.design.K1) * np.eye(3)))):.4g}, "
+              f"k2 = {base.design.k2:.4g} (certified over the set), time-scaled by {vehicle.time_scale:g}")
     print(f"  PID on the unit sphere  kp = {design.kp:.6g}, ki = {design.ki:.6g}, kd = {design.kd:.6g}")
     print(f"  chain rate rho          {design.rho:.6g} (the LMI of the linear chain, checked in floating point)")
     print(f"  anti-windup             integral limit {design.integral_limit:g} rad s, no integration while "
           f"max |u_i| > {design.windup_limit:g} rad/s^2")
-    print("  guarantee               verified by simulation only: zero steady error under constant torques "
-          "(docs/integral.md); no certificate")
+    if vehicle is None:
+        print("  guarantee               verified by simulation only: zero steady error under constant torques "
+              "(docs/integral.md); no certificate")
+    else:
+        v = vehicle
+        print(f"  verified on {v.runs} runs  every run within {math.degrees(v.accuracy):g} deg for good from "
+              f"{v.time_to_accuracy:.4g} s (the set's corners and random errors, each under a constant torque of "
+              f"{v.disturbance_torque:g} N m in another direction, {period:g} s hold, saturation); not certified")
+        print(f"  peak torque             ({', '.join(f'{x:.3g}' for x in v.peak_torque)}) N m"
+              + ("  (the limit: saturation is used)" if np.any(v.peak_torque >= np.asarray(base.specs.torque_limit) * (1 - 1e-9)) else ""))
+        print("  time scales tried       " + ", ".join(
+            f"{s:g}: {'never' if not math.isfinite(t) else f'{t:.3g} s'} (peak {p:.2f} of the limit)" for s, t, p in v.tried))
     print(f"  scenario (control_period = {period:g} s):")
     for line in table:
         print(f"    {line}")
