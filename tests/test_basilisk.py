@@ -319,3 +319,28 @@ def test_the_homogeneous_pid_flies_in_basilisk_and_cancels_a_constant_torque():
     assert np.allclose(run.torque[-1], -tau, rtol=1e-6, atol=1e-14)
     plain = fly(MrpFeedbackGains(0.238, 0.0589), J, ref, R0, np.zeros(3), 40.0, dt=0.01, disturbance_torque=tau)
     assert plain.error_angle[-1] > 1e-4
+
+
+def test_the_homogeneous_pid_on_reaction_wheels_under_a_constant_torque():
+    """u_hom_pi on three BCT RWP015 wheels (the wheels' momentum in its torque law, their limits in
+    Basilisk) under a constant torque on the hub: the pointing error goes to zero while the wheels
+    absorb the disturbance's momentum (their speeds keep growing), every wheel torque within 4 mN m."""
+    pytest.importorskip("cvxpy")
+    from homatt.controllers import build_controller
+
+    J = np.diag([0.02, 0.025, 0.03])
+    Js = 0.015 / (6000 * 2 * math.pi / 60)
+    J_s = J - Js * np.eye(3)
+    pi, _ = build_controller("u_hom_pi", {"mu": "-1/3", "kp": 2.38, "kd": 2.357, "ki": 1.403, "integral_limit": 0.01,
+                                          "windup_limit": 0.004 / 0.03}, J_s, 0.01)
+    tau = np.array([4e-5, -8e-5, 2e-5])
+    target = ConstantAttitude(so3.exp(np.array([0.3, -0.2, 0.25])))
+    run = fly(pi, J, target, None, None, 40.0, dt=0.01, control_period=0.01, wheels=Wheels("BCT_RWP015"),
+              flight_inertia=J_s, disturbance_torque=tau)
+    assert run.error_angle[-1] < 1e-10 and run.time_to(math.radians(0.01)) < 30.0
+    assert np.abs(run.wheel_torques).max() <= 0.004 + 1e-15
+    late = run.time >= 30.0
+    # at rest the wheels' torque carries the disturbance: their momentum grows at |tau| per second
+    h = run.wheel_speeds * Js
+    rate = (h[late][-1] - h[late][0]) / (run.time[late][-1] - run.time[late][0])
+    assert np.allclose(np.abs(rate), np.abs(tau), rtol=1e-3)

@@ -168,7 +168,7 @@ def test_homatt_design_integral_prints_a_scenario_table_that_loads(capsys):
     assert (d.kp, d.ki, d.kd, d.integral_limit) == (2.38, 1.403, 2.357, 0.01)
     assert d.windup_limit == pytest.approx(0.01 / 0.03)  # what the weakest axis delivers
     assert np.array_equal(d.K, np.hstack([-1.403 * np.eye(3), -2.38 * np.eye(3), -2.357 * np.eye(3)]))
-    assert "verified by simulation only" in out and "certified" not in out
+    assert "verified by simulation only" in out and "the attitude system is not certified" in out
     assert main(["design", "--integral", "--max-angle", "30"]) == 2
     assert "needs --inertia, --torque-limit" in capsys.readouterr().err
     assert main(["design", "--integral", "--settling-time", "5"]) == 2
@@ -195,3 +195,30 @@ def test_the_design_from_specs_holds_on_new_runs():
                        0.0025, 0.01, v.accuracy)
     assert math.isfinite(worst) and worst <= 1.25 * v.time_to_accuracy, (worst, v.time_to_accuracy)
     assert np.all(peak <= 0.01 * (1 + 1e-12))
+
+
+def test_the_chain_certificate_and_a_saved_design_recheck(tmp_path, capsys):
+    """homatt design --integral --save writes the chain's certified rate; homatt certify rechecks the
+    file (exit 0), and refuses a file whose rate was raised or whose PID no longer stabilises the chain
+    (exit 1, naming the failed condition); the interval bound sits within 1e-9 of numpy's rate."""
+    pytest.importorskip("flint")
+    import json
+
+    from homatt.cli import main
+    from homatt.design.certificate import certify_integral_chain
+
+    d = design_integral(-1 / 3, 1.403, 2.38, 2.357)
+    cert = certify_integral_chain(d)
+    assert cert.passed and d.rho * (1 - 1e-9) <= cert.rho["chain"] <= d.rho
+    path = tmp_path / "pi.json"
+    assert main(["design", "--integral", "--from-pid", "2.38,1.403,2.357", "--mu", "-1/3", "--save", str(path)]) == 0
+    assert "certified in interval arithmetic" in capsys.readouterr().out
+    assert main(["certify", str(path)]) == 0
+    assert "chain certified" in capsys.readouterr().out
+    data = json.loads(path.read_text())
+    for key, value, failed in (("rho", data["design"]["rho"] * 1.01, "claimed_rate"), ("ki", 20.0, "routh")):
+        bad = json.loads(path.read_text())
+        bad["design"][key] = value
+        (tmp_path / "bad.json").write_text(json.dumps(bad))
+        assert main(["certify", str(tmp_path / "bad.json")]) == 1
+        assert f"FAIL  {failed}" in capsys.readouterr().out

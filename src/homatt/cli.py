@@ -19,7 +19,8 @@ import numpy as np
 
 from . import __version__
 from .controllers.integral import HomogeneousIntegralController
-from .design.integral import DEFAULT_PID, design_integral
+from .design.certificate import certify_integral_chain
+from .design.integral import DEFAULT_PID, design_integral, integral_design_from_dict
 from .studies.integral_design import design_integral_for_vehicle
 from .design.theorem3 import design_attitude, design_fixed_time, parse_number
 from .design.real_loop import LoopSpecs
@@ -27,7 +28,7 @@ from .design.vehicle_design import VehicleDesign, design_for_vehicle, design_fro
 from .errors import HomattError
 from .experiments.constants import INERTIA, PRINTED_RHO, PRINTED_SETTLING_TIME, initial_error, paper_reference
 from .experiments.paper import reproduce
-from .files import output_dir, strict_json
+from .files import atomic_write_text, output_dir, read_json, strict_json
 from .integrations.c_export import export_c
 from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 from .studies.chunked import default_folder
@@ -317,6 +318,19 @@ def _cmd_export_c(args) -> int:
 
 
 def _cmd_certify(args) -> int:
+    data = read_json(args.design, "design file")
+    if isinstance(data, dict) and data.get("type") == "u_hom_pi":  # homatt design --integral --save
+        design = integral_design_from_dict(data.get("design") or {})
+        cert = certify_integral_chain(design, rho_claimed=design.rho)
+        if args.json:
+            print(strict_json(cert.as_dict()))
+        else:
+            print(f"homatt certify {args.design}: the homogeneous PID's chain "
+                  f"{'certified' if cert.passed else 'NOT certified'} ({cert.method}; the attitude system is not)")
+            for c in cert.conditions:
+                lo, hi = c["interval"]
+                print(f"  {'pass' if c['passed'] else 'FAIL'}  {c['name']:24s} [{lo:.10g}, {hi:.10g}]  {c['statement']}")
+        return 0 if cert.passed else 1
     vd = VehicleDesign.load(args.design, certify=True)
     cert = vd.certificate
     if args.json:
@@ -334,7 +348,7 @@ def _cmd_design_integral(args) -> int:
     with the anti-windup limit of the vehicle's actuator when ``--inertia`` and ``--torque-limit``
     are given; prints the design and the scenario's ``[controller]`` table."""
     specs = ("inertia", "torque_limit", "control_period", "max_angle", "max_rate", "disturbance_torque", "check",
-             "pointing_accuracy")
+             "pointing_accuracy", "save")
     other = [f"--{k.replace('_', '-')}" for k in _SPEC_OPTIONS if k not in specs and getattr(args, k, None) is not None]
     other += [o for o, on in (("--fixed-time", args.fixed_time), ("--compare", args.compare)) if on]
     if other:
@@ -369,9 +383,21 @@ def _cmd_design_integral(args) -> int:
              f"kd = {design.kd!r}"]
     table += [f"{name} = {value!r}" for name, value in (("integral_limit", design.integral_limit),
                                                        ("windup_limit", design.windup_limit)) if math.isfinite(value)]
+    # the chain's inequalities in interval arithmetic, where python-flint is installed
+    try:
+        cert = certify_integral_chain(design)
+    except ImportError:
+        cert = None
+    if args.save:
+        saved = dict(design.summary(), rho=cert.rho["chain"] if cert is not None and cert.passed else design.rho)
+        atomic_write_text(Path(args.save), strict_json({
+            "type": "u_hom_pi", "design": saved, "control_period": period,
+            "verified": None if vehicle is None else vehicle.summary(),
+            "certificate": None if cert is None else cert.as_dict()}))
     if args.json:
         extra = {} if vehicle is None else {"verified": vehicle.summary()}
-        print(strict_json(dict(design.summary(), control_period=period, scenario="\n".join(table), **extra)))
+        print(strict_json(dict(design.summary(), control_period=period, scenario="\n".join(table),
+                               chain_certificate=None if cert is None else cert.as_dict(), **extra)))
         return 0
     print(f"homatt design --integral: the homogeneous PID (docs/integral.md), mu = {design.mu:g}")
     if vehicle is not None:
@@ -382,9 +408,14 @@ def _cmd_design_integral(args) -> int:
     print(f"  chain rate rho          {design.rho:.6g} (the LMI of the linear chain, checked in floating point)")
     print(f"  anti-windup             integral limit {design.integral_limit:g} rad s, no integration while "
           f"max |u_i| > {design.windup_limit:g} rad/s^2")
+    if cert is None:
+        print("  chain                   not certified here (python-flint missing: pip install \"homatt[certify]\")")
+    else:
+        print(f"  chain                   {'certified' if cert.passed else 'NOT certified'} in interval arithmetic: "
+              f"rho >= {cert.rho['chain']:.6g} along the linear chain (not the attitude system)")
     if vehicle is None:
         print("  guarantee               verified by simulation only: zero steady error under constant torques "
-              "(docs/integral.md); no certificate")
+              "(docs/integral.md); the attitude system is not certified")
     else:
         v = vehicle
         print(f"  verified on {v.runs} runs  every run within {math.degrees(v.accuracy):g} deg for good from "
@@ -397,6 +428,8 @@ def _cmd_design_integral(args) -> int:
     print(f"  scenario (control_period = {period:g} s):")
     for line in table:
         print(f"    {line}")
+    if args.save:
+        print(f"  saved to                {args.save} (homatt certify rechecks the chain)")
     return 0
 
 

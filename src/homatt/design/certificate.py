@@ -30,7 +30,7 @@ import scipy.linalg
 from .set_bounds import gyroscopic_coefficients, initial_level, set_guarantee
 from .theorem3 import AttitudeDesign, FixedTimeDesign
 
-__all__ = ["Certificate", "certify_design", "require_flint"]
+__all__ = ["Certificate", "certify_design", "certify_integral_chain", "require_flint"]
 
 PRECISION = 128
 COVER = 2048
@@ -406,3 +406,45 @@ def _hat_row(J: np.ndarray, i: int) -> np.ndarray:
     e[i] = 1.0
     H = np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
     return H @ J
+
+
+def certify_integral_chain(design, rho_claimed: float | None = None) -> Certificate:
+    """The homogeneous PID's chain inequalities (``docs/integral.md``) in interval arithmetic: the
+    PID stabilises the chain (``ki, kp, kd > 0``, ``kd kp > ki``), ``P > 0``, ``P G + G P > 0`` (the
+    dilation is monotone) and a certified lower bound of the chain's rate, the smallest eigenvalue
+    of the pencil ``(-(P A_cl + A_cl^T P), P G + G P)``, so that along the *linear chain*
+    ``d||eta||_d/dt <= -rho ||eta||_d^{1+mu}``; with ``rho_claimed`` (a saved design's), also that
+    the claim does not exceed the certified bound.  It certifies the chain, not the attitude
+    system (``J_r^{-1}(theta_e) != I``, the disturbance's equilibrium): see ``docs/integral.md``."""
+    from .integral import integral_chain  # noqa: PLC0415 - same layer; kept out of the Theorem 3 imports
+
+    I = _Arb()
+    cert = Certificate()
+    ki, kp, kd = (I.num(v) for v in (design.ki, design.kp, design.kd))
+    conds = cert.conditions
+    for name, v in (("ki", ki), ("kp", kp), ("kd", kd)):
+        conds.append(_condition(f"{name}_positive", f"{name} > 0", v, 0.0, v > 0, I))
+    routh = kd * kp - ki
+    conds.append(_condition("routh", "kd kp > ki (the PID stabilises the chain s^3 + kd s^2 + kp s + ki)", routh, 0.0,
+                            routh > 0, I))
+    A, B = integral_chain()
+    K = np.hstack([-design.ki * np.eye(3), -design.kp * np.eye(3), -design.kd * np.eye(3)])
+    Pm, Gm = I.matrix(design.P), I.matrix(design.G)
+    Acl = I.matrix(A) + I.matrix(B) * I.matrix(K)
+    ok, piv = I.positive_definite(Pm)
+    conds.append(_condition("P_positive_definite", "P > 0 (interval Cholesky: smallest pivot)", piv, 0.0, ok, I))
+    N = Pm * Gm + Gm.transpose() * Pm
+    ok, piv = I.positive_definite(N)
+    conds.append(_condition("dilation_monotone", "P G + G P > 0 (the canonical norm's dilation is monotone)", piv, 0.0,
+                            ok, I))
+    M = -(Pm * Acl + Acl.transpose() * Pm)
+    ok, rho = I.lam_min_lower(M, N)  # the candidate from the enclosure itself: a file rechecks to the same bound
+    conds.append({"name": "chain_rate", "statement": "rho <= lambda_min(-(P A_cl + A_cl^T P), P G + G P): the norm "
+                  "decreases along the linear chain", "interval": [rho, rho], "bound": 0.0,
+                  "passed": bool(ok and rho > 0)})
+    cert.rho = {"chain": rho if ok else 0.0}
+    if rho_claimed is not None:
+        conds.append({"name": "claimed_rate", "statement": f"the saved rho = {rho_claimed!r} is at most the certified bound",
+                      "interval": [float(rho_claimed), float(rho_claimed)], "bound": rho,
+                      "passed": bool(ok and float(rho_claimed) <= rho)})
+    return cert

@@ -40,7 +40,7 @@ from ..homogeneous import HomogeneousNorm
 from .linear_design import _rate as chain_rate
 from .linear_design import lpc2hpc
 
-__all__ = ["IntegralDesign", "design_integral", "integral_chain", "DEFAULT_PID"]
+__all__ = ["IntegralDesign", "design_integral", "integral_design_from_dict", "integral_chain", "DEFAULT_PID"]
 
 #: the PID the default design upgrades: the paper's u_2 (k_p = 12, k_d = 6) with k_i = 8, i.e. the
 #: characteristic polynomial (s + 2)^3 of the chain (a triple pole, no overshoot of the linear loop)
@@ -77,7 +77,7 @@ class IntegralDesign:
     windup_limit: float = math.inf
 
     def summary(self) -> dict:
-        """The design's numbers as JSON-ready values."""
+        """The design's numbers as JSON-ready values (:func:`integral_design_from_dict` reads them)."""
         return {"mu": self.mu, "ki": self.ki, "kp": self.kp, "kd": self.kd, "rho": self.rho,
                 "K": self.K.tolist(), "P": self.P.tolist(), "integral_limit": self.integral_limit,
                 "windup_limit": self.windup_limit}
@@ -116,3 +116,23 @@ def design_integral(mu=-0.2, ki: float = DEFAULT_PID[0], kp: float = DEFAULT_PID
     # K is the PID's own (lpc2hpc's K - K0 differs from it by K0's rounding, 1e-16)
     return IntegralDesign(float(mu), ki, kp, kd, G, hpc.P, K_pid, rho, HomogeneousNorm(G, hpc.P),
                           float(integral_limit), float(windup_limit))
+
+
+def integral_design_from_dict(d: dict) -> IntegralDesign:
+    """The design a :meth:`IntegralDesign.summary` describes (a saved file), without solving the LMI
+    again: its ``P`` and gains as written (``homatt certify`` then rechecks them); missing keys,
+    a P of the wrong shape, a P that is not positive definite or whose dilation is not monotone
+    are ValueErrors."""
+    missing = [k for k in ("mu", "ki", "kp", "kd", "rho", "P") if k not in d]
+    if missing:
+        raise ValueError(f"integral design: missing {', '.join(missing)}")
+    mu = number_in(d["mu"], "mu", -1.0, 0.0, text=True)
+    ki, kp, kd = (positive_number(d[k], k) for k in ("ki", "kp", "kd"))
+    P = np.asarray(d["P"], dtype=np.float64)
+    if P.shape != (9, 9) or not np.isfinite(P).all():
+        raise ValueError(f"integral design: P must be 9x9 finite numbers, got shape {P.shape}")
+    G = np.diag(np.repeat([1.0 - 2.0 * mu, 1.0 - mu, 1.0], 3))
+    K = np.hstack([-ki * np.eye(3), -kp * np.eye(3), -kd * np.eye(3)])
+    limits = [math.inf if d.get(k) is None or d.get(k) == math.inf else positive_number(d[k], k)
+              for k in ("integral_limit", "windup_limit")]
+    return IntegralDesign(mu, ki, kp, kd, G, P, K, real_number(d["rho"], "rho"), HomogeneousNorm(G, P), *limits)
