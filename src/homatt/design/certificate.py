@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from .integral import integral_chain
 from .set_bounds import gyroscopic_coefficients, initial_level, set_guarantee
 from .theorem3 import AttitudeDesign, FixedTimeDesign
 
@@ -416,8 +417,6 @@ def certify_integral_chain(design, rho_claimed: float | None = None) -> Certific
     ``d||eta||_d/dt <= -rho ||eta||_d^{1+mu}``; with ``rho_claimed`` (a saved design's), also that
     the claim does not exceed the certified bound.  It certifies the chain, not the attitude
     system (``J_r^{-1}(theta_e) != I``, the disturbance's equilibrium): see ``docs/integral.md``."""
-    from .integral import integral_chain  # noqa: PLC0415 - same layer; kept out of the Theorem 3 imports
-
     I = _Arb()
     cert = Certificate()
     ki, kp, kd = (I.num(v) for v in (design.ki, design.kp, design.kd))
