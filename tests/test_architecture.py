@@ -372,3 +372,19 @@ def test_a_built_in_controller_and_disturbance_are_found_as_one_new_file_each(tm
                           cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.split() == ["PlainPD", "3.0", "Wind"]
+
+
+def test_the_former_engine_drivers_forward_to_the_template_with_a_warning():
+    import warnings
+
+    from homatt._compat import renamed_call
+    from homatt.loop import engine
+
+    seen = []
+    former = renamed_call("pkg.old", "pkg.new(MODE, ...)", lambda *a: seen.append(a) or "done", "MODE")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        assert former(1, 2) == "done"
+    assert seen == [("MODE", 1, 2)] and w[0].category is FutureWarning and "pkg.new(MODE, ...)" in str(w[0].message)
+    for name, mode in (("advance_held", "HELD"), ("advance_sampled", "SAMPLED")):
+        assert f"drive({mode}, ...)" in getattr(engine, name).__doc__

@@ -165,7 +165,7 @@ def test_the_users_parts_stay_out_of_homatts_kernel_cache(batch):
     cache: no specialisation for the user's records is written there."""
     from homatt.loop import engine
 
-    cache = getattr(engine.advance_held, "_cache", None)
+    cache = getattr(engine.drive, "_cache", None)
     path = Path(getattr(cache, "_cache_path", "") or "")
     if not path.is_dir():
         pytest.skip("numba caching is off")

@@ -126,6 +126,19 @@ def renamed_names(module_name: str, names: dict):
     return __getattr__
 
 
+def renamed_call(old: str, new: str, function, *first):
+    """A stand-in for a function of 0.3.0 now reached as ``function(*first, ...)``: calling it warns
+    (naming ``new``) and forwards."""
+
+    def former(*args, **kwargs):
+        warnings.warn(f"{old} is now {new}; the old name goes in homatt {REMOVED_IN}", FutureWarning, stacklevel=2)
+        return function(*first, *args, **kwargs)
+
+    former.__name__ = old.rpartition(".")[2]
+    former.__doc__ = f"Former name of {new} (a FutureWarning; removed in homatt {REMOVED_IN})."
+    return former
+
+
 class _SimulateModule(types.ModuleType):
     """``homatt.simulate`` used as a module path: forwards to ``homatt.loop.simulate``, warning once."""
 

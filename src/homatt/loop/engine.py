@@ -47,7 +47,11 @@ import numpy as np
 
 from numba import literal_unroll
 
-from .._jit import jit
+from numba.core import types
+from numba.extending import overload
+
+from .._compat import renamed_call
+from .._jit import JIT_OPTIONS, jit
 from .integrators import Tableau, finish_step, rotate_into, stage_state
 from .parts import disturbance_law, draw_law, event_law, monitor_law, sensor_law
 from .plant import euler_acceleration
@@ -55,7 +59,8 @@ from ..so3 import exp_into
 from .tracker import control_torque, tracker_step
 from .tracking_error import is_jump, tracking_error_into, xi_norms
 
-__all__ = ["Problem", "State", "advance", "advance_held", "advance_sampled", "scratch", "STATUS", "check_state", "hold_energy", "held_energy",
+__all__ = ["Problem", "State", "advance", "drive", "HELD", "SAMPLED", "Held", "Sampled", "tracker_in_steps", "steps",
+           "advance_held", "advance_sampled", "scratch", "STATUS", "check_state", "hold_energy", "held_energy",
            "P_COLUMNS", "F_COLUMNS", "C_COLUMNS", "REC_COLUMNS", "JUMP_COLUMNS"]
 
 #: trajectory status codes
@@ -706,37 +711,83 @@ def _steps_sampled(ctrl, acting, sensing, P, S, rows, k_end, X):
     return running
 
 
+class Held(NamedTuple):
+    """The driver's mode: the controller's torque held over each control period (the tracker at
+    control instants only)."""
+
+    held: bool
+
+
+class Sampled(NamedTuple):
+    """The driver's mode: the tracker evaluated at every integrator stage."""
+
+    sampled: bool
+
+
+HELD, SAMPLED = Held(True), Sampled(True)
+
+
+def tracker_in_steps(mode) -> bool:
+    """True if the mode evaluates the tracker inside the integrator's steps (a compile-time
+    constant in compiled code: the driver's branches on it cost nothing)."""
+    return isinstance(mode, Sampled)
+
+
+def steps(mode, ctrl, acting, sensing, P, S, rows, k_end, X):
+    """One step of every running row: :func:`_steps_held` (compiled once per composition of parts)
+    or :func:`_steps_sampled` (per controller), chosen by the mode at compile time."""
+    if isinstance(mode, Sampled):
+        return _steps_sampled(ctrl, acting, sensing, P, S, rows, k_end, X)
+    return _steps_held(acting, P, S, rows, k_end, X)
+
+
+def _install_mode_overloads():
+    # not cached on their own (their callers are): tiny forwarding functions, chosen per mode type
+    options = dict(JIT_OPTIONS, cache=False)
+
+    def sampled(mode):
+        return isinstance(mode, types.BaseNamedTuple) and mode.instance_class is Sampled
+
+    @overload(tracker_in_steps, jit_options=options)
+    def _in_steps(mode):
+        if sampled(mode):
+            return lambda mode: True
+        return lambda mode: False
+
+    @overload(steps, jit_options=options)
+    def _steps(mode, ctrl, acting, sensing, P, S, rows, k_end, X):
+        if sampled(mode):
+            def run_sampled(mode, ctrl, acting, sensing, P, S, rows, k_end, X):
+                return _steps_sampled(ctrl, acting, sensing, P, S, rows, k_end, X)
+            return run_sampled
+
+        def run_held(mode, ctrl, acting, sensing, P, S, rows, k_end, X):
+            return _steps_held(acting, P, S, rows, k_end, X)
+        return run_held
+
+
+_install_mode_overloads()
+
+
 @jit
-def advance_held(ctrl, parts, P, S, rows, k_end, X):
-    """Run the trajectories ``rows`` up to step ``k_end`` (``n_steps``: to the end), in lockstep,
-    with the controller's torque held over each control period; ``X``: :func:`scratch` of the
-    calling thread."""
+def drive(mode, ctrl, parts, P, S, rows, k_end, X):
+    """Run the trajectories ``rows`` up to step ``k_end`` (``n_steps``: to the end), in lockstep;
+    ``mode`` (:data:`HELD` or :data:`SAMPLED`) says whether the controller's torque is held over
+    each control period or the tracker runs at every integrator stage; ``X``: :func:`scratch` of
+    the calling thread.  One template for both loops: compiled per (mode, controller), so a held
+    run never compiles the stage-sampled chain."""
+    held = not tracker_in_steps(mode)
     _begin_rows(P, S, rows, X)
     _prepare_control(parts.sensing, P, S, rows, X, True)
-    _control_rows(ctrl, P, S, rows, X)
-    _begin_monitor_rows(parts.watching, P, S, rows, X)
-    running = 1
-    while running > 0:
-        running = _steps_held(parts.acting, P, S, rows, k_end, X)
-        _prepare_control(parts.sensing, P, S, rows, X, True)
+    if held:
         _control_rows(ctrl, P, S, rows, X)
-        _conclude_rows(parts.watching, P, S, rows, X)
-    _mark_final(P, S, rows)
-    _prepare_control(parts.sensing, P, S, rows, X, False)
-    _control_rows(ctrl, P, S, rows, X)
-    _finish_rows(P, S, rows)
-
-
-@jit
-def advance_sampled(ctrl, parts, P, S, rows, k_end, X):
-    """As :func:`advance_held`, with the tracker evaluated at every integrator stage."""
-    _begin_rows(P, S, rows, X)
-    _prepare_control(parts.sensing, P, S, rows, X, True)
     _begin_monitor_rows(parts.watching, P, S, rows, X)
     running = 1
     while running > 0:
-        running = _steps_sampled(ctrl, parts.acting, parts.sensing, P, S, rows, k_end, X)
+        running = steps(mode, ctrl, parts.acting, parts.sensing, P, S, rows, k_end, X)
         _prepare_control(parts.sensing, P, S, rows, X, True)
+        if held:
+            _control_rows(ctrl, P, S, rows, X)
         _conclude_rows(parts.watching, P, S, rows, X)
     _mark_final(P, S, rows)
     _prepare_control(parts.sensing, P, S, rows, X, False)
@@ -745,5 +796,11 @@ def advance_sampled(ctrl, parts, P, S, rows, k_end, X):
 
 
 def advance(ctrl, parts, P, S, rows, k_end, X):
-    """The engine: :func:`advance_sampled` or :func:`advance_held` by ``P.stage_sampling``."""
-    (advance_sampled if P.stage_sampling else advance_held)(ctrl, parts, P, S, rows, k_end, X)
+    """The engine: :func:`drive` in the mode ``P.stage_sampling`` says."""
+    drive(SAMPLED if P.stage_sampling else HELD, ctrl, parts, P, S, rows, k_end, X)
+
+
+# the two drivers of 0.3.0, now the one template in its two modes
+advance_held = renamed_call("homatt.loop.engine.advance_held", "homatt.loop.engine.drive(HELD, ...)", drive, HELD)
+advance_sampled = renamed_call("homatt.loop.engine.advance_sampled", "homatt.loop.engine.drive(SAMPLED, ...)", drive,
+                               SAMPLED)
