@@ -46,7 +46,7 @@ leaves the calling thread.  ``HOMATT_NUM_THREADS`` (default: the number of cores
 from .callbacks import call_python, python_callback
 from .decorator import jit
 from .options import CACHE, JIT_DISABLED, JIT_OPTIONS, SPECIALISED_PARAMETERS
-from .registry import LawRegistry
+from .registry import LawRegistry, overload_type_test
 from .threads import get_num_threads, run_chunked, set_num_threads
 from .cache import _closure, _signature_modules, module_stamp  # noqa: F401 - the cache's stamps, for tests
 

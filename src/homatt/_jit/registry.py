@@ -10,7 +10,7 @@ from numba.extending import overload
 
 from .options import JIT_OPTIONS
 
-__all__ = ["LawRegistry"]
+__all__ = ["LawRegistry", "overload_type_test"]
 
 
 class LawRegistry:
@@ -77,3 +77,16 @@ class LawRegistry:
             exec(f"def typer({args}):\n    return lookup({names[0]}, {counted})\n", scope)
             overload(generic, jit_options=dict(JIT_OPTIONS, _nrt=counted))(scope["typer"])
         return generic
+
+
+def overload_type_test(function, test) -> None:
+    """Make ``function(p)`` a compile-time constant in compiled code: ``test(numba type of p)``
+    (True or False), so a branch on it costs nothing.  Not cached on its own: numba's plain cache
+    would index it with users' record types, which other processes cannot unpickle; it is inlined
+    into its cached callers."""
+
+    @overload(function, jit_options=dict(JIT_OPTIONS, cache=False))
+    def _constant(p):
+        if test(p):
+            return lambda p: True
+        return lambda p: False

@@ -30,7 +30,7 @@ from numba.core import types
 from numba.extending import overload
 
 from .._checks import import_object
-from .._jit import JIT_OPTIONS, LawRegistry, jit, run_chunked
+from .._jit import JIT_OPTIONS, LawRegistry, jit, overload_type_test, run_chunked
 from ..so3 import validate_vectors
 
 __all__ = ["Controller", "load_controller", "CONTROL_LAWS", "control_law", "MEMORY", "control_rows", "TORQUE_LAWS", "is_torque_law",
@@ -82,11 +82,7 @@ def _install_torque_overloads():
     # callers anyway
     options = dict(JIT_OPTIONS, cache=False)
 
-    @overload(is_torque_law, jit_options=options)
-    def _is(p):
-        if registered(p):
-            return lambda p: True
-        return lambda p: False
+    overload_type_test(is_torque_law, registered)
 
     @overload(torque_law_of, jit_options=options)
     def _of(p, xi, w, Rd, wd, dwd, J, M, u, memory):

@@ -113,11 +113,16 @@ static void error_map(const homatt_real q[4], const homatt_real omega[3], const 
     }
 }
 
-int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], const homatt_real q_d[4],
-                          const homatt_real omega_d[3], homatt_real xi[6])
+/* What every entry point does first: the torque zeroed, the inputs checked (finite, unit
+ * quaternions; h_w may be 0), then R_d and the error xi of the normalised quaternions. */
+static int checked_error(const homatt_real q[4], const homatt_real omega[3], const homatt_real q_d[4],
+                         const homatt_real omega_d[3], const homatt_real domega_d[3], const homatt_real h_w[3],
+                         homatt_real Rd[9], homatt_real xi[6], homatt_real torque[3])
 {
-    homatt_real qn[4], qdn[4], Rd[9];
-    if (!finite_all(q, 4) || !finite_all(omega, 3) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)) {
+    homatt_real qn[4], qdn[4];
+    torque[0] = torque[1] = torque[2] = HR(0.0);
+    if (!finite_all(q, 4) || !finite_all(omega, 3) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)
+        || !finite_all(domega_d, 3) || (h_w != 0 && !finite_all(h_w, 3))) {
         return HOMATT_ERR_NONFINITE;
     }
     if (!normalised(q, qn) || !normalised(q_d, qdn)) {
@@ -126,6 +131,13 @@ int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], co
     quat_to_matrix(qdn, Rd);
     error_map(qn, omega, qdn, omega_d, Rd, xi);
     return HOMATT_OK;
+}
+
+int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], const homatt_real q_d[4],
+                          const homatt_real omega_d[3], homatt_real xi[6])
+{
+    homatt_real Rd[9], zero[3] = {HR(0.0), HR(0.0), HR(0.0)}, unused[3];
+    return checked_error(q, omega, q_d, omega_d, zero, 0, Rd, xi, unused);
 }
 
 /* h(s) = ln sum_t c_t e^{-a_t s}: the squared P-norm of d(-s) x as a sum of exponentials, one per
@@ -288,18 +300,11 @@ int homatt_torque_wheels(const homatt_params *p, homatt_state *st,
                          const homatt_real q_d[4], const homatt_real omega_d[3],
                          const homatt_real domega_d[3], const homatt_real h_w[3], homatt_real torque[3])
 {
-    homatt_real qn[4], qdn[4], Rd[9], xi[6], u[3];
-    int code;
-    torque[0] = torque[1] = torque[2] = HR(0.0);
-    if (!finite_all(q, 4) || !finite_all(omega, 3) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)
-        || !finite_all(domega_d, 3) || (h_w != 0 && !finite_all(h_w, 3))) {
-        return HOMATT_ERR_NONFINITE;
+    homatt_real Rd[9], xi[6], u[3];
+    int code = checked_error(q, omega, q_d, omega_d, domega_d, h_w, Rd, xi, torque);
+    if (code != HOMATT_OK) {
+        return code;
     }
-    if (!normalised(q, qn) || !normalised(q_d, qdn)) {
-        return HOMATT_ERR_QUATERNION;
-    }
-    quat_to_matrix(qdn, Rd);
-    error_map(qn, omega, qdn, omega_d, Rd, xi);
     code = homatt_control(p, st, xi, u);
     if (code != HOMATT_OK) {
         return code;
@@ -394,18 +399,11 @@ int homatt_pi_torque(const homatt_pi_params *p, homatt_pi_state *st,
                      const homatt_real q_d[4], const homatt_real omega_d[3],
                      const homatt_real domega_d[3], homatt_real torque[3])
 {
-    homatt_real qn[4], qdn[4], Rd[9], xi[6], u[3];
-    int code;
-    torque[0] = torque[1] = torque[2] = HR(0.0);
-    if (!finite_all(q, 4) || !finite_all(omega, 3) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)
-        || !finite_all(domega_d, 3)) {
-        return HOMATT_ERR_NONFINITE;
+    homatt_real Rd[9], xi[6], u[3];
+    int code = checked_error(q, omega, q_d, omega_d, domega_d, 0, Rd, xi, torque);
+    if (code != HOMATT_OK) {
+        return code;
     }
-    if (!normalised(q, qn) || !normalised(q_d, qdn)) {
-        return HOMATT_ERR_QUATERNION;
-    }
-    quat_to_matrix(qdn, Rd);
-    error_map(qn, omega, qdn, omega_d, Rd, xi);
     code = homatt_pi_control(p, st, xi, u);
     if (code != HOMATT_OK) {
         return code;

@@ -259,7 +259,22 @@ def _structs(real):
     return Params, State
 
 
-class CParams:
+class _CLibrary:
+    """What both ctypes views of the library share: arrays of its real type, and one torque call."""
+
+    def _arr(self, x, n):
+        a = (self.real * n)()
+        a[:] = [float(v) for v in np.asarray(x, dtype=float).ravel()[:n]]
+        return a
+
+    def _torque(self, function, q, w, qd, wd, dwd, *extra):
+        M = (self.real * 3)()
+        code = function(ctypes.byref(self.params), ctypes.byref(self.state), self._arr(q, 4), self._arr(w, 3),
+                        self._arr(qd, 4), self._arr(wd, 3), self._arr(dwd, 3), *extra, M)
+        return code, np.array(M[:], dtype=float)
+
+
+class CParams(_CLibrary):
     """A compiled library with one design's parameters: ``torque(q, w, qd, wd, dwd) -> (code, M)``,
     ``torque_wheels(q, w, qd, wd, dwd, h) -> (code, M)``,
     ``control(xi) -> (code, u)``, ``iterations`` of the last norm solve."""
@@ -281,25 +296,13 @@ class CParams:
         self.params, self.state = p, State()
         self.lib.homatt_init(ctypes.byref(self.state))
 
-    def _arr(self, x, n):
-        a = (self.real * n)()
-        a[:] = [float(v) for v in np.asarray(x, dtype=float).ravel()[:n]]
-        return a
-
     def torque(self, q, w, qd, wd, dwd):
         """The C library's body torque for one state and reference sample."""
-        M = (self.real * 3)()
-        code = self.lib.homatt_torque(ctypes.byref(self.params), ctypes.byref(self.state), self._arr(q, 4),
-                                      self._arr(w, 3), self._arr(qd, 4), self._arr(wd, 3), self._arr(dwd, 3), M)
-        return code, np.array(M[:], dtype=float)
+        return self._torque(self.lib.homatt_torque, q, w, qd, wd, dwd)
 
     def torque_wheels(self, q, w, qd, wd, dwd, h):
         """``homatt_torque_wheels``: the body torque with the wheels' momentum ``h`` (3,) N m s."""
-        M = (self.real * 3)()
-        code = self.lib.homatt_torque_wheels(ctypes.byref(self.params), ctypes.byref(self.state), self._arr(q, 4),
-                                             self._arr(w, 3), self._arr(qd, 4), self._arr(wd, 3), self._arr(dwd, 3),
-                                             self._arr(h, 3), M)
-        return code, np.array(M[:], dtype=float)
+        return self._torque(self.lib.homatt_torque_wheels, q, w, qd, wd, dwd, self._arr(h, 3))
 
     def control(self, xi):
         """``u(xi)`` of the C library for one xi (6,)."""
@@ -330,7 +333,7 @@ def _pi_structs(real):
     return PIParams, PIState
 
 
-class CIntegralParams:
+class CIntegralParams(_CLibrary):
     """The C library's homogeneous PID (``homatt_pi_torque``) with one
     :class:`~homatt.controllers.integral.HomogeneousIntegralController`'s parameters:
     ``torque(q, w, qd, wd, dwd) -> (code, M)``, ``integral`` (the state's z)."""
@@ -355,17 +358,9 @@ class CIntegralParams:
         self.params, self.state = p, PIState()
         self.lib.homatt_pi_init(ctypes.byref(self.state))
 
-    def _arr(self, x, n):
-        a = (self.real * n)()
-        a[:] = [float(v) for v in np.asarray(x, dtype=float).ravel()[:n]]
-        return a
-
     def torque(self, q, w, qd, wd, dwd):
         """The C library's body torque for one state and reference sample (advances its integral)."""
-        M = (self.real * 3)()
-        code = self.lib.homatt_pi_torque(ctypes.byref(self.params), ctypes.byref(self.state), self._arr(q, 4),
-                                         self._arr(w, 3), self._arr(qd, 4), self._arr(wd, 3), self._arr(dwd, 3), M)
-        return code, np.array(M[:], dtype=float)
+        return self._torque(self.lib.homatt_pi_torque, q, w, qd, wd, dwd)
 
     @property
     def integral(self) -> np.ndarray:

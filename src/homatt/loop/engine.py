@@ -51,7 +51,7 @@ from numba.core import types
 from numba.extending import overload
 
 from .._compat import renamed_call
-from .._jit import JIT_OPTIONS, jit
+from .._jit import JIT_OPTIONS, jit, overload_type_test
 from .integrators import Tableau, finish_step, rotate_into, stage_state
 from .parts import disturbance_law, draw_law, event_law, monitor_law, sensor_law
 from .plant import euler_acceleration
@@ -748,11 +748,7 @@ def _install_mode_overloads():
     def sampled(mode):
         return isinstance(mode, types.BaseNamedTuple) and mode.instance_class is Sampled
 
-    @overload(tracker_in_steps, jit_options=options)
-    def _in_steps(mode):
-        if sampled(mode):
-            return lambda mode: True
-        return lambda mode: False
+    overload_type_test(tracker_in_steps, sampled)
 
     @overload(steps, jit_options=options)
     def _steps(mode, ctrl, acting, sensing, P, S, rows, k_end, X):
