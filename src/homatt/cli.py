@@ -402,10 +402,11 @@ def _cmd_design_integral(args) -> int:
     print(f"homatt design --integral: the homogeneous PID (docs/integral.md), mu = {design.mu:g}")
     if vehicle is not None:
         base = vehicle.base
-        print(f"  from the vehicle's u_hom K1 = {float(np.max(np.linalg.eigvalsh(np.atleast_2d(base.design.K1) * np.eye(3)))):.4g}, "
+        print(f"  from the vehicle's u_hom K1 = {float(np.linalg.eigvalsh(np.atleast_2d(base.design.K1))[-1]):.4g} "
+              f"(largest gain), "
               f"k2 = {base.design.k2:.4g} (certified over the set), time-scaled by {vehicle.time_scale:g}")
     print(f"  PID on the unit sphere  kp = {design.kp:.6g}, ki = {design.ki:.6g}, kd = {design.kd:.6g}")
-    print(f"  chain rate rho          {design.rho:.6g} (the LMI of the linear chain, checked in floating point)")
+    print(f"  chain rate rho          {design.rho:.6g} (lpc2hpc's LMI for the linear chain)")
     print(f"  anti-windup             integral limit {design.integral_limit:g} rad s, no integration while "
           f"max |u_i| > {design.windup_limit:g} rad/s^2")
     if cert is None:

@@ -17,7 +17,7 @@ from ..homogeneous import NormTables, norm_solve, norm_work_size, quadratic_form
 from .base import CONTROL_LAWS, MEMORY, Controller
 from .kinds import ControllerKind, Parameter, register_controller_kind
 
-__all__ = ["HomogeneousController", "HomogeneousRecord", "homogeneous_control", "DESIGN_PARAMETERS", "attitude_design_of",
+__all__ = ["HomogeneousController", "HomogeneousRecord", "homogeneous_control", "homogeneous_law", "DESIGN_PARAMETERS", "attitude_design_of",
            "theorem3_guarantee"]
 
 
@@ -34,21 +34,29 @@ class HomogeneousRecord(NamedTuple):
 
 
 @jit(hot=True)
-def homogeneous_control(K, mu, norm, xi, u, memory):
-    """``u <- ||xi||_d^{1+mu} K pi_d(xi)``; returns ``||xi||_d`` (0 and u = 0 at xi = 0).
-
-    ``d(-ln||xi||_d) xi = pi_d(xi)`` lies on ``||y||_P = 1``, so the evaluation stays bounded for
-    every size of xi.  ``memory[0:3]`` carry the last three ``ln||xi||_d`` as the solver's warm start
-    (:func:`homatt.homogeneous.warm_start`); ``memory[MEMORY - 6:]`` holds the projection."""
-    y = memory[MEMORY - 6:MEMORY]
-    s, r = norm_solve(norm, xi, y, memory)
+def homogeneous_law(K, mu, norm, x, u, y, work):
+    """``u <- ||x||_d^{1+mu} K pi_d(x)`` for a state ``x`` of any size (``K`` is (3, n)); returns
+    ``||x||_d`` (0 and u = 0 at x = 0).  ``y`` (n,) receives the projection ``pi_d(x)``, ``work``
+    is the norm solver's (:func:`homatt.homogeneous.norm_solve`: its first three slots the warm
+    start).  ``d(-ln||x||_d) x = pi_d(x)`` lies on ``||y||_P = 1``, so the evaluation stays bounded
+    for every size of x.  The one implementation of eq. (20)'s law: u_hom and u_fxt on
+    ``xi`` (:func:`homogeneous_control`), the homogeneous PID on ``[z; xi]``."""
+    s, r = norm_solve(norm, x, y, work)
     scale = math.exp((1.0 + mu) * s) if r > 0.0 else 0.0 ** (1.0 + mu)  # r^{1+mu}
     for a in range(3):
         acc = 0.0
-        for j in range(6):
+        for j in range(K.shape[1]):
             acc += K[a, j] * y[j]
         u[a] = scale * acc
     return r
+
+
+@jit(hot=True)
+def homogeneous_control(K, mu, norm, xi, u, memory):
+    """``u <- ||xi||_d^{1+mu} K pi_d(xi)`` (eq. (20)); returns ``||xi||_d``.  ``memory[0:3]`` carry
+    the last three ``ln||xi||_d`` as the solver's warm start (:func:`homatt.homogeneous.warm_start`);
+    ``memory[MEMORY - 6:]`` holds the projection (:func:`homogeneous_law`)."""
+    return homogeneous_law(K, mu, norm, xi, u, memory[MEMORY - 6:MEMORY], memory)
 
 
 @CONTROL_LAWS.register(HomogeneousRecord)

@@ -26,8 +26,9 @@ import numpy as np
 from .._checks import positive_number
 from .._jit import jit
 from ..design.integral import DEFAULT_PID, IntegralDesign, design_integral
-from ..homogeneous import NormTables, norm_solve, norm_work_size
+from ..homogeneous import NormTables, norm_work_size
 from .base import CONTROL_LAWS, MEMORY, Controller
+from .homogeneous import homogeneous_law
 from .kinds import ControllerKind, Parameter, register_controller_kind
 
 __all__ = ["IntegralRecord", "HomogeneousIntegralController"]
@@ -56,16 +57,8 @@ def _law(p, xi, u, memory):
         eta[a] = memory[_Z + a]
     for j in range(6):
         eta[3 + j] = xi[j]
-    y = memory[_Y:_Y + 9]
-    s, r = norm_solve(p.norm, eta, y, memory[_WORK:])
-    scale = math.exp((1.0 + p.mu) * s) if r > 0.0 else 0.0
-    peak = 0.0
-    for a in range(3):
-        acc = 0.0
-        for j in range(9):
-            acc += p.K[a, j] * y[j]
-        u[a] = scale * acc
-        peak = max(peak, abs(u[a]))
+    homogeneous_law(p.K, p.mu, p.norm, eta, u, memory[_Y:_Y + 9], memory[_WORK:])
+    peak = max(abs(u[0]), abs(u[1]), abs(u[2]))
     if peak <= p.windup_limit:  # conditional integration: not while the law asks for more than it gets
         for a in range(3):
             z = memory[_Z + a] + p.period * xi[a]

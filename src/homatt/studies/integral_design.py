@@ -115,7 +115,8 @@ def design_integral_for_vehicle(inertia, torque_limit, max_angle: float, max_rat
     base = design_for_vehicle(inertia, torque_limit, max_angle, max_rate, mu=mu, control_period=control_period,
                               certify=False)
     J, limit = base.specs.inertia, np.broadcast_to(np.asarray(base.specs.torque_limit, float), (3,))
-    k1 = float(np.max(np.linalg.eigvalsh(np.atleast_2d(base.design.K1) * np.eye(3))))
+    K1 = np.asarray(base.design.K1, dtype=np.float64)
+    k1 = float(K1) if K1.ndim == 0 else float(np.linalg.eigvalsh(K1)[-1])  # its largest gain
     k2 = float(base.design.k2)
     windup = float(np.min(limit / np.linalg.norm(J, axis=1)))
     rng = np.random.default_rng(seed)
