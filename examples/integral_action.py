@@ -33,6 +33,7 @@ import numpy as np
 
 import homatt
 from homatt.controllers import build_controller
+from homatt.loop.results import stays_below_from
 
 J = [0.02, 0.025, 0.03]
 LIMIT = 0.01
@@ -84,10 +85,8 @@ def basilisk_rows(vd, ctrls, R0, ref):
 
 
 def time_to(res, level):
-    err = np.linalg.norm(res.theta_e, axis=1)
-    above = np.nonzero(err > level)[0]
-    return float(res.time[above[-1] + 1]) if above.size and above[-1] + 1 < len(res.time) else (
-        0.0 if not above.size else math.inf)
+    """First time after which ``|theta_e| < level`` holds to the end (inf if never)."""
+    return stays_below_from(res.time, np.linalg.norm(res.theta_e, axis=1), level)
 
 
 def main(argv=None):

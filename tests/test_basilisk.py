@@ -312,9 +312,10 @@ def test_the_homogeneous_pid_flies_in_basilisk_and_cancels_a_constant_torque():
     run = fly(pi, J, ref, R0, np.zeros(3), 40.0, dt=0.01, control_period=0.01, disturbance_torque=tau)
     own = simulate(pi, J, ref, R0, np.zeros(3), 40.0, dt=0.01, disturbances=homatt.ConstantTorque(tau))
     accuracy = math.radians(0.01)
-    above = np.nonzero(np.linalg.norm(own.theta_e, axis=1) > accuracy)[0]
-    own_time = own.time[above[-1] + 1]
-    assert abs(run.time_to(accuracy) - own_time) <= 0.02  # two hosts, one law
+    from homatt.loop.results import stays_below_from
+
+    own_time = stays_below_from(own.time, np.linalg.norm(own.theta_e, axis=1), accuracy)
+    assert math.isfinite(own_time) and abs(run.time_to(accuracy) - own_time) <= 0.02  # two hosts, one law
     assert run.error_angle[-1] < 1e-12
     assert np.allclose(run.torque[-1], -tau, rtol=1e-6, atol=1e-14)
     plain = fly(MrpFeedbackGains(0.238, 0.0589), J, ref, R0, np.zeros(3), 40.0, dt=0.01, disturbance_torque=tau)
