@@ -23,7 +23,7 @@ LAYERS = {
     "_jit": 1, "_jit.options": 1, "_jit.registry": 1, "_jit.cache": 1, "_jit.decorator": 1, "_jit.callbacks": 1,
     "_jit.threads": 1, "loop.parts": 1,
     "so3": 2,
-    "homogeneous": 3,
+    "homogeneous": 3, "multirotor": 3,
     "design": 4, "design.theorem3": 4, "design.set_bounds": 4, "design.certificate": 4, "design.linear_design": 4,
     "design.real_loop": 4, "design.integral": 4,
     "loop.tracking_error": 6, "loop.plant": 6, "loop.integrators": 6, "loop.sensors": 6, "loop.disturbances": 6,
@@ -78,7 +78,7 @@ GRAPH = {module_of(p): imports(p) for p in sorted(SRC.rglob("*.py"))}
 #: namespace, imported first) is no layer
 PACKAGES = {"math": 0, "design": 1, "controllers": 2, "loop": 3, "studies": 4, "experiments": 4,
             "integrations": 4, "plotting": 4, "commands": 5}
-_MATH = {"so3", "homogeneous", "_checks", "_jit", "errors", "files", "progress", "_compat"}
+_MATH = {"so3", "homogeneous", "multirotor", "_checks", "_jit", "errors", "files", "progress", "_compat"}
 
 
 def package_of(module: str) -> str | None:

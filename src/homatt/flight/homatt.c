@@ -10,6 +10,7 @@
 #define HM_LOG logf
 #define HM_ATAN2 atan2f
 #define HM_FABS fabsf
+#define HM_TAN tanf
 #define HM_TOL 1e-6f
 #else
 #define HM_SQRT sqrt
@@ -17,6 +18,7 @@
 #define HM_LOG log
 #define HM_ATAN2 atan2
 #define HM_FABS fabs
+#define HM_TAN tan
 #define HM_TOL 1e-14
 #endif
 #define HR(x) ((homatt_real)(x))
@@ -409,5 +411,109 @@ int homatt_pi_torque(const homatt_pi_params *p, homatt_pi_state *st,
         return code;
     }
     torque_of_u(p->inertia, p->torque_limit, Rd, omega, omega_d, domega_d, 0, u, torque);
+    return HOMATT_OK;
+}
+
+/* Hamilton product a * b of (w, x, y, z) quaternions */
+static void quat_multiply(const homatt_real a[4], const homatt_real b[4], homatt_real out[4])
+{
+    homatt_real w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
+    homatt_real x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
+    homatt_real y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
+    homatt_real z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
+    out[0] = w;
+    out[1] = x;
+    out[2] = y;
+    out[3] = z;
+}
+
+/* homatt.multirotor.tilt_priority_into with quaternions: Q the shortest arc from b3 = R e3 to
+ * b3_d = R_d e3 (the half turn about the body x axis for opposite axes), q_red = Q * q,
+ * alpha the yaw of conj(q_red) * q_d (a rotation about z), q_w = q_red * Rz(weight alpha). */
+static void tilt_priority(const homatt_real q[4], const homatt_real qd[4], homatt_real weight, homatt_real out[4])
+{
+    homatt_real R[9], Rd[9], k[3], s, c, r, ch, sh, qQ[4], qred[4], conj[4], m[4], t, yaw[4];
+    quat_to_matrix(q, R);
+    quat_to_matrix(qd, Rd);
+    k[0] = R[5] * Rd[8] - R[8] * Rd[5];
+    k[1] = R[8] * Rd[2] - R[2] * Rd[8];
+    k[2] = R[2] * Rd[5] - R[5] * Rd[2];
+    s = HM_SQRT(k[0] * k[0] + k[1] * k[1] + k[2] * k[2]);
+    c = R[2] * Rd[2] + R[5] * Rd[5] + R[8] * Rd[8];
+    /* cos and sin of phi/2, phi = atan2(s, c) in [0, pi], without trigonometry (a compiler may fuse
+     * sin and cos of one argument into the non-C99 sincos): each from the better-conditioned formula */
+    r = HM_SQRT(s * s + c * c);
+    ch = HM_SQRT(HR(0.5) * (HR(1.0) + c / r));
+    sh = ch > HR(0.5) ? HR(0.5) * (s / r) / ch : HM_SQRT(HR(0.5) * (HR(1.0) - c / r));
+    qQ[0] = ch;
+    if (s > HR(0.0)) {
+        qQ[1] = sh * k[0] / s;
+        qQ[2] = sh * k[1] / s;
+        qQ[3] = sh * k[2] / s;
+    } else if (c < HR(0.0)) {
+        qQ[1] = sh * R[0];
+        qQ[2] = sh * R[3];
+        qQ[3] = sh * R[6];
+    } else {
+        qQ[0] = HR(1.0);
+        qQ[1] = qQ[2] = qQ[3] = HR(0.0);
+    }
+    quat_multiply(qQ, q, qred);
+    conj[0] = qred[0];
+    conj[1] = -qred[1];
+    conj[2] = -qred[2];
+    conj[3] = -qred[3];
+    quat_multiply(conj, qd, m);
+    if (m[0] < HR(0.0)) { /* the same rotation with w >= 0: alpha in [-pi, pi] */
+        m[0] = -m[0];
+        m[3] = -m[3];
+    }
+    /* Rz(weight alpha) from t = tan(weight alpha / 4), |weight alpha / 4| <= pi/4 */
+    t = HM_TAN(HR(0.5) * weight * HM_ATAN2(m[3], m[0]));
+    yaw[0] = (HR(1.0) - t * t) / (HR(1.0) + t * t);
+    yaw[1] = yaw[2] = HR(0.0);
+    yaw[3] = HR(2.0) * t / (HR(1.0) + t * t);
+    quat_multiply(qred, yaw, out);
+}
+
+int homatt_rate_setpoint(const homatt_rate_params *p, const homatt_real q[4], const homatt_real q_d[4],
+                         const homatt_real omega_d[3], homatt_real omega_sp[3])
+{
+    homatt_real qn[4], qdn[4], qw[4], Rw[9], xi[6], zero[3] = {HR(0.0), HR(0.0), HR(0.0)}, v[3], t, speed;
+    int i;
+    omega_sp[0] = omega_sp[1] = omega_sp[2] = HR(0.0);
+    if (!(p->gain > HR(0.0)) || !(p->mu >= HR(-1.0) && p->mu <= HR(0.0)) || !(p->yaw_weight >= HR(0.0)
+        && p->yaw_weight <= HR(1.0)) || !(p->rate_limit == p->rate_limit) || !finite_all(&p->gain, 1)) {
+        return HOMATT_ERR_PARAMS;
+    }
+    if (!finite_all(q, 4) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)) {
+        return HOMATT_ERR_NONFINITE;
+    }
+    if (!normalised(q, qn) || !normalised(q_d, qdn)) {
+        return HOMATT_ERR_QUATERNION;
+    }
+    if (p->yaw_weight < HR(1.0)) {
+        tilt_priority(qn, qdn, p->yaw_weight, qw);
+    } else {
+        for (i = 0; i < 4; ++i) {
+            qw[i] = qdn[i];
+        }
+    }
+    quat_to_matrix(qw, Rw);
+    error_map(qn, zero, qw, zero, Rw, xi);
+    t = HM_SQRT(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
+    v[0] = v[1] = v[2] = HR(0.0);
+    if (t > HR(0.0)) {
+        speed = p->gain * HM_EXP((HR(1.0) + p->mu) * HM_LOG(t)); /* k |theta_e|^(1+mu) */
+        if (p->rate_limit > HR(0.0) && speed > p->rate_limit) {
+            speed = p->rate_limit;
+        }
+        for (i = 0; i < 3; ++i) {
+            v[i] = -speed * xi[i] / t;
+        }
+    }
+    for (i = 0; i < 3; ++i) { /* omega_d + R_w^T v */
+        omega_sp[i] = omega_d[i] + Rw[i] * v[0] + Rw[3 + i] * v[1] + Rw[6 + i] * v[2];
+    }
     return HOMATT_OK;
 }

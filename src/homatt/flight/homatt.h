@@ -122,6 +122,24 @@ int homatt_pi_torque(const homatt_pi_params *p, homatt_pi_state *s,
                      const homatt_real q_d[4], const homatt_real omega_d[3],
                      const homatt_real domega_d[3], homatt_real torque[3]);
 
+/* The rate-setpoint law for cascades (homatt.controllers.rate_setpoint.HomogeneousRateLaw, with
+ * homatt.multirotor.tilt_priority_attitude when yaw_weight < 1):
+ * omega_sp = omega_d + R_w^T v(theta_e), theta_e = Log(R R_w^T),
+ * v = -min(gain |theta_e|^(1+mu), rate_limit) theta_e / |theta_e|, R_w = R_d or its tilt-first share. */
+#define HOMATT_ERR_PARAMS (-3)      /* a parameter out of its range (gain <= 0, mu outside [-1, 0], ...) */
+
+typedef struct {
+    homatt_real gain;            /* k > 0 [(rad/s) / rad^(1+mu)] */
+    homatt_real mu;              /* homogeneity degree in [-1, 0] */
+    homatt_real rate_limit;      /* largest |omega_e| commanded [rad/s]; <= 0: none */
+    homatt_real yaw_weight;      /* in [0, 1]: share of the yaw error corrected with the tilt (1: all) */
+} homatt_rate_params;
+
+/* The body-rate setpoint [rad/s, body frame] for the attitude q, the reference q_d and its body rate
+ * omega_d.  Returns HOMATT_OK, or a negative code (setpoint set to 0). */
+int homatt_rate_setpoint(const homatt_rate_params *p, const homatt_real q[4], const homatt_real q_d[4],
+                         const homatt_real omega_d[3], homatt_real omega_sp[3]);
+
 /* The error map alone: xi = [theta_e; omega_e] from q, omega, q_d, omega_d. */
 int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], const homatt_real q_d[4],
                           const homatt_real omega_d[3], homatt_real xi[6]);

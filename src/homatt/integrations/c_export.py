@@ -12,6 +12,7 @@ as a shared object for the tests' ctypes comparison.
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import subprocess
 from importlib.resources import files
@@ -27,7 +28,7 @@ from ..loop.tracker import AttitudeTracker
 from ..loop.trajectories import ConstantAttitude
 from ..so3 import quaternion_to_matrix
 
-__all__ = ["export_c", "params_header", "pi_params_header", "build_shared", "CParams", "CIntegralParams", "SOURCES"]
+__all__ = ["export_c", "params_header", "pi_params_header", "build_shared", "CParams", "CIntegralParams", "CRateLaw", "SOURCES"]
 
 SOURCES = ("homatt.h", "homatt.c", "test_homatt.c")
 WARNINGS = "-std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -Wshadow"
@@ -366,6 +367,30 @@ class CIntegralParams(_CLibrary):
     def integral(self) -> np.ndarray:
         """The integral z the C state holds (rad s)."""
         return np.array(self.state.z[:], dtype=float)
+
+
+class CRateLaw(_CLibrary):
+    """The C library's rate-setpoint law (``homatt_rate_setpoint``) with one
+    :class:`~homatt.controllers.rate_setpoint.HomogeneousRateLaw`'s parameters and a yaw weight:
+    ``rate_setpoint(q, qd, wd) -> (code, omega_sp)``, quaternions ``(w, x, y, z)``."""
+
+    def __init__(self, lib_path, law, yaw_weight: float = 1.0, single: bool = False):
+        self.real = ctypes.c_float if single else ctypes.c_double
+
+        class RateParams(ctypes.Structure):
+            _fields_ = [("gain", self.real), ("mu", self.real), ("rate_limit", self.real), ("yaw_weight", self.real)]
+
+        self.lib = ctypes.CDLL(str(lib_path))
+        # the library's "none" is a limit <= 0 (homatt's is inf)
+        self.params = RateParams(law.gain, law.mu, law.rate_limit if math.isfinite(law.rate_limit) else 0.0,
+                                 float(yaw_weight))
+
+    def rate_setpoint(self, q, qd, wd):
+        """The C library's body-rate setpoint for one attitude and reference sample."""
+        out = (self.real * 3)()
+        code = self.lib.homatt_rate_setpoint(ctypes.byref(self.params), self._arr(q, 4), self._arr(qd, 4),
+                                             self._arr(wd, 3), out)
+        return code, np.array(out[:], dtype=float)
 
 
 def build_shared(out, single: bool = False, extra_flags: str = "", compiler: str = "cc") -> Path:

@@ -1,0 +1,190 @@
+"""The multirotor geometry (homatt.multirotor) and the rate-setpoint law
+(homatt.controllers.rate_setpoint), against independent oracles: finite differences of the
+thrust-attitude construction, a plain ODE solve of the rotation kinematics, the closed-form moment
+limits of a symmetric X quadrotor, scipy's rotations; and the C library's port of both."""
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+import scipy.integrate
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from homatt.controllers.rate_setpoint import HomogeneousRateLaw
+from homatt.integrations.c_export import CRateLaw, build_shared
+from homatt.multirotor import allocation_matrix, moment_limits, thrust_attitude, tilt_priority_attitude
+
+
+def _construct(a, psi):
+    """The thrust attitude of Lee et al., written out (the oracle's own copy of eq. (4)-(6))."""
+    b3 = a / np.linalg.norm(a)
+    c1 = np.array([math.cos(psi), math.sin(psi), 0.0])
+    b2 = np.cross(b3, c1)
+    b2 /= np.linalg.norm(b2)
+    return np.stack([np.cross(b2, b3), b2, b3], axis=1)
+
+
+finite = st.floats(-3.0, 3.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(finite, min_size=12, max_size=12))
+def test_thrust_attitude_rates_are_the_derivatives_of_the_construction(v):
+    """omega_d = vee(R_d^T dR_d/dt) and its derivative, by central differences of the construction
+    along a(t) = a + jerk t + snap t^2/2, psi(t) likewise (step 1e-4 s: truncation ~1e-8)."""
+    a = np.array(v[:3]) + [0.0, 0.0, 9.81]
+    da, dda, (psi, dpsi, ddpsi) = np.array(v[3:6]), np.array(v[6:9]), v[9:]
+    R, w, dw = thrust_attitude(a, da, dda, psi, dpsi, ddpsi)
+
+    def Rt(t):
+        return _construct(a + da * t + dda * t * t / 2, psi + dpsi * t + ddpsi * t * t / 2)
+
+    h = 1e-4
+
+    def rate(t):
+        W = Rt(t).T @ (Rt(t + h) - Rt(t - h)) / (2 * h)
+        return np.array([W[2, 1], W[0, 2], W[1, 0]])
+
+    scale = 1.0 + np.abs(rate(0.0)).max()
+    assert np.allclose(R, Rt(0.0), atol=1e-15)
+    assert np.abs(w - rate(0.0)).max() <= 1e-7 * scale
+    assert np.abs(dw - (rate(h) - rate(-h)) / (2 * h)).max() <= 1e-5 * scale ** 2
+
+
+def test_thrust_attitude_batched_and_its_errors():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(4, 5, 3)) + [0, 0, 9.81]
+    R, w, dw = thrust_attitude(a, yaw=0.3)
+    assert R.shape == (4, 5, 3, 3) and w.shape == dw.shape == (4, 5, 3)
+    assert np.allclose(R[2, 3], _construct(a[2, 3], 0.3), atol=1e-15)
+    assert np.allclose(R[..., :, 2], a / np.linalg.norm(a, axis=-1, keepdims=True), atol=1e-15)
+    with pytest.raises(ValueError, match="undefined at item 1"):
+        thrust_attitude(np.array([[0, 0, 9.81], [0, 0, 0.0]]))
+    with pytest.raises(ValueError, match="heading lies along"):
+        thrust_attitude(np.array([1.0, 0, 0]), yaw=0.0)
+
+
+def test_tilt_priority_keeps_the_thrust_axis_and_shares_the_yaw():
+    rng = np.random.default_rng(1)
+    R = Rotation.random(200, random_state=rng).as_matrix()
+    Rd = Rotation.random(200, random_state=rng).as_matrix()
+    for w in (0.0, 0.3, 1.0):
+        Rw = tilt_priority_attitude(R, Rd, w)
+        assert np.allclose(Rw[..., :, 2], Rd[..., :, 2], atol=1e-13)  # the desired thrust axis, always
+        assert np.allclose(np.einsum("nji,njk->nik", Rw, Rw), np.eye(3), atol=1e-13)
+    assert np.allclose(tilt_priority_attitude(R, Rd, 1.0), Rd, atol=1e-12)
+    # the yaw shares: R_red^T R_w = Rz(w alpha) with R_red^T R_d = Rz(alpha)
+    red = tilt_priority_attitude(R, Rd, 0.0)
+    alpha = np.arctan2(np.einsum("nj,nj->n", red[..., :, 1], Rd[..., :, 0]),
+                       np.einsum("nj,nj->n", red[..., :, 0], Rd[..., :, 0]))
+    half = tilt_priority_attitude(R, Rd, 0.5)
+    beta = np.arctan2(np.einsum("nj,nj->n", red[..., :, 1], half[..., :, 0]),
+                      np.einsum("nj,nj->n", red[..., :, 0], half[..., :, 0]))
+    assert np.allclose(beta, 0.5 * alpha, atol=1e-12)
+    # the tilt-only reference is the shortest arc: R_red R^T rotates about an axis normal to b3
+    axis = Rotation.from_matrix(np.einsum("nij,nkj->nik", red, R)).as_rotvec()
+    assert np.abs(np.einsum("ni,ni->n", axis, R[..., :, 2])).max() < 1e-12
+    # opposite thrust axes: the half turn about the body's x axis
+    flip = tilt_priority_attitude(np.eye(3), Rotation.from_rotvec([math.pi, 0, 0]).as_matrix(), 0.0)
+    assert np.allclose(flip, Rotation.from_rotvec([math.pi, 0, 0]).as_matrix(), atol=1e-12)
+    with pytest.raises(ValueError, match="yaw_weight must lie in"):
+        tilt_priority_attitude(R[0], Rd[0], 1.5)
+
+
+def test_moment_limits_of_a_symmetric_x_quadrotor():
+    """Closed form for an X of arm d at hover thrust T, rotor thrust in [0, f]: rolling pairs give
+    (d/sqrt 2) 2 (a - b) with a = min(f, T/2), b = T/2 - a; yaw pairs k 2 (a - b)."""
+    d, k, f, T = 0.043, 0.0339, 0.14375, 0.2943
+    s = d / math.sqrt(2)
+    pos = np.array([[s, s, 0], [s, -s, 0], [-s, -s, 0], [-s, s, 0]])
+    B = allocation_matrix(pos, [1, -1, 1, -1], k)
+    a = min(f, T / 2)
+    b = T / 2 - a
+    expected = [s * 2 * (a - b), s * 2 * (a - b), k * 2 * (a - b)]
+    assert np.allclose(moment_limits(B, f, T), expected, rtol=1e-9)
+    with pytest.raises(ValueError, match="cannot give"):
+        moment_limits(B, f, 5 * f)
+    with pytest.raises(ValueError, match="rotor_directions"):
+        allocation_matrix(pos, [1, 1, 0, -1], k)
+
+
+@pytest.mark.parametrize("mu,limit", [(-0.2, math.inf), (-0.5, 2.0), (0.0, 1.5), (-1.0 / 3.0, 0.8)])
+def test_rate_law_closes_the_angle_as_stated_with_an_ideal_rate_loop(mu, limit):
+    """dR/dt = R hat(omega_sp) solved by DOP853 with a rotating reference
+    (``R_d(t) = R_d0 Exp(t omega_d)``, body rate omega_d): |theta_e(t)| follows the closed
+    form of HomogeneousRateLaw.time_to (d|theta|/dt = -min(k |theta|^(1+mu), w_max)) to 1e-7."""
+    law = HomogeneousRateLaw(3.0, mu, limit)
+    rng = np.random.default_rng(2)
+    Rd0 = Rotation.random(random_state=rng).as_matrix()
+    wd = np.array([0.4, -0.2, 0.3])  # body rate of the reference: R_d(t) = R_d0 Exp(t wd)
+    theta0 = 2.5 * np.array([0.6, 0.0, 0.8])
+    R0 = Rotation.from_rotvec(theta0).as_matrix() @ Rd0
+
+    def Rd(t):
+        return Rd0 @ Rotation.from_rotvec(t * wd).as_matrix()
+
+    def f(t, y):
+        R = y.reshape(3, 3)
+        U, _, Vt = np.linalg.svd(R)  # the solver's trial stages leave SO(3) by its tolerance
+        w = law.body_rate(U @ Vt, Rd(t), wd)
+        return (R @ np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])).ravel()
+
+    T = 0.9 * law.time_to(2.5) if mu < 0 else 2.0
+    ts = np.linspace(0, T, 9)
+    sol = scipy.integrate.solve_ivp(f, (0, T), R0.ravel(), method="DOP853", rtol=1e-11, atol=1e-12, t_eval=ts)
+    angles = [np.linalg.norm(Rotation.from_matrix(sol.y[:, i].reshape(3, 3) @ Rd(t).T).as_rotvec())
+              for i, t in enumerate(ts)]
+    # the closed form, inverted: the angle at time t is where time_to(2.5, angle) = t
+    predicted = [scipy.optimize.brentq(lambda a: law.time_to(2.5, a) - t, 1e-300, 2.5) if t > 0 else 2.5
+                 for t in ts]
+    assert np.allclose(angles, predicted, atol=1e-7)
+
+
+def test_rate_law_homogeneity_limit_and_errors():
+    law = HomogeneousRateLaw(2.0, -0.25)
+    th = np.random.default_rng(3).normal(size=(50, 3)) * 0.3
+    for lam in (0.1, 3.0):
+        assert np.allclose(law.error_rate(lam * th), lam ** 0.75 * law.error_rate(th), rtol=1e-13)
+    capped = HomogeneousRateLaw(2.0, -0.25, 0.5)
+    assert np.linalg.norm(capped.error_rate(th * 10), axis=-1).max() <= 0.5 * (1 + 1e-15)
+    assert capped.knee == pytest.approx((0.5 / 2.0) ** (1 / 0.75))
+    assert np.array_equal(law.error_rate(np.zeros(3)), np.zeros(3))
+    assert HomogeneousRateLaw(2.0, 0.0).time_to(1.0) == math.inf
+    assert HomogeneousRateLaw(2.0, 0.0).time_to(1.0, 0.1) == pytest.approx(math.log(10) / 2)
+    for bad, match in [(dict(gain=0.0), "gain"), (dict(gain=1.0, mu=0.5), "mu must lie"),
+                       (dict(gain=1.0, rate_limit=-1.0), "rate_limit")]:
+        with pytest.raises(ValueError, match=match):
+            HomogeneousRateLaw(**bad)
+
+
+CC = shutil.which("cc") or shutil.which("gcc")
+
+
+@pytest.mark.skipif(CC is None, reason="no C compiler")  # CI machines have one
+def test_c_rate_setpoint_equals_homatt(tmp_path):
+    """homatt_rate_setpoint (double: 1e-12, float: 2e-5 relative) against HomogeneousRateLaw with
+    tilt_priority_attitude, on random attitudes (scipy's quaternions), rates and yaw weights."""
+    libs = {"double": build_shared(tmp_path), "float": build_shared(tmp_path, single=True)}
+    rng = np.random.default_rng(4)
+    q = Rotation.random(300, random_state=rng)
+    qd = Rotation.random(300, random_state=rng)
+    wd = rng.normal(size=(300, 3))
+    for weight in (1.0, 0.4, 0.0):
+        law = HomogeneousRateLaw(5.0, -0.2, 6.0)
+        Rw = tilt_priority_attitude(q.as_matrix(), qd.as_matrix(), weight)
+        expected = law.body_rate(q.as_matrix(), Rw, wd)
+        for kind, tol in (("double", 1e-12), ("float", 2e-5)):
+            c = CRateLaw(libs[kind], law, weight, single=kind == "float")
+            got = np.array([c.rate_setpoint(q[i].as_quat(scalar_first=True), qd[i].as_quat(scalar_first=True),
+                                            wd[i]) for i in range(300)], dtype=object)
+            assert all(code == 0 for code in got[:, 0])
+            out = np.stack(got[:, 1])
+            assert np.abs(out - expected).max() <= tol * (1 + np.abs(expected).max()), (kind, weight)
+    c = CRateLaw(libs["double"], HomogeneousRateLaw(5.0, -0.2), 1.0)
+    assert c.rate_setpoint([1, 0, 0, 0], [1, 0, 0, 0.0], [math.nan, 0, 0])[0] == -1
+    assert c.rate_setpoint([2, 0, 0, 0], [1, 0, 0, 0.0], [0, 0, 0])[0] == -2
+    c.params.mu = 0.5
+    assert c.rate_setpoint([1, 0, 0, 0], [1, 0, 0, 0.0], [0, 0, 0])[0] == -3
