@@ -69,6 +69,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rate-law-sweep", action="store_true",
                     help="only the circle with cmd_ctbr for a grid of the rate law's (gain, mu)")
     ap.add_argument("--no-aero", action="store_true", help="only the circle, RotorPy's aerodynamics off")
+    ap.add_argument("--call-cost", action="store_true",
+                    help="only the controllers' cost per call, quiet and beside a CPU-bound neighbour process")
     ap.add_argument("--from-specs", action="store_true",
                     help="only HomogeneousControl.from_specs for a ladder of settling targets")
     args = ap.parse_args(argv)
@@ -79,6 +81,8 @@ def main(argv=None) -> int:
         return without_aerodynamics(quad_params)
     if args.from_specs:
         return from_specs_ladder(quad_params)
+    if args.call_cost:
+        return call_cost(quad_params)
     names = args.scenarios or list(SCENARIOS) + [YAW_SCENARIO]
     rows, flights = [], {}
     t_start = time.perf_counter()
@@ -130,6 +134,62 @@ def rate_law_sweep(quad_params) -> int:
         f = fly(HomogeneousControl(quad_params, "cmd_ctbr", rate_law=law), "cmd_ctbr", quad_params, traj, T,
                 initial_state=x0, wind=wind)
         print(f"| {k} | {mu} | {f.position_rms():.4g} |", flush=True)
+    return 0
+
+
+def _busy():  # a CPU-bound neighbour
+    x = 0
+    while True:
+        x += 1
+
+
+def call_cost(quad_params) -> int:
+    """Median cost of one ``update`` (5000 calls on the circle's states) of SE3Control and homatt's
+    two abstractions, quiet and with a CPU-bound neighbour process; the ratios are of the same run."""
+    import multiprocessing
+    import statistics
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    traj, _, _, _ = scenario_trajectory("circle", quad_params)
+    rng = np.random.default_rng(0)
+    samples = []
+    for t in np.linspace(0, 5, 50):
+        f = traj.update(t)
+        q = np.array([*(0.05 * rng.normal(size=3)), 1.0])
+        samples.append((t, {"x": f["x"] + 0.01 * rng.normal(size=3), "v": f["x_dot"], "q": q / np.linalg.norm(q),
+                            "w": 0.1 * rng.normal(size=3)}, f))
+    makers = {"SE3Control": lambda: SE3Control(quad_params),
+              "homatt cmd_ctbm": lambda: HomogeneousControl(quad_params, "cmd_ctbm"),
+              "homatt cmd_ctbr": lambda: HomogeneousControl(quad_params, "cmd_ctbr")}
+
+    def measure():
+        out = {}
+        for name, make in makers.items():
+            c = make()
+            for t, st, f in samples:  # warm up (first calls compile or load kernels)
+                c.update(t, st, f)
+            times = []
+            for k in range(5000):
+                t, st, f = samples[k % len(samples)]
+                t0 = time.perf_counter()
+                c.update(t, st, f)
+                times.append(time.perf_counter() - t0)
+            out[name] = statistics.median(times) * 1e6
+        return out
+
+    quiet = measure()
+    neighbour = multiprocessing.get_context("spawn").Process(target=_busy, daemon=True)
+    neighbour.start()
+    try:
+        time.sleep(0.5)
+        busy = measure()
+    finally:
+        neighbour.terminate()
+        neighbour.join()
+    print(f"machine: {machine()}")
+    print("| controller | us per call, quiet | / SE3Control | us per call, busy neighbour | / SE3Control |\n|---|---|---|---|---|")
+    for name in makers:
+        print(f"| {name} | {quiet[name]:.1f} | {quiet[name] / quiet['SE3Control']:.2f} | {busy[name]:.1f} | "
+              f"{busy[name] / busy['SE3Control']:.2f} |")
     return 0
 
 

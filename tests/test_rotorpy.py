@@ -112,3 +112,18 @@ def test_from_specs_is_certified_within_the_rotors_limits_and_flies():
     assert g.settling_time_bound == pytest.approx(12 * quad_params["tau_m"], rel=1e-6)
     f = fly(c, "cmd_ctbm", quad_params, HoverTraj(x0=np.zeros(3)), 2.5, initial_state=upset_start(quad_params, 60.0))
     assert f.tilt_settled(5.0) <= 2.0
+
+
+def test_tilt_before_yaw_on_a_large_yaw_error():
+    """A 150 degree yaw error with a 1 m step (cmd_ctbm): with yaw_weight 0.3 the motors saturate on
+    fewer steps and the position error after 2 s is smaller than with the full attitude error
+    (measured 1.0 % against 3.5 %, 0.0006 against 0.0015 m), and the yaw still converges."""
+    start = hover_start(quad_params, R=exp(np.array([0.0, 0.0, math.radians(150.0)])))
+    flights = {w: fly(HomogeneousControl(quad_params, "cmd_ctbm", yaw_weight=w), "cmd_ctbm", quad_params,
+                      HoverTraj(x0=np.array([1.0, 0.0, 0.0])), 5.0, initial_state=dict(start)) for w in (1.0, 0.3)}
+    full, tilt_first = flights[1.0], flights[0.3]
+    assert tilt_first.motor_saturation_share() < 0.5 * full.motor_saturation_share()
+    assert tilt_first.position_rms(2.0) < full.position_rms(2.0)
+    for f in flights.values():
+        yaw = math.atan2(f.R[-1, 1, 0], f.R[-1, 0, 0])
+        assert abs(yaw) < math.radians(1.0)
