@@ -286,7 +286,8 @@ def test_slews_fly_mrp_feedback_in_basilisk():
     from homatt.studies.slews import compare_slews
 
     vd = homatt.design_for_vehicle(C.INERTIA, 0.5, _m.radians(90), 1.0, certify=False)
-    rows = compare_slews(vd, control_period=1e-3, axes={"x": np.array([1.0, 0.0, 0.0])}, basilisk=True)
+    rows = compare_slews(vd, control_period=1e-3, axes={"x": np.array([1.0, 0.0, 0.0])}, basilisk=True,
+                         planned=False)
     mrp = [r for r in rows if r["controller"].startswith("mrpFeedback")]
     ours = [r for r in rows if r["controller"] == "homatt"]
     assert len(mrp) == 2 and len(ours) == 2

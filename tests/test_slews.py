@@ -53,7 +53,7 @@ def test_eigenaxis_acceleration_uses_the_limit_and_never_exceeds_it():
 
 def test_designed_slews_respect_the_bounds_and_report_ratios():
     vd = homatt.design_for_vehicle(J3U, 0.01, math.radians(90), 0.05, certify=False, control_period=0.01)
-    rows = compare_slews(vd, control_period=0.01)
+    rows = compare_slews(vd, control_period=0.01, planned=False)  # the planned rows: tests/test_slew_plan.py
     ours = [r for r in rows if r["controller"] == "homatt"]
     assert len(ours) == 10  # 5 axes x (rest, largest rate away)
     share = vd.guarantee.torque_bound / vd.specs.torque_limit
@@ -75,4 +75,5 @@ def test_cli_compare(capsys):
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "| worst | rest | homatt |" in out and "eigenaxis bang-bang" in out
+    assert "| worst | rest | homatt, planned slew |" in out
     assert main(["design", "--compare"]) == 2

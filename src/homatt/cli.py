@@ -30,15 +30,19 @@ from .experiments.constants import INERTIA, PRINTED_RHO, PRINTED_SETTLING_TIME, 
 from .experiments.paper import reproduce
 from .files import atomic_write_text, output_dir, read_json, strict_json
 from .integrations.c_export import export_c
+from .loop.results import stays_below_from
+from .loop.simulate import simulate as homatt_simulate
 from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 from .studies.chunked import default_folder
-from .studies.slews import compare_slews, table_lines
+from .studies.slew_plan import plan_slew
+from .studies.slews import compare_slews, slew_axes, table_lines
 from .studies.real_loop import (DEFAULT_CHECK_RUNS, design_for_real_loop, practical_guarantee, practical_settings,
                                 run_practical_verification)
 from .studies.robustness import robustness_settings
 from .studies.robustness_report import run_robustness
 from .studies.sampling_study import run_sampling_study, sampling_settings
 from .studies.verify import default_out, run_verification, summary_lines
+from .so3 import exp, log, rotation_angle
 from .warmup import GROUPS, compile_kernels
 
 # options that take a value which may look like a negative number ("-1/3")
@@ -237,6 +241,85 @@ def _cmd_design_specs(args) -> int:
     if args.compare:
         _print_slews(vd, options[0].control_period)
     return 0
+
+
+_SLEW_OPTIONS = ("inertia", "torque_limit", "max_angle", "control_period", "torque_margin", "save")
+
+
+def _cmd_design_slew(args) -> int:
+    """``homatt design --objective slew``: the rest-to-rest slew of ``--max-angle`` about ``--slew-axis``
+    planned as an eigenaxis profile and tracked by a certified design (homatt.studies.slew_plan),
+    then flown once in the sampled loop."""
+    if args.objective != "slew":
+        raise ValueError(f"--objective must be 'settling' or 'slew', got {args.objective!r}")
+    other = [f"--{k.replace('_', '-')}" for k in _SPEC_OPTIONS if k not in _SLEW_OPTIONS and getattr(args, k, None)
+             is not None]
+    other += [o for o, on in (("--fixed-time", args.fixed_time), ("--compare", args.compare)) if on]
+    if other:
+        raise ValueError(f"--objective slew takes --inertia, --torque-limit, --max-angle, --slew-axis, --tracking-angle, "
+                         f"--tracking-rate, --control-period, --torque-margin, --save; not {', '.join(other)}")
+    missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
+                              ("--max-angle", args.max_angle)) if v is None]
+    if missing:
+        raise ValueError(f"--objective slew needs {', '.join(missing)}")
+    J = _inertia_text(args.inertia)
+    limit = _numbers(args.torque_limit, "--torque-limit")
+    if len(limit) not in (1, 3):
+        raise ValueError("--torque-limit takes one number or 3 (per body axis) [N m]")
+    limit = np.array(limit if len(limit) == 3 else limit * 3, dtype=float)
+    angle_deg = _one_number(args.max_angle, "--max-angle")
+    if not 0.0 < angle_deg <= 180.0:
+        raise ValueError(f"--max-angle must lie in (0, 180] deg for a slew, got {angle_deg:g}")
+    angle = math.radians(angle_deg)
+    h = _one_number(args.control_period or "0.01", "--control-period")
+    J3 = np.diag(J) if np.ndim(J) == 1 else np.asarray(J, dtype=float).reshape(3, 3)
+    if args.slew_axis in (None, "worst"):
+        name, axis = "worst", slew_axes(J3, limit, angle)["worst"]
+    else:
+        axis = np.array(_numbers(args.slew_axis, "--slew-axis"), dtype=float)
+        if axis.shape != (3,) or not np.isfinite(axis).all() or np.linalg.norm(axis) == 0.0:
+            raise ValueError(f"--slew-axis takes 3 numbers, not all 0 (or 'worst'), got {args.slew_axis!r}")
+        name = args.slew_axis
+    axis = axis / np.linalg.norm(axis)
+    R_start = exp(-angle * axis)
+    plan = plan_slew(J, limit, R_start, np.eye(3), control_period=h,
+                     tracking_angle=math.radians(_one_number(args.tracking_angle or "0.0573", "--tracking-angle")),
+                     tracking_rate=_one_number(args.tracking_rate or "1e-4", "--tracking-rate"),
+                     torque_margin=_one_number(args.torque_margin or "0.05", "--torque-margin"), certify=True)
+    vd, ref = plan.design, plan.reference
+    T = math.ceil(2.0 * plan.completion_bound / h) * h
+    res = homatt_simulate(vd.controller(), J3, ref, R_start, np.zeros(3), T, dt=h, control_period=h, monitor=None)
+    settled = stays_below_from(res.time, rotation_angle(log(res.R)), math.radians(0.01))
+    peak = np.abs(res.torque).max(axis=0)
+    if args.save:
+        output_dir(Path(args.save).parent if str(Path(args.save).parent) else ".", "--save folder")
+        vd.save(args.save)
+    g = vd.guarantee
+    print(f"Planned slew of {angle_deg:g} deg about {name} = {np.round(axis, 6).tolist()} (body axes), from rest "
+          f"to rest, eigenaxis bang-bang profile:")
+    print(f"  profile acceleration  {ref.alpha:.6g} rad/s^2 = {plan.share:g} x the eigenaxis limit "
+          f"{plan.eigenaxis_acceleration:.6g}")
+    print(f"  profile duration      {ref.duration:.6g} s   (eigenaxis bang-bang at the limit: "
+          f"{plan.bang_bang_time:.6g} s, ratio {ref.duration / plan.bang_bang_time:.3f})")
+    print(f"  tracking design       u_hom mu = {_num(vd.design.mu)}, K1 = {_num(vd.design.K1[0, 0])} I, "
+          f"k2 = {_num(vd.design.k2)}, epsilon = {_num(vd.design.epsilon)}")
+    print(f"  tracking set          |theta_e(0)| <= {math.degrees(vd.specs.max_angle):.6g} deg, "
+          f"|omega_e(0)| <= {vd.specs.max_rate:g} rad/s from the profile's start")
+    status = "certified (interval arithmetic)" if vd.certified else "NOT certified"
+    print(f"  on target by          {plan.completion_bound:.6g} s   ({status}; continuous-time loop of Theorem 3, "
+          f"tracking settled by {g.settling_time_bound:.6g} s)")
+    print(f"  torque bound          {_fmt_list(g.torque_bound)} N m (limit {_fmt_list(limit)}; {status}, "
+          f"feed-forward included)")
+    print(f"  simulated, ZOH {h:g} s  |theta_e| < 0.01 deg for good after {settled:.4g} s "
+          f"({settled / plan.bang_bang_time:.3f} x bang-bang), peak torque {_fmt_list(peak)} N m "
+          f"({(peak / limit).max():.2f} of the limit)")
+    if args.save:
+        print(f"  saved to              {args.save}   (homatt certify rechecks it)")
+    return 0
+
+
+def _fmt_list(x) -> str:
+    return "[" + ", ".join(f"{float(v):.4g}" for v in np.ravel(x)) + "]"
 
 
 def _vehicle_design(args):
@@ -466,6 +549,8 @@ def _integral_controller(args):
 def _cmd_design(args) -> int:
     if args.integral:
         return _cmd_design_integral(args)
+    if args.objective != "settling":
+        return _cmd_design_slew(args)
     if any(getattr(args, k) is not None for k in _SPEC_OPTIONS if k != "save") or args.save:
         return _cmd_design_specs(args)
     if args.compare:
@@ -758,6 +843,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--pointing-accuracy", default=None, help="required |theta_e| after the slew [deg]: the design "
                    "meeting it (and --rate-stability) soonest")
     r.add_argument("--rate-stability", default=None, help="required |omega_e| after the slew [rad/s]")
+    g.add_argument("--objective", default="settling", choices=("settling", "slew"),
+                   help="settling: the design over the initial set; slew: the rest-to-rest slew of --max-angle planned "
+                   "as an eigenaxis profile and tracked by a certified design (docs/slews.md)")
+    g.add_argument("--slew-axis", default=None, help="with --objective slew: the axis (3 numbers, body axes) or 'worst' "
+                   "(default: the worst axis for a bang-bang slew)")
+    g.add_argument("--tracking-angle", default=None, help="with --objective slew: (default 0.0573) largest attitude "
+                   "error from the profile's start [deg]")
+    g.add_argument("--tracking-rate", default=None, help="with --objective slew: (default 1e-4) largest rate error "
+                   "at the start [rad/s]")
     g.add_argument("--compare", action="store_true", help="also simulate the design's slews against the eigenaxis "
                    "bang-bang time, a PD of the same torque budget, a saturated PD and Lee's controller")
     r.add_argument("--check", default=None, help=f"(default {DEFAULT_CHECK_RUNS}) simulated runs behind the practical "

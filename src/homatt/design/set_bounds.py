@@ -168,11 +168,22 @@ class VehicleSpecs:
 
     def with_reference(self, reference, horizon: float, dt: float = 1e-3, windows: int = 200) -> "VehicleSpecs":
         """These specs with ``reference`` (anything with ``evaluate(t)``) sampled on ``[0, horizon]``
-        every ``dt`` and summarised in ``windows`` time windows (``reference_windows``)."""
+        every ``dt`` and at its ``breakpoints`` (if it has them: the instants where its acceleration
+        jumps; each with the float just before it, its left limit), summarised in ``windows`` time windows (``reference_windows``).  The maxima are the
+        samples'; they bound the reference between samples where its coefficients are monotone between
+        them, as for :class:`~homatt.loop.trajectories.EigenaxisSlew`."""
         horizon = positive_number(horizon, "horizon")
         dt = positive_number(dt, "dt")
         n = int(math.ceil(horizon / dt)) + 1
         t = np.linspace(0.0, horizon, n)
+        # instants where the reference's acceleration jumps (its ``breakpoints``) are samples too, and
+        # the float just before each (the left limit; a reference evaluates a jump's instant on its
+        # right), so a window's maxima see both sides of the jump
+        extra = [x for b in getattr(reference, "breakpoints", ()) if 0.0 < float(b) <= horizon
+                 for x in (float(np.nextafter(float(b), -math.inf)), float(b))]
+        if extra:
+            t = np.unique(np.concatenate([t, extra]))
+            n = len(t)
         _, w_d, dw_d = reference.evaluate(t)
         w_d, dw_d = np.asarray(w_d, dtype=float), np.asarray(dw_d, dtype=float)
         if not (np.isfinite(w_d).all() and np.isfinite(dw_d).all()):

@@ -27,12 +27,13 @@ import numpy as np
 
 from .._checks import as_float_array, positive_number
 from .._jit import LawRegistry, jit, run_chunked
-from ..so3 import quaternion_to_matrix_into, matrix_to_quaternion, validate_rotation
+from ..so3 import exp, log, matrix_to_quaternion, quaternion_to_matrix_into, validate_rotation
 
 __all__ = [
     "Reference",
     "sample_reference",
     "ConstantAttitude",
+    "EigenaxisSlew",
     "IntegratedReference",
     "PolynomialRate",
     "FunctionReference",
@@ -148,6 +149,82 @@ class ConstantAttitude(Reference):
 
     def record(self) -> ConstantRecord:
         return self._record
+
+
+# ------------------------------------------------------------------------ eigenaxis slew
+@jit
+def _bang_bang_rows(angle, alpha, t, out):
+    """``out[k] <- (phi, phi', phi'')`` of the rest-to-rest bang-bang profile at ``t[k]``: acceleration
+    ``alpha`` up to ``T/2 = sqrt(angle/alpha)``, ``-alpha`` to ``T``, then at rest at ``angle``."""
+    half = math.sqrt(angle / alpha)
+    T = 2.0 * half
+    for k in range(t.shape[0]):
+        s = t[k]
+        if s <= 0.0:
+            out[k, 0], out[k, 1], out[k, 2] = 0.0, 0.0, alpha
+        elif s < half:
+            out[k, 0], out[k, 1], out[k, 2] = 0.5 * alpha * s * s, alpha * s, alpha
+        elif s < T:
+            r = T - s
+            out[k, 0], out[k, 1], out[k, 2] = angle - 0.5 * alpha * r * r, alpha * r, -alpha
+        else:
+            out[k, 0], out[k, 1], out[k, 2] = angle, 0.0, 0.0
+
+
+class EigenaxisSlew(Reference):
+    """A rest-to-rest slew about one axis, planned as the eigenaxis bang-bang profile:
+    ``R_d(t) = R_start Exp(phi(t) e)`` with ``e`` the unit axis (body frame of ``R_start``) of
+    ``R_start^T R_target = Exp(angle e)``, ``omega_d = phi'(t) e``, ``domega_d = phi''(t) e`` (body
+    frame), ``phi'' = +alpha`` for ``t < T/2``, ``-alpha`` until ``T = 2 sqrt(angle/alpha)``, then at rest
+    at ``R_target``.  The feed-forward torque of eq. (23) along it is ``J e phi'' + phi'^2 e x J e``.
+
+    Parameters
+    ----------
+    R_start, R_target : (3, 3)
+        Body to inertial, at the start (at rest) and at the end; the angle between them lies in (0, pi].
+    acceleration : float
+        ``alpha`` (rad/s^2) > 0 about the axis.
+    """
+
+    def __init__(self, R_start, R_target, acceleration: float):
+        self.R_start = validate_rotation(R_start, "R_start")
+        self.R_target = validate_rotation(R_target, "R_target")
+        if self.R_start.shape != (3, 3) or self.R_target.shape != (3, 3):
+            raise ValueError("EigenaxisSlew takes one rotation matrix each for R_start and R_target (3, 3)")
+        self.alpha = positive_number(acceleration, "acceleration")
+        v = log(self.R_start.T @ self.R_target)
+        self.angle = float(np.linalg.norm(v))
+        if self.angle < 1e-9:
+            raise ValueError("R_start and R_target are the same attitude: nothing to slew")
+        self.axis = v / self.angle
+        self.duration = 2.0 * math.sqrt(self.angle / self.alpha)
+
+    @property
+    def breakpoints(self) -> tuple:
+        """The instants where the acceleration jumps, ``(T/2, T)``: sampled exactly by
+        :meth:`~homatt.design.set_bounds.VehicleSpecs.with_reference`.  Between them ``phi'`` is
+        monotone and ``phi''`` constant, so eq. (23)'s feed-forward coefficients (``c = phi'^2 e x J e
+        + phi'' J e``, ``|g_i|`` proportional to ``|phi'|``) are monotone between samples: the
+        windows' sampled maxima are their maxima."""
+        return (0.5 * self.duration, self.duration)
+
+    def __repr__(self) -> str:
+        return (f"EigenaxisSlew(angle={self.angle:.6g} rad, axis={self.axis.round(6).tolist()}, "
+                f"acceleration={self.alpha:g}, duration={self.duration:.6g} s)")
+
+    def profile(self, t) -> np.ndarray:
+        """``(phi, phi', phi'')`` at ``t`` (``t.shape + (3,)``)."""
+        t = _times(t)
+        flat = np.ascontiguousarray(t.reshape(-1))
+        out = np.empty((len(flat), 3))
+        _bang_bang_rows(self.angle, self.alpha, flat, out)
+        return out.reshape(t.shape + (3,))
+
+    def evaluate(self, t):
+        t = _times(t)
+        p = self.profile(t)
+        R = self.R_start @ exp(p[..., 0, None] * self.axis)
+        return R, p[..., 1, None] * self.axis, p[..., 2, None] * self.axis
 
 
 # ------------------------------------------------------------------------ polynomial rate

@@ -39,9 +39,10 @@ from ..design.set_bounds import set_guarantee
 from ..design.theorem3 import design_attitude
 from ..design.vehicle_design import VehicleDesign
 from ..loop.events import ExitTimes
-from ..loop.simulate import SaveAt, simulate_batch
+from ..loop.results import stays_below_from
+from ..loop.simulate import SaveAt, simulate, simulate_batch
 from ..loop.trajectories import ConstantAttitude
-from ..so3 import exp
+from ..so3 import exp, log, rotation_angle
 
 __all__ = ["compare_slews", "slew_axes", "bang_bang_time", "eigenaxis_acceleration", "budget_pd", "ACCURACY"]
 
@@ -106,12 +107,16 @@ def budget_pd(vd: VehicleDesign, zeta: float = 0.9):
 
 
 def compare_slews(vd: VehicleDesign, control_period: float = 0.01, accuracy: float = ACCURACY, axes=None,
-                  t_final: float | None = None, threads: int | None = None, basilisk: bool = False) -> list[dict]:
+                  t_final: float | None = None, threads: int | None = None, basilisk: bool = False,
+                  planned: bool = True) -> list[dict]:
     """Rows ``{controller, axis, start, time, bang_bang, ratio, peak_share, energy}`` for the
     slews of the module doc (``time`` inf: not settled within ``t_final``, default 4 x the
     design's settling-time bound).  ``basilisk``: also Basilisk's ``mrpFeedback`` with the gains of
     the budget PD's linearization, flown in Basilisk without a torque limit (it has none; the
-    wheels would limit it) (needs the basilisk extra; :mod:`homatt.integrations.basilisk_runs`)."""
+    wheels would limit it) (needs the basilisk extra; :mod:`homatt.integrations.basilisk_runs`).
+    ``planned``: also each rest-to-rest slew planned as an eigenaxis profile and tracked by its own
+    certified design (:func:`homatt.studies.slew_plan.plan_slew`; rows ``"homatt, planned slew"``
+    with the plan's ``share`` and certified ``completion_bound``)."""
     specs = vd.specs
     J, limit = specs.inertia, specs.torque_limit
     angle, rate = specs.max_angle, specs.max_rate
@@ -156,8 +161,35 @@ def compare_slews(vd: VehicleDesign, control_period: float = 0.01, accuracy: flo
             rows.append({"controller": cname, "axis": an, "start": sn, "time": t, "bang_bang": bb,
                          "ratio": t / bb, "peak_share": float((s.max_abs_torque[k] / limit).max()),
                          "energy": float(math.sqrt(s.energy_sq[k]))})
+    if planned:
+        rows += _planned_rows(vd, keys, R0, h, accuracy)
     if basilisk:
         rows += _mrp_feedback_rows(vd, lam, keys, R0, w0, h, t_final, accuracy, angle)
+    return rows
+
+
+def _planned_rows(vd, keys, R0, h, accuracy) -> list[dict]:
+    """Each rest-to-rest slew planned and tracked (one design and one run each); the error is to
+    the target ``R_d = I``, recorded every period."""
+    plan_slew = importlib.import_module("homatt.studies.slew_plan").plan_slew  # it imports this module
+    specs = vd.specs
+    J, limit = specs.inertia, specs.torque_limit
+    rows = []
+    for k, (an, sn, e, w) in enumerate(keys):
+        if w != 0.0:
+            continue  # a plan starts at rest
+        plan = plan_slew(J, limit, R0[k], np.eye(3), control_period=h, torque_margin=specs.torque_margin,
+                         certify=False)
+        T = math.ceil(2.0 * plan.completion_bound / h) * h
+        res = simulate(plan.controller(), J, plan.reference, R0[k], np.zeros(3), T, dt=h, control_period=h,
+                       monitor=None)
+        err = rotation_angle(log(res.R))
+        t = stays_below_from(res.time, err, accuracy)
+        bb = plan.bang_bang_time
+        rows.append({"controller": "homatt, planned slew", "axis": an, "start": sn, "time": t, "bang_bang": bb,
+                     "ratio": t / bb, "peak_share": float((np.abs(res.torque).max(axis=0) / limit).max()),
+                     "energy": float(math.sqrt(res.energy_sq[-1])), "share": plan.share,
+                     "completion_bound": plan.completion_bound})
     return rows
 
 

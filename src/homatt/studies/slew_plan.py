@@ -1,0 +1,122 @@
+"""Slews that use the actuator: a planned eigenaxis profile tracked by a certified design
+(``docs/slews.md``, "Planned slews").
+
+Regulating straight to the target makes the design's torque bound hold for every error of the
+initial set, its largest rates in the worst direction included, so the limit is sized for states a
+slew from rest never visits.  A slew planned as a reference moves that budget to where it is used:
+:func:`plan_slew` gives the rest-to-rest slew from ``R_start`` to ``R_target`` the eigenaxis
+bang-bang profile (:class:`~homatt.loop.trajectories.EigenaxisSlew`) at a share ``beta`` of the
+largest eigenaxis acceleration the per-axis limit allows (gyroscopic term at the profile's peak
+rate included, :func:`~homatt.studies.slews.eigenaxis_acceleration`), and designs u_hom to track
+it from a small tracking set ``|theta_e(0)| <= tracking_angle``, ``|omega_e(0)| <= tracking_rate``
+(the attitude and rate knowledge at the start) with the reference's own feed-forward in the torque
+bound (:meth:`~homatt.design.set_bounds.VehicleSpecs.with_reference`).  The largest share whose
+design fits the limit wins.
+
+What is certified (interval arithmetic, ``certify=True``): for every start in the tracking set, the
+continuous-time loop of Theorem 3 keeps the torque within the limit's design share over the
+reference's horizon and reaches the reference by the design's settling bound; the reference is at
+rest on the target from ``duration`` on, so the attitude is on the target, at rest, by
+``completion_bound = max(duration, settling bound)``.  The sampled loop is simulated
+(:func:`~homatt.studies.slews.compare_slews`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import number_in, positive_number
+from ..design.vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle
+from ..loop.trajectories import EigenaxisSlew
+from ..so3 import validate_rotation
+from .slews import bang_bang_time, eigenaxis_acceleration
+
+__all__ = ["PlannedSlew", "plan_slew", "SHARES"]
+
+#: the profile's shares of the eigenaxis acceleration tried, largest first
+SHARES = (0.9, 0.85, 0.8, 0.75, 0.7, 0.6, 0.5, 0.4, 0.3)
+
+
+@dataclass(frozen=True)
+class PlannedSlew:
+    """A planned slew: its ``reference`` (the profile), the certified tracking ``design``, the
+    profile's ``share`` of the eigenaxis acceleration ``eigenaxis_acceleration`` and the
+    ``bang_bang_time`` of that acceleration (the time the axis needs, for comparison)."""
+
+    reference: EigenaxisSlew
+    design: VehicleDesign
+    share: float
+    eigenaxis_acceleration: float
+    bang_bang_time: float
+
+    @property
+    def completion_bound(self) -> float:
+        """Time (s) by which the continuous-time loop is on the target at rest, for every start of
+        the tracking set: ``max(profile duration, tracking settling bound)``."""
+        return max(self.reference.duration, self.design.guarantee.settling_time_bound)
+
+    def controller(self):
+        """The tracking controller (u_hom)."""
+        return self.design.controller()
+
+    def as_dict(self) -> dict:
+        """The plan as JSON-ready data."""
+        return {"angle": self.reference.angle, "axis": self.reference.axis.tolist(),
+                "acceleration": self.reference.alpha, "share": self.share, "duration": self.reference.duration,
+                "eigenaxis_acceleration": self.eigenaxis_acceleration, "bang_bang_time": self.bang_bang_time,
+                "completion_bound": self.completion_bound, "design": self.design.as_dict()}
+
+
+def plan_slew(inertia, torque_limit, R_start, R_target, *, tracking_angle: float = 1e-3,
+              tracking_rate: float = 1e-4, control_period: float = 0.01, torque_margin: float = 0.05,
+              shares=SHARES, certify: bool = True) -> PlannedSlew:
+    """The planned slew of the module docstring from ``R_start`` (at rest) to ``R_target``.
+
+    Parameters
+    ----------
+    inertia, torque_limit
+        As for :func:`~homatt.design.vehicle_design.design_for_vehicle`.
+    R_start, R_target : (3, 3)
+        Body to inertial at the start and at the end.
+    tracking_angle, tracking_rate : float
+        The tracking set (rad, rad/s): how far from the profile's start the body may be.
+    control_period, torque_margin : float
+        As for the design (the margin is kept for the sampled loop).
+    shares : sequence of float
+        The profile accelerations tried, as shares of the eigenaxis acceleration, in (0, 1).
+    certify : bool
+        Prove the chosen design's bounds in interval arithmetic.
+
+    Raises
+    ------
+    DesignInfeasibleError
+        When no share leaves room for a certified tracking design."""
+    R_start = validate_rotation(R_start, "R_start")
+    R_target = validate_rotation(R_target, "R_target")
+    tracking_angle = number_in(tracking_angle, "tracking_angle", 0.0, math.pi, lower_open=True)
+    tracking_rate = number_in(tracking_rate, "tracking_rate", 0.0, 1e3)
+    positive_number(control_period, "control_period")
+    shares = sorted((number_in(s, "shares", 0.0, 1.0, lower_open=True, upper_open=True) for s in shares),
+                    reverse=True)
+    if not shares:
+        raise ValueError("shares must name at least one share in (0, 1)")
+    probe = EigenaxisSlew(R_start, R_target, 1.0)  # the axis and angle (the acceleration is set below)
+    J = np.asarray(inertia, dtype=float)
+    J = np.diag(J) if J.shape == (3,) else J
+    alpha_e = eigenaxis_acceleration(J, torque_limit, probe.axis, probe.angle)
+    reasons = []
+    for share in shares:
+        reference = EigenaxisSlew(R_start, R_target, share * alpha_e)
+        try:
+            vd = design_for_vehicle(inertia, torque_limit, tracking_angle, tracking_rate, reference=reference,
+                                    reference_horizon=1.5 * reference.duration, control_period=control_period,
+                                    torque_margin=torque_margin, certify=certify)
+        except DesignInfeasibleError as exc:
+            reasons.append(f"share {share:g}: {exc}")
+            continue
+        return PlannedSlew(reference, vd, share, alpha_e, bang_bang_time(probe.angle, alpha_e))
+    raise DesignInfeasibleError("torque_limit: no profile share leaves room for a certified tracking design ("
+                                + "; ".join(reasons[-2:]) + ")")

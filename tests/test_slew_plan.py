@@ -1,0 +1,150 @@
+"""Planned slews (issue 30): the eigenaxis profile as a reference, its certified tracking design,
+and the slews flown from the tracking set's corners and random points against every bound the
+plan prints (torque per axis, completion time), the ratio to the bang-bang time, the CLI and its
+certificate (a tampered file refused)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from homatt.cli import main
+from homatt.loop.results import stays_below_from
+from homatt.loop.simulate import simulate
+from homatt.loop.trajectories import EigenaxisSlew
+from homatt.so3 import exp, log, rotation_angle
+from homatt.studies.slew_plan import plan_slew
+from homatt.studies.slews import bang_bang_time, eigenaxis_acceleration
+
+J = np.diag([0.02, 0.025, 0.03])  # the README cubesat
+LIMIT = 0.01
+
+
+def test_eigenaxis_slew_is_a_consistent_reference():
+    """R_d(0) = R_start, R_d(T) = R_target and after; omega_d and domega_d are the derivatives of
+    R_d (central differences of the attitude, of the rate), the profile's rate is continuous and
+    its acceleration +-alpha; the duration is 2 sqrt(angle / alpha)."""
+    rng = np.random.default_rng(0)
+    Ra, Rb = Rotation.random(2, random_state=rng).as_matrix()
+    ref = EigenaxisSlew(Ra, Rb, 0.7)
+    assert ref.duration == pytest.approx(2 * math.sqrt(ref.angle / 0.7), rel=1e-15)
+    R, w, dw = ref.evaluate(np.array([0.0, ref.duration, ref.duration + 3.0]))
+    assert np.allclose(R[0], Ra, atol=1e-14) and np.allclose(R[1], Rb, atol=1e-12) and np.allclose(R[2], Rb, atol=1e-12)
+    assert np.allclose(w[1:], 0.0) and np.allclose(dw[2], 0.0)
+    h = 1e-5
+    for t in np.linspace(0.05, ref.duration - 0.05, 7):
+        Rm, Rp = ref.evaluate(np.array([t - h, t + h]))[0]
+        W = ref.evaluate(np.array(t))[0].T @ (Rp - Rm) / (2 * h)
+        _, wt, dwt = ref.evaluate(np.array(t))
+        assert np.allclose([W[2, 1], W[0, 2], W[1, 0]], wt, atol=1e-8)
+        if abs(t - ref.duration / 2) > 2 * h:
+            wm, wp = ref.evaluate(np.array([t - h, t + h]))[1]
+            assert np.allclose((wp - wm) / (2 * h), dwt, atol=1e-8)
+            assert np.linalg.norm(dwt) == pytest.approx(0.7, rel=1e-12)
+    half = ref.duration / 2
+    w_before, w_after = ref.evaluate(np.array([half - 1e-12, half + 1e-12]))[1]
+    assert np.allclose(w_before, w_after, atol=1e-9)
+    with pytest.raises(ValueError, match="nothing to slew"):
+        EigenaxisSlew(Ra, Ra, 1.0)
+    with pytest.raises(ValueError, match="acceleration"):
+        EigenaxisSlew(Ra, Rb, 0.0)
+
+
+@pytest.fixture(scope="module")
+def plans():
+    out = {}
+    for name, axis in (("z", np.array([0, 0, 1.0])), ("(1,1,1)", np.ones(3) / math.sqrt(3))):
+        out[name] = (axis, plan_slew(J, LIMIT, exp(-math.pi / 2 * axis), np.eye(3), control_period=0.01))
+    return out
+
+
+def test_plans_are_certified_and_within_the_number_to_beat(plans):
+    """Certified, the profile 1/sqrt(share) of the bang-bang time (exact), the torque bound within
+    the design share of the limit; the issue's number: completion within 1.5x of the bang-bang time."""
+    for name, (axis, p) in plans.items():
+        assert p.design.certified
+        alpha = eigenaxis_acceleration(J, LIMIT, axis, math.pi / 2)
+        assert p.bang_bang_time == pytest.approx(bang_bang_time(math.pi / 2, alpha), rel=1e-15)
+        assert p.reference.duration / p.bang_bang_time == pytest.approx(1 / math.sqrt(p.share), rel=1e-12)
+        assert (p.design.guarantee.torque_bound <= 0.95 * LIMIT * (1 + 1e-7)).all()
+        assert p.completion_bound <= 1.5 * p.bang_bang_time, name
+        print(f"{name}: share {p.share}, completion bound {p.completion_bound:.3f} s = "
+              f"{p.completion_bound / p.bang_bang_time:.3f} x bang-bang")
+
+
+def _starts(p, n_random=6, seed=1):
+    """The tracking set's corners (|theta_e| = a along +-x, +-y, +-z with |omega_e| = b along and
+    against it) and random points: R(0) = Exp(theta) R_start, omega(0) = R_start^T omega_e."""
+    a, b = p.design.specs.max_angle, p.design.specs.max_rate
+    Rs = p.reference.R_start
+    th, we = [], []
+    for i in range(3):
+        for s in (1.0, -1.0):
+            e = np.zeros(3)
+            e[i] = s
+            for sw in (1.0, -1.0):
+                th.append(a * e)
+                we.append(sw * b * e)
+    rng = np.random.default_rng(seed)
+    for _ in range(n_random):
+        u, v = rng.normal(size=(2, 3))
+        th.append(a * rng.random() ** (1 / 3) * u / np.linalg.norm(u))
+        we.append(b * rng.random() ** (1 / 3) * v / np.linalg.norm(v))
+    return [(exp(t) @ Rs, Rs.T @ w) for t, w in zip(th, we)]
+
+
+def test_every_printed_bound_holds_from_the_tracking_set(plans):
+    """From the corners and random points of the tracking set, flown with a 0.1 ms hold (close to the
+    continuous-time loop the bounds are proven for): the peak torque on every axis stays within the
+    certified bound, but for the hold's own error at the profile's switch (the feed-forward flips
+    inside a period: 0.32 % at 0.1 ms, 1.7 % at 1 ms, linear in the period; the 5 % margin is kept for
+    it), and the attitude is within 0.01 deg of the target for good by the certified completion bound."""
+    h = 1e-4
+    for name, (axis, p) in plans.items():
+        bound = p.design.guarantee.torque_bound
+        T = math.ceil(1.3 * p.completion_bound / h) * h
+        worst_time, worst_share, worst_ratio = 0.0, 0.0, 0.0
+        for R0, w0 in _starts(p):
+            res = simulate(p.controller(), J, p.reference, R0, w0, T, dt=h, control_period=h, monitor=None,
+                           saveat=None)
+            peak = np.abs(res.torque).max(axis=0)
+            worst_ratio = max(worst_ratio, (peak / bound).max())
+            t = stays_below_from(res.time, rotation_angle(log(res.R)), math.radians(0.01))
+            assert t <= p.completion_bound, (name, t, p.completion_bound)
+            worst_time, worst_share = max(worst_time, t), max(worst_share, (peak / LIMIT).max())
+        assert worst_ratio <= 1.005, (name, worst_ratio)
+        print(f"{name}: worst settling {worst_time:.3f} s <= {p.completion_bound:.3f} s, peak / bound "
+              f"{worst_ratio:.5f}, peak share {worst_share:.3f}")
+        assert worst_share >= 0.8  # the issue's number: the deciding axis uses at least 80 % of the limit
+
+
+def test_the_10ms_loop_flies_the_plan_within_the_limit(plans):
+    """The README cubesat's 10 ms hold from rest: within 1.2x of the bang-bang time (measured 1.05x
+    about z, 1.13x about (1,1,1)), peak torque within the limit and above 80 % of it."""
+    for name, (axis, p) in plans.items():
+        h = 0.01
+        res = simulate(p.controller(), J, p.reference, p.reference.R_start, np.zeros(3),
+                       math.ceil(2 * p.completion_bound / h) * h, dt=h, control_period=h, monitor=None)
+        t = stays_below_from(res.time, rotation_angle(log(res.R)), math.radians(0.01))
+        share = (np.abs(res.torque).max(axis=0) / LIMIT).max()
+        assert t <= 1.2 * p.bang_bang_time and 0.8 <= share <= 1.0, (name, t, share)
+
+
+def test_cli_objective_slew_saves_a_design_certify_rechecks(tmp_path, capsys):
+    path = tmp_path / "slew.json"
+    assert main(["design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01", "--max-angle", "90",
+                 "--objective", "slew", "--slew-axis", "0,0,1", "--save", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "certified (interval arithmetic)" in out and "ratio 1.054" in out
+    assert main(["certify", str(path)]) == 0
+    data = json.loads(path.read_text())
+    data["torque_bound"] = [0.5 * x for x in data["torque_bound"]]
+    path.write_text(json.dumps(data))
+    assert main(["certify", str(path)]) != 0
+    capsys.readouterr()
+    assert main(["design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01", "--max-angle", "90",
+                 "--objective", "slew", "--max-rate", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "--max-rate" in err and len(err.strip().splitlines()) == 1
