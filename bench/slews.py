@@ -3,8 +3,11 @@ time, a PD sized to the same torque budget, a saturated PD and Lee's controller,
 slews (homatt.studies.slews; docs/slews.md).
 
     python bench/slews.py [--out docs/slews] [--json] [--basilisk]
+    python bench/slews.py --real-loop
 
-prints one markdown table per vehicle (and writes them, with the rows as JSON, to --out).
+prints one markdown table per vehicle (and writes them, with the rows as JSON, to --out);
+``--real-loop``: only the README cubesat's planned slews about its worst axis flown as the loop
+is flown (noise, inertia error, a one-period delay), verified on seeded runs.
 """
 
 from __future__ import annotations
@@ -33,7 +36,10 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="write slews.md and slews.json there")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of tables")
     ap.add_argument("--basilisk", action="store_true", help="also mrpFeedback flown in Basilisk (basilisk extra)")
+    ap.add_argument("--real-loop", action="store_true", help="only the planned slews in the loop as flown")
     args = ap.parse_args(argv)
+    if args.real_loop:
+        return real_loop()
     out_rows, text = {}, ["# Slews of docs/slews.md, every axis (`python bench/slews.py --basilisk --out docs/slews`)", ""]
     for name, (J, limit, angle, rate, h) in VEHICLES.items():
         t0 = time.perf_counter()
@@ -56,6 +62,45 @@ def main(argv=None):
         out.mkdir(parents=True, exist_ok=True)
         (out / "slews.md").write_text("\n".join(text) + "\n")
         (out / "slews.json").write_text(json.dumps(out_rows, indent=1, default=float) + "\n")
+
+
+def real_loop(seeds: int = 20) -> int:
+    """The README cubesat's planned slew about its worst axis (rest, and 0.05 rad/s away), 10 ms hold,
+    flown with attitude noise 1e-4 rad and rate noise 1e-5 rad/s (uniform, per component; ``seeds``
+    runs), with the controller's inertia 10 % off either way, with one period of computation delay,
+    and with all three: time until |theta_e| to the target stays below 0.01 deg, the largest
+    |theta_e| over the last second, the peak torque share (the limit saturates the torque)."""
+    from homatt.loop.results import stays_below_from
+    from homatt.loop.sensors import ComputationDelay, MeasurementNoise
+    from homatt.so3 import exp, log, rotation_angle
+    from homatt.studies.slew_plan import plan_slew
+    from homatt.studies.slews import slew_axes
+    J, limit, angle, rate, h = VEHICLES["README 3U cubesat"]
+    J = np.diag(J)
+    e = slew_axes(J, limit, math.radians(angle))["worst"]
+    noise = MeasurementNoise(1e-4, 1e-5)
+    cases = {"nominal": {}, "noise": {"sensor": noise}, "inertia -10 %": {"controller_inertia": 0.9 * J},
+             "inertia +10 %": {"controller_inertia": 1.1 * J}, "one-period delay": {"sensor": ComputationDelay()},
+             "all (noise, +10 %, delay)": {"sensor": (noise, ComputationDelay()), "controller_inertia": 1.1 * J}}
+    print("| start | loop | runs | time to 0.01 deg [s]: worst | largest abs(theta_e) over the last second [deg] "
+          "| peak torque / limit |\n|---|---|---|---|---|---|")
+    for start, w in (("rest", 0.0), ("0.05 rad/s away", rate)):
+        R0 = exp(-math.radians(angle) * e)
+        plan = plan_slew(J, limit, R0, np.eye(3), start_rate=-w, control_period=h, certify=False)
+        T = math.ceil((plan.completion_bound + 3.0) / h) * h
+        for name, kw in cases.items():
+            n = seeds if "sensor" in kw and kw["sensor"] is not None and name != "one-period delay" else 1
+            times, tails, peaks = [], [], []
+            for seed in range(n):
+                res = homatt.simulate(plan.controller(), J, plan.reference, R0, -w * e, T, dt=h, control_period=h,
+                                      torque_limit=limit, seed=seed, monitor=None, **kw)
+                err = rotation_angle(log(res.R))
+                times.append(stays_below_from(res.time, err, math.radians(0.01)))
+                tails.append(float(np.degrees(err[res.time >= T - 1.0].max())))
+                peaks.append(float((np.abs(res.torque).max(axis=0) / limit).max()))
+            worst = max(times)
+            print(f"| {start} | {name} | {n} | {worst:.3f} | {max(tails):.2e} | {max(peaks):.2f} |", flush=True)
+    return 0
 
 
 if __name__ == "__main__":

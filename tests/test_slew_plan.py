@@ -48,6 +48,16 @@ def test_eigenaxis_slew_is_a_consistent_reference():
     assert np.allclose(w_before, w_after, atol=1e-9)
     with pytest.raises(ValueError, match="nothing to slew"):
         EigenaxisSlew(Ra, Ra, 1.0)
+    # from a rate turning away: the double integrator's minimum time, the rate continuous at the switch
+    away = EigenaxisSlew(Ra, Rb, 0.7, start_rate=-0.4)
+    assert away.duration == pytest.approx(bang_bang_time(away.angle, 0.7, 0.4), rel=1e-14)
+    assert away.breakpoints[0] == pytest.approx(0.4 / 0.7) and len(away.breakpoints) == 3
+    p = away.profile(np.array([0.0, away.switch - 1e-12, away.switch + 1e-12, away.duration]))
+    assert np.allclose(p[0], [0.0, -0.4, 0.7]) and np.allclose(p[1, 1], p[2, 1], atol=1e-9)
+    assert np.allclose(p[3, :2], [away.angle, 0.0], atol=1e-12)
+    assert np.allclose(away.evaluate(np.array(away.duration))[0], Rb, atol=1e-12)
+    with pytest.raises(ValueError, match="overshoots"):
+        EigenaxisSlew(Ra, Rb, 0.7, start_rate=2 * math.sqrt(2 * 0.7 * away.angle))
     with pytest.raises(ValueError, match="acceleration"):
         EigenaxisSlew(Ra, Rb, 0.0)
 

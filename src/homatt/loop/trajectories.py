@@ -25,7 +25,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .._checks import as_float_array, positive_number
+from .._checks import as_float_array, positive_number, real_number
 from .._jit import LawRegistry, jit, run_chunked
 from ..so3 import exp, log, matrix_to_quaternion, quaternion_to_matrix_into, validate_rotation
 
@@ -153,17 +153,21 @@ class ConstantAttitude(Reference):
 
 # ------------------------------------------------------------------------ eigenaxis slew
 @jit
-def _bang_bang_rows(angle, alpha, t, out):
-    """``out[k] <- (phi, phi', phi'')`` of the rest-to-rest bang-bang profile at ``t[k]``: acceleration
-    ``alpha`` up to ``T/2 = sqrt(angle/alpha)``, ``-alpha`` to ``T``, then at rest at ``angle``."""
-    half = math.sqrt(angle / alpha)
-    T = 2.0 * half
+def _bang_bang_rows(angle, alpha, v0, t, out):
+    """``out[k] <- (phi, phi', phi'')`` of the minimum-time bang-bang profile at ``t[k]`` from
+    ``phi = 0``, ``phi' = v0`` to rest at ``angle`` with ``|phi''| <= alpha``: ``+alpha`` up to the
+    switch ``t_s = (v_p - v0)/alpha`` at the peak rate ``v_p = sqrt(alpha angle + v0^2/2)``, ``-alpha``
+    until ``T = t_s + v_p/alpha``, then at rest (``v0 <= 0``: moving away from the target at the start,
+    or at rest; ``v0 > 0`` only up to ``sqrt(2 alpha angle)``, where no acceleration phase is left)."""
+    vp = math.sqrt(alpha * angle + 0.5 * v0 * v0)
+    ts = (vp - v0) / alpha
+    T = ts + vp / alpha
     for k in range(t.shape[0]):
         s = t[k]
         if s <= 0.0:
-            out[k, 0], out[k, 1], out[k, 2] = 0.0, 0.0, alpha
-        elif s < half:
-            out[k, 0], out[k, 1], out[k, 2] = 0.5 * alpha * s * s, alpha * s, alpha
+            out[k, 0], out[k, 1], out[k, 2] = 0.0, v0, alpha
+        elif s < ts:
+            out[k, 0], out[k, 1], out[k, 2] = v0 * s + 0.5 * alpha * s * s, v0 + alpha * s, alpha
         elif s < T:
             r = T - s
             out[k, 0], out[k, 1], out[k, 2] = angle - 0.5 * alpha * r * r, alpha * r, -alpha
@@ -172,21 +176,27 @@ def _bang_bang_rows(angle, alpha, t, out):
 
 
 class EigenaxisSlew(Reference):
-    """A rest-to-rest slew about one axis, planned as the eigenaxis bang-bang profile:
+    """A slew about one axis to rest at a target, planned as the eigenaxis bang-bang profile:
     ``R_d(t) = R_start Exp(phi(t) e)`` with ``e`` the unit axis (body frame of ``R_start``) of
     ``R_start^T R_target = Exp(angle e)``, ``omega_d = phi'(t) e``, ``domega_d = phi''(t) e`` (body
-    frame), ``phi'' = +alpha`` for ``t < T/2``, ``-alpha`` until ``T = 2 sqrt(angle/alpha)``, then at rest
-    at ``R_target``.  The feed-forward torque of eq. (23) along it is ``J e phi'' + phi'^2 e x J e``.
+    frame); ``phi'' = +alpha`` until the switch, ``-alpha`` until ``duration``, then at rest at
+    ``R_target``.  From rest (``start_rate = 0``) the switch is at ``T/2`` and ``T = 2 sqrt(angle/alpha)``;
+    from a rate ``phi'(0) = start_rate`` along ``e`` (negative: turning away from the target) the
+    double integrator's minimum-time profile.  The feed-forward torque of eq. (23) along it is
+    ``J e phi'' + phi'^2 e x J e``.
 
     Parameters
     ----------
     R_start, R_target : (3, 3)
-        Body to inertial, at the start (at rest) and at the end; the angle between them lies in (0, pi].
+        Body to inertial, at the start and at the end; the angle between them lies in (0, pi].
     acceleration : float
         ``alpha`` (rad/s^2) > 0 about the axis.
+    start_rate : float
+        ``phi'(0)`` (rad/s) about the axis, at most ``sqrt(2 alpha angle)`` (beyond it even full
+        braking overshoots the target); the body starts with ``omega = start_rate e``.
     """
 
-    def __init__(self, R_start, R_target, acceleration: float):
+    def __init__(self, R_start, R_target, acceleration: float, start_rate: float = 0.0):
         self.R_start = validate_rotation(R_start, "R_start")
         self.R_target = validate_rotation(R_target, "R_target")
         if self.R_start.shape != (3, 3) or self.R_target.shape != (3, 3):
@@ -197,27 +207,36 @@ class EigenaxisSlew(Reference):
         if self.angle < 1e-9:
             raise ValueError("R_start and R_target are the same attitude: nothing to slew")
         self.axis = v / self.angle
-        self.duration = 2.0 * math.sqrt(self.angle / self.alpha)
+        self.start_rate = real_number(start_rate, "start_rate")
+        if self.start_rate > math.sqrt(2.0 * self.alpha * self.angle):
+            raise ValueError(f"start_rate = {self.start_rate:g} rad/s towards the target exceeds sqrt(2 alpha angle) = "
+                             f"{math.sqrt(2.0 * self.alpha * self.angle):.6g}: even full braking overshoots")
+        peak = math.sqrt(self.alpha * self.angle + 0.5 * self.start_rate ** 2)
+        self.switch = (peak - self.start_rate) / self.alpha
+        self.duration = self.switch + peak / self.alpha
 
     @property
     def breakpoints(self) -> tuple:
-        """The instants where the acceleration jumps, ``(T/2, T)``: sampled exactly by
-        :meth:`~homatt.design.set_bounds.VehicleSpecs.with_reference`.  Between them ``phi'`` is
-        monotone and ``phi''`` constant, so eq. (23)'s feed-forward coefficients (``c = phi'^2 e x J e
-        + phi'' J e``, ``|g_i|`` proportional to ``|phi'|``) are monotone between samples: the
-        windows' sampled maxima are their maxima."""
-        return (0.5 * self.duration, self.duration)
+        """The instants where the acceleration jumps, ``(switch, duration)``, and where the rate passes
+        through zero (``-start_rate/alpha`` for a start turning away): sampled exactly by
+        :meth:`~homatt.design.set_bounds.VehicleSpecs.with_reference`.  Between them ``phi''`` is
+        constant and ``phi'`` affine, so each of eq. (23)'s feed-forward coefficients,
+        ``c_i = phi'^2 (e x J e)_i + phi'' (J e)_i`` (a quadratic in t whose vertex is where ``phi' = 0``)
+        and ``|g_i|`` (proportional to ``|phi'|``), takes its largest magnitude over any window of
+        samples at one of them: the windows' sampled maxima are their maxima."""
+        out = (self.switch, self.duration)
+        return ((-self.start_rate / self.alpha,) + out) if self.start_rate < 0.0 else out
 
     def __repr__(self) -> str:
         return (f"EigenaxisSlew(angle={self.angle:.6g} rad, axis={self.axis.round(6).tolist()}, "
-                f"acceleration={self.alpha:g}, duration={self.duration:.6g} s)")
+                f"acceleration={self.alpha:g}, start_rate={self.start_rate:g}, duration={self.duration:.6g} s)")
 
     def profile(self, t) -> np.ndarray:
         """``(phi, phi', phi'')`` at ``t`` (``t.shape + (3,)``)."""
         t = _times(t)
         flat = np.ascontiguousarray(t.reshape(-1))
         out = np.empty((len(flat), 3))
-        _bang_bang_rows(self.angle, self.alpha, flat, out)
+        _bang_bang_rows(self.angle, self.alpha, self.start_rate, flat, out)
         return out.reshape(t.shape + (3,))
 
     def evaluate(self, t):

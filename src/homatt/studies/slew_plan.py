@@ -26,9 +26,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from .._checks import number_in, positive_number
+from ..design.set_bounds import VehicleSpecs
 from ..design.vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle
 from ..loop.trajectories import EigenaxisSlew
 from ..so3 import validate_rotation
@@ -44,7 +43,8 @@ SHARES = (0.9, 0.85, 0.8, 0.75, 0.7, 0.6, 0.5, 0.4, 0.3)
 class PlannedSlew:
     """A planned slew: its ``reference`` (the profile), the certified tracking ``design``, the
     profile's ``share`` of the eigenaxis acceleration ``eigenaxis_acceleration`` and the
-    ``bang_bang_time`` of that acceleration (the time the axis needs, for comparison)."""
+    ``bang_bang_time`` of that acceleration from the same start (the time the axis needs, for
+    comparison)."""
 
     reference: EigenaxisSlew
     design: VehicleDesign
@@ -65,12 +65,13 @@ class PlannedSlew:
     def as_dict(self) -> dict:
         """The plan as JSON-ready data."""
         return {"angle": self.reference.angle, "axis": self.reference.axis.tolist(),
+                "start_rate": self.reference.start_rate,
                 "acceleration": self.reference.alpha, "share": self.share, "duration": self.reference.duration,
                 "eigenaxis_acceleration": self.eigenaxis_acceleration, "bang_bang_time": self.bang_bang_time,
                 "completion_bound": self.completion_bound, "design": self.design.as_dict()}
 
 
-def plan_slew(inertia, torque_limit, R_start, R_target, *, tracking_angle: float = 1e-3,
+def plan_slew(inertia, torque_limit, R_start, R_target, *, start_rate: float = 0.0, tracking_angle: float = 1e-3,
               tracking_rate: float = 1e-4, control_period: float = 0.01, torque_margin: float = 0.05,
               shares=SHARES, certify: bool = True) -> PlannedSlew:
     """The planned slew of the module docstring from ``R_start`` (at rest) to ``R_target``.
@@ -81,6 +82,9 @@ def plan_slew(inertia, torque_limit, R_start, R_target, *, tracking_angle: float
         As for :func:`~homatt.design.vehicle_design.design_for_vehicle`.
     R_start, R_target : (3, 3)
         Body to inertial at the start and at the end.
+    start_rate : float
+        The body's rate at the start (rad/s) about the slew's axis, negative when turning away from
+        the target (0: at rest); the profile is then the double integrator's minimum-time one.
     tracking_angle, tracking_rate : float
         The tracking set (rad, rad/s): how far from the profile's start the body may be.
     control_period, torque_margin : float
@@ -103,20 +107,26 @@ def plan_slew(inertia, torque_limit, R_start, R_target, *, tracking_angle: float
                     reverse=True)
     if not shares:
         raise ValueError("shares must name at least one share in (0, 1)")
-    probe = EigenaxisSlew(R_start, R_target, 1.0)  # the axis and angle (the acceleration is set below)
-    J = np.asarray(inertia, dtype=float)
-    J = np.diag(J) if J.shape == (3,) else J
-    alpha_e = eigenaxis_acceleration(J, torque_limit, probe.axis, probe.angle)
+    probe = EigenaxisSlew(R_start, R_target, 1e300)  # the axis and angle (the acceleration is set below)
+    # the vehicle's numbers checked (and read: 3 moments, 9 numbers or 3x3) as every design checks them
+    vehicle = VehicleSpecs(inertia, torque_limit, tracking_angle, tracking_rate, control_period=control_period,
+                           torque_margin=torque_margin)
+    J, limit = vehicle.inertia, vehicle.torque_limit
+    alpha_e = eigenaxis_acceleration(J, limit, probe.axis, probe.angle)
     reasons = []
     for share in shares:
-        reference = EigenaxisSlew(R_start, R_target, share * alpha_e)
         try:
-            vd = design_for_vehicle(inertia, torque_limit, tracking_angle, tracking_rate, reference=reference,
+            reference = EigenaxisSlew(R_start, R_target, share * alpha_e, start_rate)
+        except ValueError as exc:  # a start too fast towards the target for this share's braking
+            reasons.append(f"share {share:g}: {exc}")
+            continue
+        try:
+            vd = design_for_vehicle(J, limit, tracking_angle, tracking_rate, reference=reference,
                                     reference_horizon=1.5 * reference.duration, control_period=control_period,
                                     torque_margin=torque_margin, certify=certify)
         except DesignInfeasibleError as exc:
             reasons.append(f"share {share:g}: {exc}")
             continue
-        return PlannedSlew(reference, vd, share, alpha_e, bang_bang_time(probe.angle, alpha_e))
+        return PlannedSlew(reference, vd, share, alpha_e, bang_bang_time(probe.angle, alpha_e, -reference.start_rate))
     raise DesignInfeasibleError("torque_limit: no profile share leaves room for a certified tracking design ("
                                 + "; ".join(reasons[-2:]) + ")")

@@ -114,7 +114,7 @@ def compare_slews(vd: VehicleDesign, control_period: float = 0.01, accuracy: flo
     design's settling-time bound).  ``basilisk``: also Basilisk's ``mrpFeedback`` with the gains of
     the budget PD's linearization, flown in Basilisk without a torque limit (it has none; the
     wheels would limit it) (needs the basilisk extra; :mod:`homatt.integrations.basilisk_runs`).
-    ``planned``: also each rest-to-rest slew planned as an eigenaxis profile and tracked by its own
+    ``planned``: also each slew planned as an eigenaxis profile from its start and tracked by its own
     certified design (:func:`homatt.studies.slew_plan.plan_slew`; rows ``"homatt, planned slew"``
     with the plan's ``share`` and certified ``completion_bound``)."""
     specs = vd.specs
@@ -169,19 +169,18 @@ def compare_slews(vd: VehicleDesign, control_period: float = 0.01, accuracy: flo
 
 
 def _planned_rows(vd, keys, R0, h, accuracy) -> list[dict]:
-    """Each rest-to-rest slew planned and tracked (one design and one run each); the error is to
-    the target ``R_d = I``, recorded every period."""
+    """Each slew planned (from its start's rate) and tracked, one design and one run each; the error
+    is to the target ``R_d = I``, recorded every period."""
     plan_slew = importlib.import_module("homatt.studies.slew_plan").plan_slew  # it imports this module
     specs = vd.specs
     J, limit = specs.inertia, specs.torque_limit
     rows = []
     for k, (an, sn, e, w) in enumerate(keys):
-        if w != 0.0:
-            continue  # a plan starts at rest
-        plan = plan_slew(J, limit, R0[k], np.eye(3), control_period=h, torque_margin=specs.torque_margin,
-                         certify=False)
+        # the start's rate is -w e (turning away): the profile starts with it
+        plan = plan_slew(J, limit, R0[k], np.eye(3), start_rate=-w, control_period=h,
+                         torque_margin=specs.torque_margin, certify=False)
         T = math.ceil(2.0 * plan.completion_bound / h) * h
-        res = simulate(plan.controller(), J, plan.reference, R0[k], np.zeros(3), T, dt=h, control_period=h,
+        res = simulate(plan.controller(), J, plan.reference, R0[k], -w * e, T, dt=h, control_period=h,
                        monitor=None)
         err = rotation_angle(log(res.R))
         t = stays_below_from(res.time, err, accuracy)
