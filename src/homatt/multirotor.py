@@ -60,6 +60,27 @@ def _cross_into(x, y, out):
 
 
 @jit(hot=True)
+def _cross_derivatives(x, dx, ddx, y, dy, ddy, out, dout, ddout):
+    """``out <- x x y`` and its first two time derivatives by the product rule,
+    ``x' x y + x x y'`` and ``x'' x y + 2 x' x y' + x x y''`` (outputs distinct from the inputs)."""
+    _cross_into(x, y, out)
+    _cross_into(dx, y, dout)
+    t0, t1, t2 = dout[0], dout[1], dout[2]
+    _cross_into(x, dy, dout)
+    dout[0] += t0
+    dout[1] += t1
+    dout[2] += t2
+    _cross_into(ddx, y, ddout)
+    t0, t1, t2 = ddout[0], ddout[1], ddout[2]
+    _cross_into(dx, dy, ddout)
+    t0, t1, t2 = t0 + 2.0 * ddout[0], t1 + 2.0 * ddout[1], t2 + 2.0 * ddout[2]
+    _cross_into(x, ddy, ddout)
+    ddout[0] += t0
+    ddout[1] += t1
+    ddout[2] += t2
+
+
+@jit(hot=True)
 def _unit_derivatives(n, dn, ddn, b, db, ddb):
     """``b = n/|n|`` and its first two time derivatives from ``n, n', n''``; returns ``|n|``.
     ``b' = (n' - b (b . n'))/|n|``; ``b'' = (n'' - b (b . n'') - b' (b . n') - b (b' . n'))/|n|
@@ -78,16 +99,21 @@ def _unit_derivatives(n, dn, ddn, b, db, ddb):
 
 
 @jit(hot=True)
+def _undefined(R, w, dw):
+    R[:, :] = math.nan
+    w[:] = math.nan
+    dw[:] = math.nan
+    return 1
+
+
+@jit(hot=True)
 def thrust_attitude_into(a, da, dda, psi, dpsi, ddpsi, R, w, dw, work):
     """``R_d, omega_d, domega_d`` (into ``R`` (3, 3), ``w``, ``dw``) of the thrust vector ``a`` with
     derivatives ``da, dda`` and the yaw ``psi, dpsi, ddpsi`` (module docstring); ``work`` (12, 3).
     Returns 0, or 1 where the attitude is undefined (``|a|`` below :data:`MIN_THRUST_ACCELERATION`
     or the heading along the thrust axis); the outputs are then NaN."""
     if math.sqrt(_dot(a, a)) < MIN_THRUST_ACCELERATION:
-        R[:, :] = math.nan
-        w[:] = math.nan
-        dw[:] = math.nan
-        return 1
+        return _undefined(R, w, dw)
     b3, db3, ddb3 = work[0], work[1], work[2]
     c1, dc1, ddc1 = work[3], work[4], work[5]
     n, dn, ddn = work[6], work[7], work[8]
@@ -97,44 +123,13 @@ def thrust_attitude_into(a, da, dda, psi, dpsi, ddpsi, R, w, dw, work):
     c1[0], c1[1], c1[2] = c, s, 0.0
     dc1[0], dc1[1], dc1[2] = -s * dpsi, c * dpsi, 0.0
     ddc1[0], ddc1[1], ddc1[2] = -s * ddpsi - c * dpsi * dpsi, c * ddpsi - s * dpsi * dpsi, 0.0
-    # n = b3 x c1 and its derivatives (product rule); work rows 3-5 are reused below for b1
-    _cross_into(b3, c1, n)
-    _cross_into(db3, c1, dn)
-    t0, t1, t2 = dn[0], dn[1], dn[2]
-    _cross_into(b3, dc1, dn)
-    dn[0] += t0
-    dn[1] += t1
-    dn[2] += t2
-    _cross_into(ddb3, c1, ddn)
-    t0, t1, t2 = ddn[0], ddn[1], ddn[2]
-    _cross_into(db3, dc1, ddn)
-    t0, t1, t2 = t0 + 2.0 * ddn[0], t1 + 2.0 * ddn[1], t2 + 2.0 * ddn[2]
-    _cross_into(b3, ddc1, ddn)
-    ddn[0] += t0
-    ddn[1] += t1
-    ddn[2] += t2
+    # n = b3 x c1 and its derivatives; the heading's rows (work 3-5) then take b1 = b2 x b3
+    _cross_derivatives(b3, db3, ddb3, c1, dc1, ddc1, n, dn, ddn)
     if math.sqrt(_dot(n, n)) < _MIN_HEADING:
-        R[:, :] = math.nan
-        w[:] = math.nan
-        dw[:] = math.nan
-        return 1
+        return _undefined(R, w, dw)
     _unit_derivatives(n, dn, ddn, b2, db2, ddb2)
-    b1, db1, ddb1 = c1, dc1, ddc1  # the heading's rows are no longer needed
-    _cross_into(b2, b3, b1)                    # b1 = b2 x b3
-    _cross_into(db2, b3, db1)                  # b1' = b2' x b3 + b2 x b3'
-    t0, t1, t2 = db1[0], db1[1], db1[2]
-    _cross_into(b2, db3, db1)
-    db1[0] += t0
-    db1[1] += t1
-    db1[2] += t2
-    _cross_into(ddb2, b3, ddb1)                # b1'' = b2'' x b3 + 2 b2' x b3' + b2 x b3''
-    t0, t1, t2 = ddb1[0], ddb1[1], ddb1[2]
-    _cross_into(db2, db3, ddb1)
-    t0, t1, t2 = t0 + 2.0 * ddb1[0], t1 + 2.0 * ddb1[1], t2 + 2.0 * ddb1[2]
-    _cross_into(b2, ddb3, ddb1)
-    ddb1[0] += t0
-    ddb1[1] += t1
-    ddb1[2] += t2
+    b1, db1, ddb1 = c1, dc1, ddc1
+    _cross_derivatives(b2, db2, ddb2, b3, db3, ddb3, b1, db1, ddb1)
     for i in range(3):
         R[i, 0], R[i, 1], R[i, 2] = b1[i], b2[i], b3[i]
     w[0] = _dot(db2, b3)
