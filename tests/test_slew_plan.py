@@ -158,3 +158,10 @@ def test_cli_objective_slew_saves_a_design_certify_rechecks(tmp_path, capsys):
                  "--objective", "slew", "--max-rate", "0.1"]) == 2
     err = capsys.readouterr().err
     assert "--max-rate" in err and len(err.strip().splitlines()) == 1
+    assert main(["design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01", "--max-angle", "90",
+                 "--start-rate", "-0.05"]) == 2
+    assert "only with --objective slew" in capsys.readouterr().err
+    assert main(["design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01", "--max-angle", "90",
+                 "--objective", "slew", "--slew-axis", "0,0,1", "--start-rate", "-0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "from -0.05 rad/s about the axis" in out and "certified (interval arithmetic)" in out

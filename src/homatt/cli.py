@@ -243,7 +243,7 @@ def _cmd_design_specs(args) -> int:
     return 0
 
 
-_SLEW_OPTIONS = ("inertia", "torque_limit", "max_angle", "control_period", "torque_margin", "save")
+_SLEW_OPTIONS = ("inertia", "torque_limit", "max_angle", "control_period", "torque_margin", "save", "start_rate")
 
 
 def _cmd_design_slew(args) -> int:
@@ -256,8 +256,9 @@ def _cmd_design_slew(args) -> int:
              is not None]
     other += [o for o, on in (("--fixed-time", args.fixed_time), ("--compare", args.compare)) if on]
     if other:
-        raise ValueError(f"--objective slew takes --inertia, --torque-limit, --max-angle, --slew-axis, --tracking-angle, "
-                         f"--tracking-rate, --control-period, --torque-margin, --save; not {', '.join(other)}")
+        raise ValueError(f"--objective slew takes --inertia, --torque-limit, --max-angle, --slew-axis, --start-rate, "
+                         f"--tracking-angle, --tracking-rate, --control-period, --torque-margin, --save; not "
+                         f"{', '.join(other)}")
     missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
                               ("--max-angle", args.max_angle)) if v is None]
     if missing:
@@ -282,20 +283,23 @@ def _cmd_design_slew(args) -> int:
         name = args.slew_axis
     axis = axis / np.linalg.norm(axis)
     R_start = exp(-angle * axis)
-    plan = plan_slew(J, limit, R_start, np.eye(3), control_period=h,
+    start_rate = _one_number(args.start_rate or "0", "--start-rate")
+    plan = plan_slew(J, limit, R_start, np.eye(3), start_rate=start_rate, control_period=h,
                      tracking_angle=math.radians(_one_number(args.tracking_angle or "0.0573", "--tracking-angle")),
                      tracking_rate=_one_number(args.tracking_rate or "1e-4", "--tracking-rate"),
                      torque_margin=_one_number(args.torque_margin or "0.05", "--torque-margin"), certify=True)
     vd, ref = plan.design, plan.reference
     T = math.ceil(2.0 * plan.completion_bound / h) * h
-    res = homatt_simulate(vd.controller(), J3, ref, R_start, np.zeros(3), T, dt=h, control_period=h, monitor=None)
+    res = homatt_simulate(vd.controller(), J3, ref, R_start, start_rate * axis, T, dt=h, control_period=h,
+                          monitor=None)
     settled = stays_below_from(res.time, rotation_angle(log(res.R)), math.radians(0.01))
     peak = np.abs(res.torque).max(axis=0)
     if args.save:
         output_dir(Path(args.save).parent if str(Path(args.save).parent) else ".", "--save folder")
         vd.save(args.save)
     g = vd.guarantee
-    print(f"Planned slew of {angle_deg:g} deg about {name} = {np.round(axis, 6).tolist()} (body axes), from rest "
+    start = "rest" if start_rate == 0.0 else f"{start_rate:g} rad/s about the axis"
+    print(f"Planned slew of {angle_deg:g} deg about {name} = {np.round(axis, 6).tolist()} (body axes), from {start} "
           f"to rest, eigenaxis bang-bang profile:")
     print(f"  profile acceleration  {ref.alpha:.6g} rad/s^2 = {plan.share:g} x the eigenaxis limit "
           f"{plan.eigenaxis_acceleration:.6g}")
@@ -551,6 +555,10 @@ def _cmd_design(args) -> int:
         return _cmd_design_integral(args)
     if args.objective != "settling":
         return _cmd_design_slew(args)
+    slew_only = [f"--{k.replace('_', '-')}" for k in ("slew_axis", "start_rate", "tracking_angle", "tracking_rate")
+                 if getattr(args, k) is not None]
+    if slew_only:
+        raise ValueError(f"{', '.join(slew_only)} only with --objective slew")
     if any(getattr(args, k) is not None for k in _SPEC_OPTIONS if k != "save") or args.save:
         return _cmd_design_specs(args)
     if args.compare:
@@ -848,6 +856,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "as an eigenaxis profile and tracked by a certified design (docs/slews.md)")
     g.add_argument("--slew-axis", default=None, help="with --objective slew: the axis (3 numbers, body axes) or 'worst' "
                    "(default: the worst axis for a bang-bang slew)")
+    g.add_argument("--start-rate", default=None, help="with --objective slew: (default 0) the body's rate at the start "
+                   "about the slew axis [rad/s], negative when turning away from the target")
     g.add_argument("--tracking-angle", default=None, help="with --objective slew: (default 0.0573) largest attitude "
                    "error from the profile's start [deg]")
     g.add_argument("--tracking-rate", default=None, help="with --objective slew: (default 1e-4) largest rate error "
