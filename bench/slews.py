@@ -37,9 +37,13 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of tables")
     ap.add_argument("--basilisk", action="store_true", help="also mrpFeedback flown in Basilisk (basilisk extra)")
     ap.add_argument("--real-loop", action="store_true", help="only the planned slews in the loop as flown")
+    ap.add_argument("--hold-sweep", action="store_true",
+                    help="only the peak torque over the certified bound against the hold's period")
     args = ap.parse_args(argv)
     if args.real_loop:
         return real_loop()
+    if args.hold_sweep:
+        return hold_sweep()
     out_rows, text = {}, ["# Slews of docs/slews.md, every axis (`python bench/slews.py --basilisk --out docs/slews`)", ""]
     for name, (J, limit, angle, rate, h) in VEHICLES.items():
         t0 = time.perf_counter()
@@ -62,6 +66,26 @@ def main(argv=None):
         out.mkdir(parents=True, exist_ok=True)
         (out / "slews.md").write_text("\n".join(text) + "\n")
         (out / "slews.json").write_text(json.dumps(out_rows, indent=1, default=float) + "\n")
+
+
+def hold_sweep() -> int:
+    """The README cubesat's planned 90 deg slew about (1, 1, 1) from rest, flown with holds of 1 ms,
+    0.2 ms and 0.1 ms: the largest ratio of the peak torque to the certified per-axis bound (the hold
+    through the profile's switch; docs/slews.md)."""
+    from homatt.so3 import exp
+    from homatt.studies.slew_plan import plan_slew
+    J, limit, angle, _, _ = VEHICLES["README 3U cubesat"]
+    J = np.diag(J)
+    e = np.ones(3) / math.sqrt(3)
+    plan = plan_slew(J, limit, exp(-math.radians(angle) * e), np.eye(3), control_period=0.01, certify=False)
+    bound = plan.design.guarantee.torque_bound
+    print("| hold [s] | largest peak torque / certified bound |\n|---|---|")
+    for h in (1e-3, 2e-4, 1e-4):
+        T = math.ceil(1.2 * plan.completion_bound / h) * h
+        res = homatt.simulate(plan.controller(), J, plan.reference, plan.reference.R_start, np.zeros(3), T, dt=h,
+                              control_period=h, monitor=None)
+        print(f"| {h:g} | {(np.abs(res.torque).max(axis=0) / bound).max():.5f} |", flush=True)
+    return 0
 
 
 def real_loop(seeds: int = 20) -> int:
