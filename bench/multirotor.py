@@ -68,7 +68,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", nargs="*", default=None, help="a subset of the scenarios")
     ap.add_argument("--rate-law-sweep", action="store_true",
                     help="only the circle with cmd_ctbr for a grid of the rate law's (gain, mu)")
-    ap.add_argument("--no-aero", action="store_true", help="only the circle, RotorPy's aerodynamics off")
+    ap.add_argument("--no-aero", action="store_true",
+                    help="only the circle with RotorPy's aerodynamics off, and homatt without its drag feed-forward")
     ap.add_argument("--call-cost", action="store_true",
                     help="only the controllers' cost per call, quiet and beside a CPU-bound neighbour process")
     ap.add_argument("--from-specs", action="store_true",
@@ -227,14 +228,19 @@ def _fastest(quad_params):
 
 def without_aerodynamics(quad_params) -> int:
     """The circle with RotorPy's aerodynamics off (no rotor drag): SE3Control and homatt (without
-    its drag feed-forward, since the vehicle then has no drag)."""
+    its drag feed-forward, since the vehicle then has no drag); and with them on, homatt without the
+    drag feed-forward."""
     from rotorpy.controllers.quadrotor_control import SE3Control
-    for label, make in [("SE3Control (cmd_ctbm)", lambda: SE3Control(quad_params)),
-                        ("homatt u_hom (cmd_ctbm)",
-                         lambda: HomogeneousControl(quad_params, "cmd_ctbm", drag_compensation=False))]:
+    for label, make, aero in [
+            ("SE3Control (cmd_ctbm)", lambda: SE3Control(quad_params), False),
+            ("homatt u_hom (cmd_ctbm), no drag feed-forward",
+             lambda: HomogeneousControl(quad_params, "cmd_ctbm", drag_compensation=False), False),
+            ("homatt u_hom (cmd_ctbm), no drag feed-forward",
+             lambda: HomogeneousControl(quad_params, "cmd_ctbm", drag_compensation=False), True)]:
         traj, T, wind, x0 = scenario_trajectory("circle", quad_params)
-        f = fly(make(), "cmd_ctbm", quad_params, traj, T, initial_state=x0, aero=False)
-        print(f"circle without aerodynamics, {label}: position RMS after 2 s {f.position_rms():.4g} m", flush=True)
+        f = fly(make(), "cmd_ctbm", quad_params, traj, T, initial_state=x0, aero=aero)
+        print(f"circle {'with' if aero else 'without'} aerodynamics, {label}: position RMS after 2 s "
+              f"{f.position_rms():.4g} m", flush=True)
     return 0
 
 
