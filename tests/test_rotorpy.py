@@ -59,6 +59,12 @@ def test_the_map_of_rotorpys_state_and_the_vehicle_constants():
     assert np.allclose(out["cmd_moment"], vehicle_inertia(quad_params) @ (-310.0 * R.as_rotvec()), rtol=1e-12)
     assert out["cmd_thrust"] == pytest.approx(quad_params["mass"] * 9.81 * R.as_matrix()[2, 2], rel=1e-12)
     assert np.allclose(vehicle_moment_limits(quad_params), [0.0085348, 0.0085348, 0.0095194], rtol=1e-4)
+    # a free-fall command (no thrust direction) keeps the last thrust attitude: here the one above
+    fall = dict(flat, x_ddot=np.array([0.0, 0.0, -9.81]))
+    still = {"x": np.zeros(3), "v": np.zeros(3), "q": R.as_quat(), "w": np.zeros(3)}
+    out2 = c.update(0.01, still, fall)
+    assert np.allclose(c._Rd, np.eye(3)) and np.isfinite(out2["cmd_moment"]).all()
+    assert np.allclose(out2["cmd_moment"], out["cmd_moment"], rtol=1e-12)
     with pytest.raises(ValueError, match="abstraction must be one of"):
         HomogeneousControl(quad_params, "cmd_vel")
     with pytest.raises(ValueError, match="missing mass"):

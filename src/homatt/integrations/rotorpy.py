@@ -169,7 +169,8 @@ class HomogeneousControl:
         self._work = np.empty((12, 3))
         self._tilt_work = np.empty((4, 3))
         self._rate_work = np.empty((5, 3))
-        self._last = None  # the last defined thrust attitude (kept through a free-fall command)
+        # the last defined thrust attitude, kept through a free-fall command (R_d, omega_d, domega_d)
+        self._last = (np.eye(3), np.zeros(3), np.zeros(3))
 
     @classmethod
     def from_specs(cls, quad_params, abstraction: str = "cmd_ctbm", *, max_angle: float = math.pi / 3,
@@ -206,7 +207,8 @@ class HomogeneousControl:
     def reset(self) -> None:
         """Forget the attitude law's warm start and the last thrust attitude (a new flight)."""
         self.tracker.reset()
-        self._last = None
+        for a, v in zip(self._last, (np.eye(3), 0.0, 0.0)):
+            a[...] = v
         self._integral[:] = 0.0
         self._t_prev = None
 
@@ -239,14 +241,13 @@ class HomogeneousControl:
         status = thrust_attitude_into(acc, jerk, snap, yaw, float(flat_output.get("yaw_dot", 0.0)),
                                       float(flat_output.get("yaw_ddot", 0.0)), self._Rd, self._wd, self._dwd,
                                       self._work)
-        if status != 0:  # free fall or a heading along the thrust axis: keep the last attitude
-            if self._last is None:
-                self._Rd[:] = np.eye(3)
-                self._wd[:] = self._dwd[:] = 0.0
+        # free fall or a heading along the thrust axis: keep the last attitude (level before any);
+        # in place, no arrays made per call
+        for mine, last in zip((self._Rd, self._wd, self._dwd), self._last):
+            if status != 0:
+                mine[...] = last
             else:
-                self._Rd[:], self._wd[:], self._dwd[:] = self._last
-        else:
-            self._last = (self._Rd.copy(), self._wd.copy(), self._dwd.copy())
+                last[...] = mine
         Rd = self._Rd
         if self.yaw_weight < 1.0:
             tilt_priority_into(R, self._Rd, self.yaw_weight, self._Rw, self._tilt_work)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..loop.results import stays_below_from
-from ..so3 import exp, matrix_to_quaternion, quaternion_to_matrix
+from ..so3 import exp, log, matrix_to_quaternion, quaternion_to_matrix, rotation_angle
 from .rotorpy import GRAVITY, _rotorpy
 
 __all__ = ["fly", "Flight", "hover_start", "upset_start", "scenario_trajectory", "SCENARIOS"]
@@ -83,8 +83,7 @@ class Flight:
 
     def attitude_rms(self, after: float = 2.0) -> float:
         """RMS of the angle between the attitude and the commanded one (rad) over ``t >= after``."""
-        c = np.einsum("nij,nij->n", self.R, self.R_cmd)  # trace(R_cmd^T R) = 1 + 2 cos(angle)
-        ang = np.arccos(np.clip((c - 1.0) / 2.0, -1.0, 1.0))
+        ang = rotation_angle(log(np.einsum("nji,njk->nik", self.R_cmd, self.R)))  # |Log(R_cmd^T R)|
         m = self.time >= after
         return float(np.sqrt(np.mean(ang[m] ** 2)))
 
