@@ -6,7 +6,10 @@ Figures (the targets of the issues in brackets):
   norm        single call from Python; one call inside compiled code; batch on both cores;
               HCS-Toolbox-style expm bisection as the baseline
   tracker     AttitudeTracker call from Python, constant and paper reference [<= 10 us]
-  single run  simulate() of the paper's 10 s Case 1 (u_hom, full record) [<= 30 ms]; with the
+  single run  simulate() of the paper's 10 s Case 1 (u_hom, full record) [<= 30 ms]; the same run
+              as summaries against one row of a 128-row summary batch, alternated, one thread
+              [single <= 4 ms, within 1.2x of the row], and the first run with a new reference
+              (its table not yet kept); with the
               Case 2 noise and perturbation [<= 40 ms]; a plain-Python loop of the same model
               [ratio >= 100x]; MuJoCo stepping the same 10 s with the tracker [slower than homatt];
               the same single run while a CPU-bound neighbour process runs [<= 2x unloaded]
@@ -113,6 +116,48 @@ def _single(noisy: bool, reference):
     return lambda: simulate(ctrl, C.INERTIA, reference, C.R0, C.OMEGA0, 10.0, **kw)
 
 
+def bench_single_against_row(rounds: int = 7) -> dict:
+    """The paper's 10 s Case 1 as one summary run against one row of a 128-row summary batch of the
+    same run, on one thread, alternated ``rounds`` times (best of each): the per-step cost a single
+    trajectory pays over a batch's row.  Also the first run with a new reference object (its table on
+    the grid not yet kept by the reference)."""
+    from homatt import HomogeneousController, SaveAt, get_num_threads, paper_reference, set_num_threads, simulate_batch
+    from homatt.experiments import constants as C
+
+    reference = paper_reference(horizon=11.0)
+    ctrl = HomogeneousController(paper_design())
+    rows = 128
+    R0, w0 = C.R0[None], np.asarray(C.OMEGA0, dtype=float)[None]
+    R0s, w0s = np.repeat(R0, rows, axis=0), np.repeat(w0, rows, axis=0)
+
+    def single():
+        simulate_batch(ctrl, C.INERTIA, reference, R0, w0, 10.0, saveat=SaveAt.summary())
+
+    def batch():
+        simulate_batch(ctrl, C.INERTIA, reference, R0s, w0s, 10.0, saveat=SaveAt.summary())
+
+    fresh_references = [paper_reference(horizon=11.0) for _ in range(5)]  # built before the clock
+
+    def fresh(ref):  # the first run with a reference object: its table is computed
+        t0 = time.perf_counter()
+        simulate_batch(ctrl, C.INERTIA, ref, R0, w0, 10.0, saveat=SaveAt.summary())
+        return time.perf_counter() - t0
+
+    threads = get_num_threads()
+    set_num_threads(1)
+    try:
+        single(), batch()
+        t_single = t_row = np.inf
+        for _ in range(rounds):
+            t_single = min(t_single, best_time(single, 3))
+            t_row = min(t_row, best_time(batch, 1) / rows)
+        t_fresh = min(fresh(ref) for ref in fresh_references)
+    finally:
+        set_num_threads(threads)
+    return {"single_summary_ms": t_single * 1e3, "batch_row_ms": t_row * 1e3, "single_over_row": t_single / t_row,
+            "single_new_reference_ms": t_fresh * 1e3}
+
+
 def bench_single(quick: bool) -> dict:
     from homatt import paper_reference
     from homatt.experiments import constants as C
@@ -149,6 +194,7 @@ def bench_single(quick: bool) -> dict:
         neighbour.terminate()
         neighbour.join()
     res["busy_over_quiet"] = res["single_run_busy_ms"] / res["single_run_ms"]
+    res.update(bench_single_against_row(3 if quick else 7))
     return res
 
 
@@ -275,6 +321,10 @@ def main() -> None:
     if "mujoco_10s_s" in s:
         row("  the same 10 s stepped by MuJoCo with the tracker [ms]", s["mujoco_10s_s"] * 1e3,
             ratio=s["ratio_vs_mujoco"])
+    row("simulate_batch, one 10 s run, summaries, 1 thread [ms]", s["single_summary_ms"], s["batch_row_ms"],
+        s["single_over_row"])
+    row("  the same, first run with a new reference object [ms]", s["single_new_reference_ms"], s["batch_row_ms"],
+        s["single_new_reference_ms"] / s["batch_row_ms"])
     row("simulate(), with Case 2 noise and perturbation [ms]", s["single_run_noisy_ms"])
     row("simulate(), with a CPU-bound neighbour [ms]", s["single_run_busy_ms"], s["single_run_ms"],
         s["busy_over_quiet"])
@@ -297,7 +347,7 @@ def main() -> None:
     print("\nbaselines: norm = HCS-Toolbox-style bisection with scipy.linalg.expm (tol 1e-6, <= 20 it.);"
           "\n           single run = plain-Python loop of the same model (NumPy/SciPy per call, one step"
           "\n           at a time), and MuJoCo's own RK4 stepping with homatt's tracker; the neighbour row"
-          "\n           divides by the quiet run.")
+          "\n           divides by the quiet run; the one-run summaries by one row of a 128-row batch.")
     print("\nJSON:")
     print(json.dumps(res))
 

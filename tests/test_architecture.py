@@ -21,7 +21,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 LAYERS = {
     "_checks": 0, "errors": 0, "files": 0, "progress": 0, "_compat": 0, "loop": 0,
     "_jit": 1, "_jit.options": 1, "_jit.registry": 1, "_jit.cache": 1, "_jit.decorator": 1, "_jit.callbacks": 1,
-    "_jit.threads": 1, "loop.parts": 1,
+    "_jit.threads": 1, "_jit.native": 1, "loop.parts": 1,
     "so3": 2,
     "homogeneous": 3, "multirotor": 3,
     "design": 4, "design.theorem3": 4, "design.set_bounds": 4, "design.certificate": 4, "design.linear_design": 4,

@@ -272,7 +272,7 @@ def jacobian_into(x, out, inverse):
     rodrigues_fill(x[0], x[1], x[2], t * t, a, b, out)
 
 
-@jit
+@jit(hot=True)
 def quaternion_to_matrix_into(w, x, y, z, out):
     """``out (3, 3) <-`` the rotation of the quaternion ``(w, x, y, z)`` (normalised here)."""
     n = math.sqrt(w * w + x * x + y * y + z * z)

@@ -51,7 +51,9 @@ from numba.core import types
 from numba.extending import overload
 
 from .._compat import renamed_call
-from .._jit import JIT_OPTIONS, jit, overload_type_test
+from .._jit import JIT_DISABLED, JIT_OPTIONS, jit, overload_type_test
+from .._jit.native import call_linked, linked_entry, view_of
+from ..controllers.base import CONTROL_LAWS, MEMORY, TORQUE_LAWS
 from .integrators import Tableau, finish_step, rotate_into, stage_state
 from .parts import disturbance_law, draw_law, event_law, monitor_law, sensor_law
 from .plant import euler_acceleration
@@ -227,7 +229,8 @@ class _Scratch(NamedTuple):
 
     ``vec`` rows: the stages' so(3) velocities (``0 .. s-1``) and accelerations (``s .. 2s-1``),
     then ``V_SIG``, ``V_WS`` (stage rate), ``V_WM`` (measured rate), ``V_WNEW``, ``V_MS`` (stage
-    torque), ``V_APPLIED``, ``V_U``, ``V_ACC`` (the parts' acceleration); ``mat``: ``M_RS``
+    torque), ``V_APPLIED``, ``V_U``, ``V_ACC`` (the parts' acceleration), ``V_OUT`` (the linked
+    law's value); ``mat``: ``M_RS``
     (stage attitude), ``M_RM`` (measured), ``M_E``, ``M_RNEW``, ``M_RE``; ``six``: the tracker's
     xi and the monitor's projection."""
 
@@ -236,13 +239,13 @@ class _Scratch(NamedTuple):
     six: np.ndarray
 
 
-V_SIG, V_WS, V_WM, V_WNEW, V_MS, V_APPLIED, V_U, V_ACC = range(8)
+V_SIG, V_WS, V_WM, V_WNEW, V_MS, V_APPLIED, V_U, V_ACC, V_OUT = range(9)
 M_RS, M_RM, M_E, M_RNEW, M_RE = range(5)
 
 
 def scratch(stages: int) -> _Scratch:
     """Work arrays of one thread running :func:`advance` (allocated by the caller)."""
-    return _Scratch(np.empty((2 * stages + 8, 3)), np.empty((5, 3, 3)), np.empty((2, 6)))
+    return _Scratch(np.empty((2 * stages + 9, 3)), np.empty((5, 3, 3)), np.empty((2, 6)))
 
 
 @jit(inline="always")  # a view cannot be returned from a compiled call without reference counting
@@ -604,7 +607,7 @@ def _begin_monitor_rows(watching, P, S, rows, X):
             _begin_monitor(watching, P, S, i, X)
 
 
-@jit(internal=True)
+@jit(internal=True, hot=True)
 def _steps_held(acting, P, S, rows, k_end, X):
     """One step of every running row below ``k_end`` (held torque); marks the rows it stepped.
     Returns how many rows are still running below ``k_end``."""
@@ -620,7 +623,7 @@ def _steps_held(acting, P, S, rows, k_end, X):
     return running
 
 
-@jit(internal=True)
+@jit(internal=True, hot=True)
 def _prepare_control(sensing, P, S, rows, X, fresh):
     """For the marked rows at a control instant (``fresh``: the parts' new draws; with stage
     sampling the tracker then waits for the integrator) or, not fresh, at their final sample: the
@@ -649,33 +652,98 @@ def _prepare_control(sensing, P, S, rows, X, fresh):
         c[C_CONTROL] = 1
 
 
-@jit(internal=True)
+@jit(internal=True, hot=True)
+def _control_row(ctrl, P, S, i, X):
+    """The tracker on row ``i`` (the controller sees the measured state; noise-free, the true xi
+    the engine holds, and its value then serves the monitor)."""
+    f = S.f[i]
+    ref = P.reference[P.tableau.subdivisions * S.counters[i, C_K]]
+    u = _v(X, P, V_U)
+    if S.counters[i, C_MEASURED]:
+        control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
+                       f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3], ref[0:3], ref[3],
+                       ref[4], f[F_M:F_M + 3], u)
+    else:
+        f[F_V_CONTROLLER] = control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
+                                           f[F_XI:F_XI + 6], f[F_W:F_W + 3], ref[0:3], ref[3], ref[4],
+                                           f[F_M:F_M + 3], u)
+
+
+@jit(internal=True, inline="always")
 def _control_rows(ctrl, P, S, rows, X):
-    """The tracker on the rows :func:`_prepare_control` flagged: the per-controller loop, one small
-    call per row (the controller sees the measured state; noise-free, the true xi the engine
-    holds, and its value then serves the monitor)."""
+    """The tracker on the rows :func:`_prepare_control` flagged (:func:`_control_row`, called
+    directly: the path of the laws that call back into Python, and of stage sampling's ends)."""
+    for i in rows:
+        if S.counters[i, C_CONTROL]:
+            _control_row(ctrl, P, S, i, X)
+
+
+def _linked_control(ctrl, p_value, p_memory, p_J, p_limit, p_xi, p_w, p_ref, p_M, p_u):
+    """The body of a controller's linked entry point (:func:`homatt._jit.native.linked_entry`):
+    :func:`~homatt.loop.tracker.control_torque` on views of the engine's rows; the law's value
+    goes to ``p_value[0]``."""
+    ref = view_of(p_ref, (5, 3))
+    value = view_of(p_value, (1,))
+    value[0] = control_torque(ctrl, view_of(p_memory, (MEMORY,)), view_of(p_J, (3, 3)), view_of(p_limit, (3,)),
+                              view_of(p_xi, (6,)), view_of(p_w, (3,)), ref[0:3], ref[3], ref[4], view_of(p_M, (3,)),
+                              view_of(p_u, (3,)))
+
+
+#: ``control_link(ctrl) -> (address, slot)``: the controller's linked entry point, defined in the
+#: (per-controller) function that asks for it
+control_link = linked_entry(_linked_control, 9, "control")
+
+
+@jit(internal=True, hot=True)
+def _control_rows_linked(P, S, rows, X, link):
+    """:func:`_control_rows` through the controller's linked entry point (compiled once per
+    composition of parts, for every controller).  Returns the first row whose law did not return
+    (its numba status was not 0), else -1."""
     sub = P.tableau.subdivisions
     u = _v(X, P, V_U)
+    value = _v(X, P, V_OUT)
     for i in rows:
         if S.counters[i, C_CONTROL]:
             f = S.f[i]
             ref = P.reference[sub * S.counters[i, C_K]]
             if S.counters[i, C_MEASURED]:
-                control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
-                               f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3], ref[0:3],
-                               ref[3], ref[4], f[F_M:F_M + 3], u)
+                status = call_linked(link, (value, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
+                                            f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3],
+                                            ref, f[F_M:F_M + 3], u))
             else:
-                f[F_V_CONTROLLER] = control_torque(
-                    ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3], f[F_XI:F_XI + 6],
-                    f[F_W:F_W + 3], ref[0:3], ref[3], ref[4], f[F_M:F_M + 3], u)
+                status = call_linked(link, (value, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
+                                            f[F_XI:F_XI + 6], f[F_W:F_W + 3], ref, f[F_M:F_M + 3], u))
+                f[F_V_CONTROLLER] = value[0]
+            if status != 0:
+                return i
+    return -1
 
 
-@jit(internal=True)
+@jit(internal=True, hot=True)
 def _conclude_rows(watching, P, S, rows, X):
     for i in rows:
         if S.counters[i, C_MARK]:
             S.counters[i, C_MARK] = 0
             _conclude(watching, P, S, i, X)
+
+
+@jit(internal=True)
+def _prepare_rows(sensing, P, S, rows, X, fresh):
+    """:func:`_prepare_control` as a call of its own (inlined in the linked loop's steps; the one-off
+    calls and the direct driver share this compiled copy)."""
+    _prepare_control(sensing, P, S, rows, X, fresh)
+
+
+@jit(internal=True)
+def _conclude_all(watching, P, S, rows, X):
+    """:func:`_conclude_rows` as a call of its own (see :func:`_prepare_rows`)."""
+    _conclude_rows(watching, P, S, rows, X)
+
+
+@jit(internal=True)
+def _control_rows_linked_once(P, S, rows, X, link):
+    """:func:`_control_rows_linked` as a call of its own (the run's first and final samples)."""
+    return _control_rows_linked(P, S, rows, X, link)
 
 
 @jit(internal=True)
@@ -711,6 +779,35 @@ def _steps_sampled(ctrl, acting, sensing, P, S, rows, k_end, X):
     return running
 
 
+@jit(internal=True)
+def _run_linked(parts, P, S, rows, k_end, X, link):
+    """The held loop of ``rows`` up to ``k_end``, whole, compiled once per composition of parts:
+    the controller's law through its linked entry point ``link`` (:data:`control_link`), so a
+    step re-enters no function that takes the engine's records.  Returns the first row whose law
+    did not return (then the run stops there), else -1."""
+    _begin_rows(P, S, rows, X)
+    _prepare_rows(parts.sensing, P, S, rows, X, True)
+    failed = _control_rows_linked_once(P, S, rows, X, link)
+    if failed >= 0:
+        return failed
+    _begin_monitor_rows(parts.watching, P, S, rows, X)
+    running = 1
+    while running > 0:
+        running = _steps_held(parts.acting, P, S, rows, k_end, X)
+        _prepare_control(parts.sensing, P, S, rows, X, True)
+        failed = _control_rows_linked(P, S, rows, X, link)
+        if failed >= 0:
+            return failed
+        _conclude_rows(parts.watching, P, S, rows, X)
+    _mark_final(P, S, rows)
+    _prepare_rows(parts.sensing, P, S, rows, X, False)
+    failed = _control_rows_linked_once(P, S, rows, X, link)
+    if failed >= 0:
+        return failed
+    _finish_rows(P, S, rows)
+    return -1
+
+
 class Held(NamedTuple):
     """The driver's mode: the controller's torque held over each control period (the tracker at
     control instants only)."""
@@ -725,6 +822,12 @@ class Sampled(NamedTuple):
 
 
 HELD, SAMPLED = Held(True), Sampled(True)
+
+
+def _reference_counted(ctrl_type) -> bool:
+    """True for a law compiled with reference counting (it calls back into Python or allocates):
+    its errors are Python exceptions, which a C call cannot carry, so it is called directly."""
+    return CONTROL_LAWS.lookup(ctrl_type, True) is not None or TORQUE_LAWS.lookup(ctrl_type, True) is not None
 
 
 def tracker_in_steps(mode) -> bool:
@@ -766,29 +869,64 @@ _install_mode_overloads()
 
 
 @jit
-def drive(mode, ctrl, parts, P, S, rows, k_end, X):
-    """Run the trajectories ``rows`` up to step ``k_end`` (``n_steps``: to the end), in lockstep;
-    ``mode`` (:data:`HELD` or :data:`SAMPLED`) says whether the controller's torque is held over
-    each control period or the tracker runs at every integrator stage; ``X``: :func:`scratch` of
-    the calling thread.  One template for both loops: compiled per (mode, controller), so a held
-    run never compiles the stage-sampled chain."""
+def _drive_direct(mode, ctrl, parts, P, S, rows, k_end, X):
+    """:func:`drive` with the law called directly, compiled per (mode, controller): stage
+    sampling (the tracker inside the integrator's steps) and the laws that call back into
+    Python."""
     held = not tracker_in_steps(mode)
     _begin_rows(P, S, rows, X)
-    _prepare_control(parts.sensing, P, S, rows, X, True)
+    _prepare_rows(parts.sensing, P, S, rows, X, True)
     if held:
         _control_rows(ctrl, P, S, rows, X)
     _begin_monitor_rows(parts.watching, P, S, rows, X)
     running = 1
     while running > 0:
         running = steps(mode, ctrl, parts.acting, parts.sensing, P, S, rows, k_end, X)
-        _prepare_control(parts.sensing, P, S, rows, X, True)
+        _prepare_rows(parts.sensing, P, S, rows, X, True)
         if held:
             _control_rows(ctrl, P, S, rows, X)
-        _conclude_rows(parts.watching, P, S, rows, X)
+        _conclude_all(parts.watching, P, S, rows, X)
     _mark_final(P, S, rows)
-    _prepare_control(parts.sensing, P, S, rows, X, False)
+    _prepare_rows(parts.sensing, P, S, rows, X, False)
     _control_rows(ctrl, P, S, rows, X)
     _finish_rows(P, S, rows)
+
+
+def _drive_linked(mode, ctrl, parts, P, S, rows, k_end, X):
+    """:func:`drive` for a held run of a compiled law: :func:`_run_linked` (compiled once) with the
+    controller's entry point, defined here (the only code compiled per controller)."""
+    failed = _run_linked(parts, P, S, rows, k_end, X, control_link(ctrl))
+    if failed >= 0:
+        _control_row(ctrl, P, S, failed, X)  # the law's own error, raised the direct way
+        raise RuntimeError("homatt: the control law failed in its linked call and not when called directly")
+
+
+def run_rows(mode, ctrl, parts, P, S, rows, k_end, X):
+    """:func:`_drive_linked` for a held run of a compiled law, else :func:`_drive_direct` (chosen
+    at compile time)."""
+    _drive_direct(mode, ctrl, parts, P, S, rows, k_end, X)
+
+
+@overload(run_rows, jit_options=dict(JIT_OPTIONS, cache=False))
+def _run_rows(mode, ctrl, parts, P, S, rows, k_end, X):
+    if not (isinstance(mode, types.BaseNamedTuple) and mode.instance_class is Sampled) and not JIT_DISABLED \
+            and not _reference_counted(ctrl):
+        return _drive_linked
+
+    def direct(mode, ctrl, parts, P, S, rows, k_end, X):
+        _drive_direct(mode, ctrl, parts, P, S, rows, k_end, X)
+    return direct
+
+
+@jit
+def drive(mode, ctrl, parts, P, S, rows, k_end, X):
+    """Run the trajectories ``rows`` up to step ``k_end`` (``n_steps``: to the end), in lockstep;
+    ``mode`` (:data:`HELD` or :data:`SAMPLED`) says whether the controller's torque is held over
+    each control period or the tracker runs at every integrator stage; ``X``: :func:`scratch` of
+    the calling thread.  A held run of a compiled law is :func:`_run_linked`, compiled once for
+    every controller, which calls the law through the entry point compiled here per controller;
+    stage sampling and laws that call Python run :func:`_drive_direct`, per (mode, controller)."""
+    run_rows(mode, ctrl, parts, P, S, rows, k_end, X)
 
 
 def advance(ctrl, parts, P, S, rows, k_end, X):

@@ -61,7 +61,7 @@ from ..progress import as_callback
 from .results import BatchResult, BatchSummary, Jump, SimulationResult
 from ..so3 import validate_rotation, validate_vectors
 from .tracker import AttitudeTracker
-from .trajectories import sample_reference
+from .trajectories import reference_table
 
 __all__ = ["solve", "simulate", "simulate_batch", "SaveAt", "SimulationDivergedError", "SAMPLING_MODES"]
 
@@ -251,7 +251,8 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     grid = integrator.grid(n_steps, dt)
     if hasattr(reference, "horizon") and grid[-1] > reference.horizon * (1 + 1e-12):
         raise ValueError(f"t_final = {t_final:g} s exceeds the reference's horizon ({reference.horizon:g} s)")
-    R_d, w_d, dw_d = sample_reference(reference, grid)
+    # the grid is j dt / subdivisions, j = 0 .. subdivisions n_steps: these three name it exactly
+    table = reference_table(reference, grid, key=(integrator.record().subdivisions, n_steps, float(dt)))
 
     params = np.zeros((n, E.P_COLUMNS))
     E.PARAMS.take(params, "LIMIT")[:] = np.stack([t._limit for t in trackers])
@@ -262,7 +263,7 @@ def solve(plant: RigidBody, tracker, R0, omega0, t_final: float, *, integrator: 
     problem = Problem(
         inertia=np.ascontiguousarray(np.stack([J, J_inv, np.stack([t.inertia for t in trackers])], axis=1)),
         params=params,
-        reference=np.ascontiguousarray(np.concatenate([R_d, w_d[:, None], dw_d[:, None]], axis=1)),
+        reference=table,
         tableau=integrator.record(), dt=dt, n_steps=n_steps, per_control=per_control,
         stage_sampling=sampling == "stage", need_attitude=sampling == "stage" or reads_attitude,
         monitored=m_object is not None, shared_monitor=bool(shared),

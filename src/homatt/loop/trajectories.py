@@ -32,6 +32,7 @@ from ..so3 import exp, log, matrix_to_quaternion, quaternion_to_matrix_into, val
 __all__ = [
     "Reference",
     "sample_reference",
+    "reference_table",
     "ConstantAttitude",
     "EigenaxisSlew",
     "IntegratedReference",
@@ -96,6 +97,52 @@ def sample_reference(reference, t):
     return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (R, w, dw))
 
 
+@jit
+def _table_into(p, t, out):
+    """``out[k] <- (R_d (3 rows), omega_d, domega_d)`` at ``t[k]`` for a compiled reference
+    record; False if a time lies outside its domain."""
+    ok = True
+    for k in range(t.shape[0]):
+        row = out[k]
+        ok = reference_at(p, t[k], row[0:3], row[3], row[4]) and ok
+    return ok
+
+
+#: the largest table a reference keeps for its next run (bytes): 16 MB is ~110 s at 1 ms with RKMK4
+TABLE_CACHE_BYTES = 16 * 2 ** 20
+
+
+def reference_table(reference, t, key=None) -> np.ndarray:
+    """The reference at times ``t`` (1-D) as one C-contiguous ``(len(t), 5, 3)`` table: ``R_d``'s
+    three rows, ``omega_d``, ``domega_d`` -- the engine's layout.  A reference with a compiled
+    record is evaluated straight into it (the same kernels as its ``evaluate``); any other through
+    :func:`sample_reference`, checked.
+
+    ``key`` (hashable) names the grid ``t`` exactly (the simulator passes its integrator's nodes,
+    step and count): a reference with a compiled record then keeps its last table (up to
+    :data:`TABLE_CACHE_BYTES`) and returns it for the same key and record, as a batch's rows share
+    one table -- so a loop of single runs tabulates once.  Its records are read-only by contract
+    (nothing of homatt writes them); the table is read by the engine, never written, and results
+    receive copies."""
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    record = reference.record() if isinstance(reference, Reference) else None
+    if record is None:
+        R, w, dw = sample_reference(reference, t)
+        return np.ascontiguousarray(np.concatenate([R, w[:, None], dw[:, None]], axis=1))
+    cached = getattr(reference, "_homatt_table", None)
+    if key is not None and cached is not None and cached[0] == key and cached[1] is record:
+        return cached[2]
+    table = np.empty((t.shape[0], 5, 3))
+    if not _table_into(record, t, table):
+        raise ValueError(f"reference {type(reference).__name__}: a time of the grid lies outside its domain")
+    if key is not None and table.nbytes <= TABLE_CACHE_BYTES:
+        try:
+            reference._homatt_table = (key, record, table)
+        except AttributeError:  # a reference class with __slots__: no cache
+            pass
+    return table
+
+
 class Reference:
     """Base class of references (see module doc)."""
 
@@ -119,7 +166,7 @@ class ConstantRecord(NamedTuple):
 
 
 @REFERENCE_LAWS.register(ConstantRecord)
-@jit
+@jit(hot=True)
 def _constant_at(p, t, Rd, wd, dwd):
     for a in range(3):
         wd[a] = 0.0
@@ -247,7 +294,7 @@ class EigenaxisSlew(Reference):
 
 
 # ------------------------------------------------------------------------ polynomial rate
-@jit
+@jit(hot=True)
 def _polynomial(c, t, out, derivative):
     """``out <- sum_k c_k t^k`` (or its derivative) by Horner's rule, ``c (d + 1, 3)``."""
     d = c.shape[0] - 1
@@ -312,7 +359,7 @@ class HermiteRecord(NamedTuple):
     rate: np.ndarray  # (d + 1, 3) polynomial omega_d
 
 
-@jit
+@jit(hot=True)
 def hermite_attitude(q, dq, step, horizon, t, out):
     """``out <-`` R_d(t) by cubic Hermite interpolation of the quaternion table (renormalised);
     False if t is outside ``[0, horizon]``."""
@@ -336,7 +383,7 @@ def hermite_attitude(q, dq, step, horizon, t, out):
 
 
 @REFERENCE_LAWS.register(HermiteRecord)
-@jit
+@jit(hot=True)
 def _hermite_at(p, t, Rd, wd, dwd):
     if not hermite_attitude(p.q, p.dq, p.step, p.horizon, t, Rd):
         return False
