@@ -14,11 +14,17 @@ bit for bit the same.  What the loop does is fixed by three arguments:
   (``numba.literal_unroll`` over each tuple).  Their types, with the controller's, select a
   compiled specialisation.
 
+How it is compiled: a held run of a compiled law is :func:`_run_linked`, the whole loop in one
+function compiled once per composition of parts, which calls the law through a C entry point
+defined in the per-controller :func:`drive` (:mod:`homatt._jit.native`: a call then passes ten
+pointers, where a numba call passes every word of the engine's records); stage sampling and laws
+that call Python run :func:`_drive_direct`, compiled per (mode, controller).
+
 The per-trajectory numbers are packed into a few wide arrays whose columns are named by the
 :class:`Schema` objects below (``PARAMS``, ``FLOATS``, ``COUNTERS``, ``RECORD``, ``JUMP``; the
 ``P_*``, ``F_*``, ``C_*``, ``REC_*`` and ``J_*`` offsets are read from them) rather than one field
-each: numba's compile time grows with the number of fields a record passes, and the engine is
-compiled once per controller type.
+each: numba's compile time grows with the number of fields a record passes, and every call
+passes them all.
 
 One step ``k`` (``t_k = k dt``) of one trajectory
 -------------------------------------------------
