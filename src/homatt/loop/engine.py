@@ -658,21 +658,27 @@ def _prepare_control(sensing, P, S, rows, X, fresh):
         c[C_CONTROL] = 1
 
 
+@jit(inline="always")  # returns views: inlined, as _v
+def _seen_state(f, measured):
+    """The ``(xi, omega)`` the controller sees on a row: the measured ones where a sensor changed
+    the state (``C_MEASURED``), else the true ones the engine holds."""
+    if measured:
+        return f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3]
+    return f[F_XI:F_XI + 6], f[F_W:F_W + 3]
+
+
 @jit(internal=True, hot=True)
 def _control_row(ctrl, P, S, i, X):
-    """The tracker on row ``i`` (the controller sees the measured state; noise-free, the true xi
-    the engine holds, and its value then serves the monitor)."""
+    """The tracker on row ``i`` (the controller sees :func:`_seen_state`; on a row without a
+    sensor its value at the true xi then serves the monitor)."""
     f = S.f[i]
+    measured = S.counters[i, C_MEASURED]
+    xi, w = _seen_state(f, measured)
     ref = P.reference[P.tableau.subdivisions * S.counters[i, C_K]]
-    u = _v(X, P, V_U)
-    if S.counters[i, C_MEASURED]:
-        control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
-                       f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3], ref[0:3], ref[3],
-                       ref[4], f[F_M:F_M + 3], u)
-    else:
-        f[F_V_CONTROLLER] = control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
-                                           f[F_XI:F_XI + 6], f[F_W:F_W + 3], ref[0:3], ref[3], ref[4],
-                                           f[F_M:F_M + 3], u)
+    V = control_torque(ctrl, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3], xi, w, ref[0:3],
+                       ref[3], ref[4], f[F_M:F_M + 3], _v(X, P, V_U))
+    if not measured:
+        f[F_V_CONTROLLER] = V
 
 
 @jit(internal=True, inline="always")
@@ -711,17 +717,14 @@ def _control_rows_linked(P, S, rows, X, link):
     for i in rows:
         if S.counters[i, C_CONTROL]:
             f = S.f[i]
+            measured = S.counters[i, C_MEASURED]
+            xi, w = _seen_state(f, measured)
             ref = P.reference[sub * S.counters[i, C_K]]
-            if S.counters[i, C_MEASURED]:
-                status = call_linked(link, (value, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
-                                            f[F_XI_MEASURED:F_XI_MEASURED + 6], f[F_W_MEASURED:F_W_MEASURED + 3],
-                                            ref, f[F_M:F_M + 3], u))
-            else:
-                status = call_linked(link, (value, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3],
-                                            f[F_XI:F_XI + 6], f[F_W:F_W + 3], ref, f[F_M:F_M + 3], u))
-                f[F_V_CONTROLLER] = value[0]
-            if status != 0:
+            if call_linked(link, (value, S.memory[i], P.inertia[i, 2], P.params[i, P_LIMIT:P_LIMIT + 3], xi, w, ref,
+                                  f[F_M:F_M + 3], u)) != 0:
                 return i
+            if not measured:
+                f[F_V_CONTROLLER] = value[0]
     return -1
 
 
