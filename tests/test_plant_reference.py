@@ -158,3 +158,26 @@ def test_reference_types_and_validation():
 def test_inertia_validation(J, match):
     with pytest.raises(ValueError, match=match):
         validate_inertia(J)
+
+
+def test_reference_table_is_kept_for_its_grid_only():
+    """``reference_table`` is the reference's ``evaluate`` in the engine's layout; a reference with a
+    compiled record keeps its last table for the same grid key (the same array, not a recomputed
+    one), recomputes for another, and carries nothing of it when pickled."""
+    import pickle
+
+    from homatt.loop.trajectories import reference_table
+
+    ref = paper_reference(horizon=2.0)
+    pickled = len(pickle.dumps(ref))
+    t = np.arange(2001) * 5e-4
+    table = reference_table(ref, t, key=(2, 1000, 1e-3))
+    R, w, dw = ref.evaluate(t)
+    np.testing.assert_array_equal(table[:, 0:3], R)
+    np.testing.assert_array_equal(table[:, 3], w)
+    np.testing.assert_array_equal(table[:, 4], dw)
+    assert reference_table(ref, t, key=(2, 1000, 1e-3)) is table
+    other = reference_table(ref, t[:1001], key=(2, 500, 1e-3))
+    assert other is not table and np.array_equal(other, table[:1001])
+    assert reference_table(ref, t, key=None) is not table  # no key: no cache
+    assert len(pickle.dumps(ref)) == pickled

@@ -21,6 +21,7 @@ evaluate them inside its one compiled call.
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -111,6 +112,10 @@ def _table_into(p, t, out):
 #: the largest table a reference keeps for its next run (bytes): 16 MB is ~110 s at 1 ms with RKMK4
 TABLE_CACHE_BYTES = 16 * 2 ** 20
 
+# reference -> (grid key, its record, table): beside the references, not in them, so that a reference
+# pickled (to a Dask worker, say) does not carry megabytes of table, and one collected drops its own
+_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
 
 def reference_table(reference, t, key=None) -> np.ndarray:
     """The reference at times ``t`` (1-D) as one C-contiguous ``(len(t), 5, 3)`` table: ``R_d``'s
@@ -118,28 +123,29 @@ def reference_table(reference, t, key=None) -> np.ndarray:
     record is evaluated straight into it (the same kernels as its ``evaluate``); any other through
     :func:`sample_reference`, checked.
 
-    ``key`` (hashable) names the grid ``t`` exactly (the simulator passes its integrator's nodes,
-    step and count): a reference with a compiled record then keeps its last table (up to
-    :data:`TABLE_CACHE_BYTES`) and returns it for the same key and record, as a batch's rows share
-    one table -- so a loop of single runs tabulates once.  Its records are read-only by contract
-    (nothing of homatt writes them); the table is read by the engine, never written, and results
-    receive copies."""
+    ``key`` (hashable) names the grid ``t`` exactly (the simulator passes its integrator's
+    subdivisions per step, the number of steps and the step): the last table of a reference with a
+    compiled record (up to :data:`TABLE_CACHE_BYTES`) is then kept beside it, weakly, and returned
+    for the same key and record, as a batch's rows share one table -- so a loop of single runs
+    tabulates once.  Records are read-only by contract (nothing of homatt writes them); the table is
+    read by the engine, never written, and results receive copies.  A reference that cannot be a
+    weak dictionary key (unhashable, or without weak references) is tabulated every time."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     record = reference.record() if isinstance(reference, Reference) else None
     if record is None:
         R, w, dw = sample_reference(reference, t)
         return np.ascontiguousarray(np.concatenate([R, w[:, None], dw[:, None]], axis=1))
-    cached = getattr(reference, "_homatt_table", None)
-    if key is not None and cached is not None and cached[0] == key and cached[1] is record:
+    try:
+        cached = _TABLES.get(reference) if key is not None else None
+    except TypeError:  # unhashable, or no weak references: no cache
+        cached, key = None, None
+    if cached is not None and cached[0] == key and cached[1] is record:
         return cached[2]
     table = np.empty((t.shape[0], 5, 3))
     if not _table_into(record, t, table):
         raise ValueError(f"reference {type(reference).__name__}: a time of the grid lies outside its domain")
     if key is not None and table.nbytes <= TABLE_CACHE_BYTES:
-        try:
-            reference._homatt_table = (key, record, table)
-        except AttributeError:  # a reference class with __slots__: no cache
-            pass
+        _TABLES[reference] = (key, record, table)
     return table
 
 
