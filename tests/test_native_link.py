@@ -73,3 +73,5 @@ def test_a_law_error_in_the_linked_call_reaches_the_caller():
     with pytest.raises(ValueError, match="refuses small attitude errors"):
         simulate_batch(Refusing(), C.INERTIA, ref, C.R0[None], np.asarray(C.OMEGA0)[None], 5.0,
                        saveat=SaveAt.summary())
+    # the linked path ran (a law compiled without reference counting): the direct driver was not compiled for it
+    assert not any("_RefusingRecord" in str(sig) for sig in E._drive_direct.signatures)
