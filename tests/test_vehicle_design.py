@@ -83,6 +83,63 @@ def test_initial_level_limits():
     assert abs(initial_level(-1 / 3, 4.0, 0.1, 2.0, 0.0) - 2.0 ** (3 / 4)) < 1e-14
 
 
+def test_initial_level_is_the_root_brentq_finds():
+    """The compiled Newton iteration against scipy's brentq on the same equation, over degrees,
+    couplings and sets from tiny to large (every term present, and each pair alone)."""
+    rng = np.random.default_rng(21)
+    for k in range(400):
+        mu = rng.uniform(-1.0, 0.9)
+        lam_inv, eps = 10 ** rng.uniform(-3, 3), rng.uniform(0.0, 0.9)
+        a, b = 10 ** rng.uniform(-6, 0.5), 10 ** rng.uniform(-6, 3)
+        if k % 4 == 1:
+            a = 0.0
+        elif k % 4 == 2:
+            eps = 0.0
+        terms = [(a * a, 2 * (1 - mu)), (2 * eps * a * b, 2 - mu), (b * b * lam_inv, 2.0)]
+        terms = [(c, e) for c, e in terms if c > 0]
+
+        def f(s):
+            return sum(c * math.exp(-e * s) for c, e in terms) - 1.0
+
+        lo = max(math.log(c) / e for c, e in terms)
+        hi = max(math.log(len(terms) * c) / e for c, e in terms)
+        # the terms' roots bracket the root; widened, as f(lo) >= 0 and f(hi) <= 0 hold only to rounding
+        s_ref = lo if hi <= lo else scipy.optimize.brentq(f, lo - 1e-6, hi + 1e-6, xtol=1e-16,
+                                                          rtol=4 * np.finfo(float).eps)
+        r0 = initial_level(mu, lam_inv, eps, a, b)
+        assert math.log(r0) == pytest.approx(s_ref, rel=1e-14, abs=1e-14), (mu, lam_inv, eps, a, b)
+
+
+def test_decay_and_torque_bounds_are_the_formulas():
+    """decay_bound (both degrees of Corollary 2) and torque_terms against the formulas of
+    docs/design.md written out here with NumPy."""
+    from homatt.design.set_bounds import decay_bound, torque_terms
+    t = np.linspace(0.0, 12.0, 97)
+    r0, mu, rho, mu1, rho1 = 2.5, -0.3, 0.8, 0.2, 0.6
+    V, deg = decay_bound(t, r0, mu, rho)
+    assert np.allclose(V, np.maximum(0.0, r0 ** -mu + mu * rho * t) ** (-1 / mu), rtol=1e-15, atol=0) and (deg == mu).all()
+    V, deg = decay_bound(t, r0, mu, rho, mu1, rho1)
+    t1 = (1 - r0 ** -mu1) / (mu1 * rho1)
+    outer = (r0 ** -mu1 + mu1 * rho1 * t) ** (-1 / mu1)
+    inner = np.maximum(0.0, 1 + mu * rho * np.maximum(t - t1, 0.0)) ** (-1 / mu)
+    assert np.allclose(V, np.where(t < t1, outer, inner), rtol=1e-15, atol=0)
+    assert (deg == np.where(t < t1, mu1, mu)).all()
+    assert decay_bound(2.0, 0.5, mu, rho, mu1, rho1)[0] == pytest.approx((0.5 ** -mu + mu * rho * 2.0) ** (-1 / mu))
+    rng = np.random.default_rng(4)
+    win = np.column_stack([np.arange(6.0), np.arange(1.0, 7.0), rng.random((6, 6))])
+    sp = VehicleSpecs(SAT_J, 0.01, 1.0, 0.05, reference_windows=win)
+    rows, q = np.linalg.norm(sp.inertia, axis=1), sp.inertia_constants[1]
+    V, deg = decay_bound(win[:, 0], 1.7, mu, rho)
+    total, parts = torque_terms(sp, 0.7, 1.3, V, deg)
+    control = rows[None] * (0.7 * V ** (1 + deg))[:, None]
+    reference = win[:, 2:5] + win[:, 5:8] * (1.3 * V)[:, None]
+    gyro = q[None] * ((1.3 * V) ** 2)[:, None]
+    k = np.argmax(control + reference + gyro, axis=0)
+    assert np.allclose(total, (control + reference + gyro)[k, range(3)], rtol=1e-15, atol=0)
+    for name, ref in (("control", control), ("reference", reference), ("gyroscopic", gyro)):
+        assert np.allclose(parts[name], ref[k, range(3)], rtol=1e-15, atol=0)
+
+
 @pytest.mark.parametrize("which", ["satellite", "paper"])
 def test_torque_bound_holds_on_the_invariant_set(which, satellite, paper_vehicle):
     """Random states of {||xi||_d <= r0}, random R_d and reference (within the specs): eq.

@@ -7,7 +7,8 @@ numba's machine code lives in anonymous memory, so ``perf`` shows bare addresses
 run this script writes ``/tmp/perf-<pid>.map`` (the format ``perf`` reads for JIT code: address,
 size, name) with every function of every compiled library it finds, then repeats the workload:
 ``single`` -- the paper's 10 s Case 1 as one summary run (u_hom, one thread); ``batch`` -- the same as
-one row of a 128-row batch.  The kernel cache must be off (``HOMATT_NO_CACHE=1``): functions loaded
+one row of a 128-row batch; ``verify`` -- chunks of ``homatt verify`` (1000 initial errors each, as
+a worker runs them; REPEATS counts chunks).  The kernel cache must be off (``HOMATT_NO_CACHE=1``): functions loaded
 from the cache carry no LLVM module to name them from, so the warm-up compiles them (the profile's
 first ~50 s are the compiler).  Functions with internal linkage (the controllers' linked entry
 points) are not named; their samples fall to the preceding named function.
@@ -67,9 +68,18 @@ def main() -> None:
 
     what = sys.argv[1] if len(sys.argv) > 1 else "single"
     repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 300
-    if what not in ("single", "batch"):
-        raise SystemExit("usage: perf_map.py [single|batch] [REPEATS]")
+    if what not in ("single", "batch", "verify"):
+        raise SystemExit("usage: perf_map.py [single|batch|verify] [REPEATS]")
     set_num_threads(1)
+    if what == "verify":
+        from homatt.studies.verify import verify_chunk
+        settings = {"samples": 10 ** 6, "controller": "u_hom", "chunk_size": 1000, "seed": 0, "omega_max": 5.0,
+                    "t_final": None, "tolerance": 1e-5, "increase_tolerance": 1e-6, "shell_fraction": 0.1}
+        verify_chunk(dict(settings, chunk_size=10), 0)
+        print(f"named {write_perf_map()} functions in /tmp/perf-{os.getpid()}.map", file=sys.stderr)
+        for chunk in range(repeats):
+            verify_chunk(settings, chunk)
+        return
     rows = 1 if what == "single" else 128
     reference = paper_reference(horizon=11.0)
     ctrl = HomogeneousController(paper_design())

@@ -24,6 +24,7 @@ import numpy as np
 from . import so3
 from ._jit import CACHE
 from .controllers import CONTROLLER_KINDS, build_controller
+from .design.vehicle_design import design_for_vehicle
 from .experiments import constants as C
 from .experiments.constants import paper_reference
 from .experiments.paper import paper_controllers, paper_parameters
@@ -73,7 +74,8 @@ def _simulations() -> None:
 
 def _trackers() -> None:
     """The tracker of every controller, the norms, the SO(3) maps, the loop sampled at the
-    integrator's stages, and the engine of the registered kinds the paper's batch does not run."""
+    integrator's stages, the engine of the registered kinds the paper's batch does not run, and
+    the design search."""
     C, ctrls, d, fx, ref = _paper()
     # every registered controller kind, with the paper's parameters (a new kind is warmed up here
     # without an edit)
@@ -95,6 +97,8 @@ def _trackers() -> None:
     for name, c in kinds.items():
         if name not in ctrls:
             simulate(c, C.INERTIA, ref, C.R0, C.OMEGA0, 0.004)
+    # the design search's kernels (homatt design, the slews, the real loop's designs)
+    design_for_vehicle(C.INERTIA, 0.5, 1.0, 0.5, certify=False)
 
 
 #: name -> the function whose calls compile that group (its docstring says what); each group runs in its own process

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 from dataclasses import replace as _replace
 
 import numpy as np
-import scipy.optimize
 
 from .._checks import as_float_array, number_in, positive_number, real_number, validate_inertia
+from .._jit import jit
 from ..so3 import hat
 from .theorem3 import AttitudeDesign, FixedTimeDesign
 
@@ -211,25 +211,72 @@ class VehicleSpecs:
         return cls(**{k: d[k] for k in keys if k in d})
 
 
+#: Newton's iteration for the level stops when a step falls below this many ulp of the root
+_LEVEL_ULP = 4.0 * float(np.finfo(np.float64).eps)
+
+
+@jit
+def level_log(mu, lam_inv, eps, a, b):
+    """``s = ln r0`` of :func:`initial_level` (``-inf`` for ``a = b = 0``).
+
+    ``f(s) = a^2 e^{-2(1-mu)s} + 2 eps a b e^{-(2-mu)s} + b^2 lam_inv e^{-2s} - 1`` is convex and
+    decreasing.  Newton's method from the left end of the bracket, ``lo = max_i ln(c_i)/k_i``
+    (each term alone is 1 there, so ``f(lo) >= 0``), therefore climbs monotonically to the root
+    without overshooting and converges quadratically; it stops when a step falls below 4 ulp of
+    the root or ``f`` reaches 0 (100 steps at most; ~6 from ``lo``, whose distance to the root is
+    at most ``ln 3 / min_i k_i``).  One term alone: its root ``lo`` itself."""
+    c0 = a * a
+    k0 = 2.0 * (1.0 - mu)
+    c1 = 2.0 * eps * a * b
+    k1 = 2.0 - mu
+    c2 = b * b * lam_inv
+    k2 = 2.0
+    terms = 0
+    lo = -math.inf
+    if c0 > 0.0:
+        terms += 1
+        lo = max(lo, math.log(c0) / k0)
+    if c1 > 0.0:
+        terms += 1
+        lo = max(lo, math.log(c1) / k1)
+    if c2 > 0.0:
+        terms += 1
+        lo = max(lo, math.log(c2) / k2)
+    if terms <= 1:
+        return lo
+    s = lo
+    for _ in range(100):
+        f = -1.0
+        df = 0.0
+        if c0 > 0.0:
+            e = c0 * math.exp(-k0 * s)
+            f += e
+            df -= k0 * e
+        if c1 > 0.0:
+            e = c1 * math.exp(-k1 * s)
+            f += e
+            df -= k1 * e
+        if c2 > 0.0:
+            e = c2 * math.exp(-k2 * s)
+            f += e
+            df -= k2 * e
+        if f <= 0.0:
+            break
+        step = -f / df
+        s += step
+        if step <= _LEVEL_ULP * max(1.0, abs(s)):
+            break
+    return s
+
+
 def initial_level(mu: float, lam_max_K1_inv: float, eps: float, a: float, b: float) -> float:
     """``r0 = max ||xi||_d`` over ``{|theta_e| <= a, |omega_e| <= b}`` for Theorem 3's norm.
 
-    Root of ``a^2 e^{-2(1-mu)s} + 2 eps a b e^{-(2-mu)s} + b^2 lambda_max(K1^{-1}) e^{-2s} = 1``,
-    ``r0 = e^s``; each term decreases in s, so the root is unique and bracketed by the terms'
-    own roots.  0 for ``a = b = 0``."""
-    coef = [(a * a, 2.0 * (1.0 - mu)), (2.0 * eps * a * b, 2.0 - mu), (b * b * lam_max_K1_inv, 2.0)]
-    coef = [(c, k) for c, k in coef if c > 0.0]
-    if not coef:
-        return 0.0
-    lo = max(math.log(c) / k for c, k in coef)
-    hi = max(math.log(len(coef) * c) / k for c, k in coef)
-    if hi <= lo:
-        return math.exp(lo)
-
-    def f(s):
-        return sum(c * math.exp(-k * s) for c, k in coef) - 1.0
-
-    return math.exp(scipy.optimize.brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200))
+    ``r0 = e^s`` with ``s`` the root of ``a^2 e^{-2(1-mu)s} + 2 eps a b e^{-(2-mu)s} + b^2
+    lambda_max(K1^{-1}) e^{-2s} = 1`` (:func:`level_log`; each term decreases in s, so the root is
+    unique).  0 for ``a = b = 0``."""
+    s = level_log(float(mu), float(lam_max_K1_inv), float(eps), float(a), float(b))
+    return 0.0 if s == -math.inf else math.exp(s)
 
 
 def sphere_constants(K: np.ndarray, P: np.ndarray) -> tuple[float, float]:
@@ -293,15 +340,42 @@ def reference_coefficients(J: np.ndarray, samples: np.ndarray) -> tuple[np.ndarr
     return np.abs(c), np.linalg.norm(G, axis=2)
 
 
+@jit
+def settling_value(r0, mu, rho, mu1, rho1):
+    """:func:`settling_bound` with ``mu1 = NaN`` for Theorem 3 alone."""
+    if mu >= 0:
+        return math.inf
+    if mu1 == mu1 and r0 > 1.0:
+        return (1.0 - r0 ** (-mu1)) / (mu1 * rho1) + 1.0 / (-mu * rho)
+    return r0 ** (-mu) / (-mu * rho)
+
+
 def settling_bound(r0: float, mu: float, rho: float, mu1: float | None = None, rho1: float | None = None) -> float:
     """Time for ``||xi||_d`` to reach 0 from ``r0`` by ``dV/dt <= -rho V^(1+mu)`` (Theorem 3):
     ``r0^-mu/(-mu rho)`` (inf for mu >= 0); Corollary 2 (``mu1``, ``rho1`` given) from r0 > 1: the
     outer degree to the unit sphere, ``(1 - r0^-mu1)/(mu1 rho1)``, then ``1/(-mu rho)``."""
+    return settling_value(float(r0), float(mu), float(rho), math.nan if mu1 is None else float(mu1),
+                          math.nan if rho1 is None else float(rho1))
+
+
+@jit
+def decay_value(t, r0, mu, rho, mu1, rho1):
+    """``(V(t), degree)`` of :func:`decay_bound` at one time (``mu1 = NaN``: Theorem 3 alone)."""
+    if mu1 == mu1 and r0 > 1.0:
+        t1 = (1.0 - r0 ** (-mu1)) / (mu1 * rho1)
+        if t < t1:
+            return (r0 ** (-mu1) + mu1 * rho1 * t) ** (-1.0 / mu1), mu1
+        return max(0.0, 1.0 + mu * rho * max(t - t1, 0.0)) ** (-1.0 / mu), mu
     if mu >= 0:
-        return math.inf
-    if mu1 is not None and r0 > 1.0:
-        return (1.0 - r0 ** (-mu1)) / (mu1 * rho1) + 1.0 / (-mu * rho)
-    return r0 ** (-mu) / (-mu * rho)
+        return r0, mu
+    return max(0.0, r0 ** (-mu) + mu * rho * t) ** (-1.0 / mu), mu
+
+
+@jit
+def decay_rows(t, r0, mu, rho, mu1, rho1, V, degree):
+    """:func:`decay_value` at every time of ``t`` into ``V`` and ``degree``."""
+    for k in range(t.shape[0]):
+        V[k], degree[k] = decay_value(t[k], r0, mu, rho, mu1, rho1)
 
 
 def decay_bound(t, r0: float, mu: float, rho: float, mu1: float | None = None, rho1: float | None = None):
@@ -311,29 +385,46 @@ def decay_bound(t, r0: float, mu: float, rho: float, mu1: float | None = None, r
     ``t1 = (1 - r0^-mu1)/(mu1 rho1)``, then the inner degree from 1.  ``degree`` is the one acting
     (the exponent of ``|u| <= V^(1+degree) sigma``)."""
     t = np.asarray(t, dtype=float)
-    if mu1 is not None and r0 > 1.0:
-        t1 = (1.0 - r0 ** (-mu1)) / (mu1 * rho1)
-        outer = (r0 ** (-mu1) + mu1 * rho1 * np.minimum(t, t1)) ** (-1.0 / mu1)
-        inner = np.maximum(0.0, 1.0 + mu * rho * np.maximum(t - t1, 0.0)) ** (-1.0 / mu)
-        return np.where(t < t1, outer, inner), np.where(t < t1, mu1, mu)
-    if mu >= 0:
-        return np.full(t.shape, r0), np.full(t.shape, mu)
-    return np.maximum(0.0, r0 ** (-mu) + mu * rho * t) ** (-1.0 / mu), np.full(t.shape, mu)
+    flat = np.ascontiguousarray(t.reshape(-1))
+    V, degree = np.empty(flat.shape), np.empty(flat.shape)
+    decay_rows(flat, float(r0), float(mu), float(rho), math.nan if mu1 is None else float(mu1),
+               math.nan if rho1 is None else float(rho1), V, degree)
+    return V.reshape(t.shape), degree.reshape(t.shape)
+
+
+#: rows of :func:`torque_parts_into`'s output: the per-axis total and its three parts
+TORQUE_PARTS = ("total", "control", "reference", "gyroscopic")
+
+
+@jit
+def torque_parts_into(rows, q, win, sigma, w, V, degree, out):
+    """``out (4, 3)``: per body axis the largest over the windows k of ``|J_i| sigma V_k^(1+deg_k)
+    + |c_ki| + |g_ki| w V_k + q_i (w V_k)^2`` (row 0) and its control, reference and gyroscopic
+    parts in that window (rows 1-3; the first window attaining the maximum)."""
+    for i in range(3):
+        best = -math.inf
+        for k in range(win.shape[0]):
+            u = sigma * V[k] ** (1.0 + degree[k])
+            rate = w * V[k]
+            control = rows[i] * u
+            reference = win[k, 2 + i] + win[k, 5 + i] * rate
+            gyroscopic = q[i] * (rate * rate)
+            total = control + reference + gyroscopic
+            if total > best or k == 0:
+                best = total
+                out[0, i], out[1, i], out[2, i], out[3, i] = total, control, reference, gyroscopic
 
 
 def torque_terms(specs: "VehicleSpecs", sigma: float, w: float, V: np.ndarray, degree: np.ndarray):
     """Per-axis torque bound and its parts (module docstring) with ``V`` the norm bound at each
     reference window's start (decreasing in time, so a bound over the window):
-    ``max_k |J_i| sigma V_k^(1+deg_k) + |c_ki| + |g_ki| w V_k + q_i (w V_k)^2``."""
+    ``max_k |J_i| sigma V_k^(1+deg_k) + |c_ki| + |g_ki| w V_k + q_i (w V_k)^2``
+    (:func:`torque_parts_into`)."""
     rows, q = specs.inertia_constants
-    win = specs.windows
-    u = sigma * V ** (1.0 + degree)
-    rate = w * V
-    parts = {"control": rows[None, :] * u[:, None], "reference": win[:, 2:5] + win[:, 5:8] * rate[:, None],
-             "gyroscopic": q[None, :] * rate[:, None] ** 2}
-    total = parts["control"] + parts["reference"] + parts["gyroscopic"]
-    k = np.argmax(total, axis=0)
-    return total[k, np.arange(3)], {name: v[k, np.arange(3)] for name, v in parts.items()}
+    out = np.empty((4, 3))
+    torque_parts_into(rows, q, np.array(specs.windows), float(sigma), float(w), np.ascontiguousarray(V, dtype=float),
+                      np.ascontiguousarray(degree, dtype=float), out)
+    return out[0].copy(), {name: out[k].copy() for k, name in enumerate(TORQUE_PARTS) if k}
 
 
 def _switched_level(fx: FixedTimeDesign, a: float, b: float, lam_inv: float) -> tuple[float, float]:

@@ -37,11 +37,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 import scipy.optimize
 
 from .._checks import number_in, positive_number, real_number
+from .._jit import jit
 from ..errors import FileFormatError
 from ..files import atomic_write_text, read_json, strict_json
 from .._compat import moved_names
@@ -50,12 +52,13 @@ from .real_loop import PracticalGuarantee
 from .set_bounds import (
     SetGuarantee,
     VehicleSpecs,
-    decay_bound,
+    decay_rows,
     initial_level,
+    level_log,
     set_guarantee,
-    settling_bound,
+    settling_value,
     sphere_constants,
-    torque_terms,
+    torque_parts_into,
 )
 from .theorem3 import (FixedTimeDesign, controller_of, convergence_rate, design_attitude, design_fixed_time,
                        epsilon_bounds, gain_matrix)
@@ -114,9 +117,87 @@ class _Shape:
         return design_fixed_time(self.mu1, self.mu, lam * lam, lam * k2, eps / lam)
 
 
+class _FamilyRecord(NamedTuple):
+    """A shape's scale-1 constants and the specs' bounds, as the compiled family kernels take them
+    (``mu1 = rho1 = NaN`` for Theorem 3 alone): the initial set ``(a, b)``, the base ``eps``, the
+    degrees and rates, the sphere constants ``(sigma, w)``, the inertia constants ``(|J_i|, q_i)``,
+    the reference windows, the design limit and the reference's horizon."""
+
+    a: float
+    b: float
+    eps: float
+    mu: float
+    mu1: float
+    rho: float
+    rho1: float
+    sigma: float
+    w: float
+    rows: np.ndarray
+    q: np.ndarray
+    windows: np.ndarray
+    limit: np.ndarray
+    horizon: float
+
+
+@jit
+def _family_level(F, lam):
+    """``(r0, degree)`` at time scale ``lam``: ``r0_1(a, b / lam)`` (K1 = I at scale 1); for
+    Corollary 2 the outer norm's level (at least 1) where the set reaches outside ``xi^T P xi = 1``."""
+    a, b = F.a, F.b / lam
+    if F.mu1 == F.mu1 and a * a + 2.0 * F.eps * a * b + b * b > 1.0:
+        s = level_log(F.mu1, 1.0, F.eps, a, b)
+        return max(1.0, 0.0 if s == -math.inf else math.exp(s)), F.mu1
+    s = level_log(F.mu, 1.0, F.eps, a, b)
+    return (0.0 if s == -math.inf else math.exp(s)), F.mu
+
+
+@jit
+def _family_settling(F, lam):
+    """Theorem 3's (Corollary 2's) settling bound at time scale ``lam`` (rates ~ lam)."""
+    r0, _ = _family_level(F, lam)
+    return settling_value(r0, F.mu, lam * F.rho, F.mu1, lam * F.rho1)
+
+
+@jit
+def _family_ratio(F, lam, V, degree, out):
+    """Largest per-axis ratio of the torque bound to the design limit at time scale ``lam``
+    (``|u|`` ~ lam^2, ``|omega_e|`` ~ lam; inf when the settling bound outlasts the horizon).
+    ``V``, ``degree`` (windows,) and ``out`` (4, 3): scratch."""
+    if _family_settling(F, lam) > F.horizon:
+        return math.inf
+    r0, _ = _family_level(F, lam)
+    decay_rows(F.windows[:, 0], r0, F.mu, lam * F.rho, F.mu1, lam * F.rho1, V, degree)
+    torque_parts_into(F.rows, F.q, F.windows, lam * lam * F.sigma, lam * F.w, V, degree, out)
+    worst = -math.inf
+    for i in range(3):
+        worst = max(worst, out[0, i] / F.limit[i])
+    return worst
+
+
+@jit
+def _family_ratios(F, lams, V, degree, out, ratios):
+    """:func:`_family_ratio` at every scale of ``lams`` into ``ratios``."""
+    for j in range(lams.shape[0]):
+        ratios[j] = _family_ratio(F, lams[j], V, degree, out)
+
+
+@jit
+def _family_last_fit(F, lo, hi, V, degree, out):
+    """``e^lo`` after 60 bisections of ``[lo, hi]`` (in ``ln lam``), keeping ``lo`` where the torque
+    ratio is at most 1: the largest scale that fits, from a grid scale that does and the next."""
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if _family_ratio(F, math.exp(mid), V, degree, out) <= 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return math.exp(lo)
+
+
 class _ScaledFamily:
     """A shape's guarantee as a function of the time scale, from its scale-1 constants
-    (``docs/design.md``: rho ~ lam, r0(lam) = r0_1(a, b/lam), ``|u|`` ~ lam^2, ``|omega_e|`` ~ lam)."""
+    (``docs/design.md``: rho ~ lam, r0(lam) = r0_1(a, b/lam), ``|u|`` ~ lam^2, ``|omega_e|`` ~ lam);
+    the evaluations are the compiled ``_family_*`` kernels on its :class:`_FamilyRecord`."""
 
     def __init__(self, shape: _Shape, specs: VehicleSpecs):
         self.shape, self.specs = shape, specs
@@ -125,50 +206,27 @@ class _ScaledFamily:
         K = np.hstack([-np.eye(3), -k2 * np.eye(3)])
         P = np.block([[np.eye(3), eps * np.eye(3)], [eps * np.eye(3), np.eye(3)]])
         self.sigma, self.w = sphere_constants(K, P)
-        if shape.mu1 is None:
-            self.rho = convergence_rate(shape.mu, np.eye(3), k2, eps)
-        else:
-            self.rho1 = convergence_rate(shape.mu1, np.eye(3), k2, eps)
-            self.rho = convergence_rate(shape.mu, np.eye(3), k2, eps)
+        self.rho = convergence_rate(shape.mu, np.eye(3), k2, eps)
+        self.rho1 = math.nan if shape.mu1 is None else convergence_rate(shape.mu1, np.eye(3), k2, eps)
+        rows, q = specs.inertia_constants
+        self.record = _FamilyRecord(float(specs.max_angle), float(specs.max_rate), float(eps), float(shape.mu),
+                                   math.nan if shape.mu1 is None else float(shape.mu1), float(self.rho),
+                                   float(self.rho1), float(self.sigma), float(self.w), rows, q,
+                                   np.array(specs.windows), np.array(specs.design_limit),  # copies: one (writable) type
+                                   float(specs.horizon))
+        n = len(self.record.windows)
+        self._scratch = (np.empty(n), np.empty(n), np.empty((4, 3)))
 
     def level(self, lam: float) -> tuple[float, float]:
-        # memoised: the torque ratio and the settling bound of one scale share it (one root each)
-        cache = self.__dict__.setdefault("_levels", {})
-        if lam not in cache:
-            cache[lam] = self._level(lam)
-        return cache[lam]
-
-    def _level(self, lam: float) -> tuple[float, float]:
-        a, b = self.specs.max_angle, self.specs.max_rate / lam
-        s = self.shape
-        if s.mu1 is None:
-            return initial_level(s.mu, 1.0, self.eps, a, b), s.mu
-        if a * a + 2.0 * self.eps * a * b + b * b > 1.0:
-            return max(1.0, initial_level(s.mu1, 1.0, self.eps, a, b)), s.mu1
-        return initial_level(s.mu, 1.0, self.eps, a, b), s.mu
+        return _family_level(self.record, float(lam))
 
     def torque_ratio(self, lam: float) -> float:
         """Largest per-axis ratio of the torque bound to the design limit (inf when the settling
         bound outlasts a known reference's horizon)."""
-        sp = self.specs
-        if self.settling(lam) > sp.horizon:
-            return math.inf
-        r0, _ = self.level(lam)
-        s = self.shape
-        t = sp.windows[:, 0]
-        if s.mu1 is None:
-            V, deg = decay_bound(t, r0, s.mu, lam * self.rho)
-        else:
-            V, deg = decay_bound(t, r0, s.mu, lam * self.rho, s.mu1, lam * self.rho1)
-        torque, _ = torque_terms(sp, lam * lam * self.sigma, lam * self.w, V, deg)
-        return float((torque / sp.design_limit).max())
+        return _family_ratio(self.record, float(lam), *self._scratch)
 
     def settling(self, lam: float) -> float:
-        r0, _ = self.level(lam)
-        s = self.shape
-        if s.mu1 is None:
-            return settling_bound(r0, s.mu, lam * self.rho)
-        return settling_bound(r0, s.mu, lam * self.rho, s.mu1, lam * self.rho1)
+        return _family_settling(self.record, float(lam))
 
     def _solve(self, g, target: float) -> float:
         """The lam in [1e-8, 1e8] where the monotone ``g`` crosses ``target`` (bisection on ln)."""
@@ -188,7 +246,8 @@ class _ScaledFamily:
 
     def ratios(self) -> np.ndarray:
         if not hasattr(self, "_ratios"):
-            self._ratios = np.array([self.torque_ratio(lam) for lam in self.GRID])
+            self._ratios = np.empty(len(self.GRID))
+            _family_ratios(self.record, self.GRID, *self._scratch, self._ratios)
         return self._ratios
 
     def fastest(self) -> float:
@@ -201,14 +260,7 @@ class _ScaledFamily:
         k = int(ok[-1])
         if k == len(self.GRID) - 1:
             return float(self.GRID[-1])
-        lo, hi = math.log(self.GRID[k]), math.log(self.GRID[k + 1])
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if self.torque_ratio(math.exp(mid)) <= 1.0:
-                lo = mid
-            else:
-                hi = mid
-        return math.exp(lo)
+        return _family_last_fit(self.record, math.log(self.GRID[k]), math.log(self.GRID[k + 1]), *self._scratch)
 
     def least_torque_meeting(self, T: float) -> float:
         """Among the scales whose settling bound is at most ``T`` (``lam >= lam_T``), the one with
