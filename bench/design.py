@@ -31,8 +31,8 @@ VEHICLES = {
 
 
 def main():
-    print("| vehicle | design search | check (runs) | steps | check rate | per run |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| vehicle | design search | check (runs) | both (issue 32's target: < 30 s) | steps | check rate | per run |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, (J, limit, angle, rate, loop) in VEHICLES.items():
         t0 = time.perf_counter()
         vd = design_for_vehicle(J, limit, math.radians(angle), rate, control_period=loop.control_period,
@@ -41,7 +41,8 @@ def main():
         c = check_real_loop(vd, loop, DEFAULT_CHECK_RUNS)
         t2 = time.perf_counter()
         steps = c["runs"] * round(c["horizon"] / c["dt"])
-        print(f"| {name} | {t1 - t0:.2f} s | {t2 - t1:.2f} s ({c['runs']}) | {steps:.3g} | {steps / (t2 - t1):.3g} "
+        print(f"| {name} | {t1 - t0:.2f} s | {t2 - t1:.2f} s ({c['runs']}) | {t2 - t0:.2f} s | {steps:.3g} | "
+              f"{steps / (t2 - t1):.3g} "
               f"steps/s | {(t2 - t1) / c['runs'] * 1e3:.1f} ms |")
 
 
