@@ -269,14 +269,31 @@ def level_log(mu, lam_inv, eps, a, b):
     return s
 
 
+@jit
+def level_value(mu, lam_inv, eps, a, b):
+    """``r0 = e^s`` of :func:`level_log` (0 for ``a = b = 0``)."""
+    s = level_log(mu, lam_inv, eps, a, b)
+    return 0.0 if s == -math.inf else math.exp(s)
+
+
+@jit
+def switched_level_value(mu, mu1, lam_inv, eps, a, b):
+    """``(r0, degree)``: Theorem 3's level with degree ``mu`` (``mu1 = NaN``), or Corollary 2's
+    switched norm's (``mu1`` the outer degree, ``mu`` the inner): the outer norm's level, at least
+    1, where the set reaches outside ``xi^T P xi = 1`` (``a^2 + 2 eps a b + b^2 lam_inv > 1``, the
+    largest ``xi^T P xi`` over it), else the inner norm's (at most 1)."""
+    if mu1 == mu1 and a * a + 2.0 * eps * a * b + b * b * lam_inv > 1.0:
+        return max(1.0, level_value(mu1, lam_inv, eps, a, b)), mu1
+    return level_value(mu, lam_inv, eps, a, b), mu
+
+
 def initial_level(mu: float, lam_max_K1_inv: float, eps: float, a: float, b: float) -> float:
     """``r0 = max ||xi||_d`` over ``{|theta_e| <= a, |omega_e| <= b}`` for Theorem 3's norm.
 
     ``r0 = e^s`` with ``s`` the root of ``a^2 e^{-2(1-mu)s} + 2 eps a b e^{-(2-mu)s} + b^2
     lambda_max(K1^{-1}) e^{-2s} = 1`` (:func:`level_log`; each term decreases in s, so the root is
     unique).  0 for ``a = b = 0``."""
-    s = level_log(float(mu), float(lam_max_K1_inv), float(eps), float(a), float(b))
-    return 0.0 if s == -math.inf else math.exp(s)
+    return level_value(float(mu), float(lam_max_K1_inv), float(eps), float(a), float(b))
 
 
 def sphere_constants(K: np.ndarray, P: np.ndarray) -> tuple[float, float]:
@@ -428,13 +445,8 @@ def torque_terms(specs: "VehicleSpecs", sigma: float, w: float, V: np.ndarray, d
 
 
 def _switched_level(fx: FixedTimeDesign, a: float, b: float, lam_inv: float) -> tuple[float, float]:
-    """``(R0, degree)`` for Corollary 2's switched norm: the outer norm's level where the set
-    reaches outside ``xi^T P xi = 1`` (at least 1), else the inner norm's (at most 1)."""
-    eps = fx.epsilon
-    q = a * a + 2.0 * eps * a * b + b * b * lam_inv  # max xi^T P xi over the set
-    if q > 1.0:
-        return max(1.0, initial_level(fx.mu1, lam_inv, eps, a, b)), fx.mu1
-    return initial_level(fx.mu2, lam_inv, eps, a, b), fx.mu2
+    """``(R0, degree)`` for Corollary 2's switched norm (:func:`switched_level_value`)."""
+    return switched_level_value(float(fx.mu2), float(fx.mu1), float(lam_inv), float(fx.epsilon), float(a), float(b))
 
 
 def set_guarantee(design, specs: VehicleSpecs) -> SetGuarantee:

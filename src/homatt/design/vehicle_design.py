@@ -54,10 +54,10 @@ from .set_bounds import (
     VehicleSpecs,
     decay_rows,
     initial_level,
-    level_log,
     set_guarantee,
     settling_value,
     sphere_constants,
+    switched_level_value,
     torque_parts_into,
 )
 from .theorem3 import (FixedTimeDesign, controller_of, convergence_rate, design_attitude, design_fixed_time,
@@ -141,14 +141,9 @@ class _FamilyRecord(NamedTuple):
 
 @jit
 def _family_level(F, lam):
-    """``(r0, degree)`` at time scale ``lam``: ``r0_1(a, b / lam)`` (K1 = I at scale 1); for
-    Corollary 2 the outer norm's level (at least 1) where the set reaches outside ``xi^T P xi = 1``."""
-    a, b = F.a, F.b / lam
-    if F.mu1 == F.mu1 and a * a + 2.0 * F.eps * a * b + b * b > 1.0:
-        s = level_log(F.mu1, 1.0, F.eps, a, b)
-        return max(1.0, 0.0 if s == -math.inf else math.exp(s)), F.mu1
-    s = level_log(F.mu, 1.0, F.eps, a, b)
-    return (0.0 if s == -math.inf else math.exp(s)), F.mu
+    """``(r0, degree)`` at time scale ``lam``: the level of ``(a, b / lam)`` with K1 = I at scale 1
+    (:func:`~homatt.design.set_bounds.switched_level_value`)."""
+    return switched_level_value(F.mu, F.mu1, 1.0, F.eps, F.a, F.b / lam)
 
 
 @jit
