@@ -15,7 +15,8 @@ Figures (the targets of the issues in brackets):
               the same single run while a CPU-bound neighbour process runs [<= 2x unloaded]
   batch       simulate_batch summaries, noise-free and noisy [>= 2.5e6 trajectory-steps/s]
   reproduce   `homatt reproduce` warm [<= 6 s] and with an empty kernel cache [<= 60 s]
-  verify      `homatt verify` per 10^4 samples on 2 workers, extrapolated to 10^6 [<= 8 min]
+  verify      `homatt verify` per 10^4 samples on 2 workers beyond a 2-sample run's fixed cost,
+              extrapolated to 10^6 [<= 8 min]
 """
 
 from __future__ import annotations
@@ -268,16 +269,23 @@ def bench_reproduce(cold: bool) -> dict:
 
 
 def bench_verify(quick: bool) -> dict:
+    """``homatt verify`` on ``n`` samples, and on 2 (its fixed cost: the cluster's start, the workers'
+    kernels loaded); the extrapolation to 10^6 scales only the rest (the fixed cost once)."""
     from homatt.studies.verify import run_verification
 
+    def wall(samples: int) -> float:
+        out = Path(tempfile.mkdtemp(prefix="homatt-bench-verify-"))
+        try:
+            return run_verification(samples=samples, out=out, workers=2, chunk_size=1000, progress=False)["wall_time_s"]
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
     n = 2000 if quick else 10000
-    out = Path(tempfile.mkdtemp(prefix="homatt-bench-verify-"))
-    try:
-        s = run_verification(samples=n, out=out, workers=2, chunk_size=1000, progress=False)
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
-    return {"samples": n, "wall_s": s["wall_time_s"], "per_1e4_samples_s": s["wall_time_s"] * 1e4 / n,
-            "extrapolated_1e6_min": s["wall_time_s"] * 1e6 / n / 60}
+    fixed = wall(2)
+    t = wall(n)
+    per_sample = max(t - fixed, 0.0) / n
+    return {"samples": n, "wall_s": t, "fixed_s": fixed, "per_1e4_samples_s": per_sample * 1e4,
+            "extrapolated_1e6_min": (fixed + per_sample * 1e6) / 60}
 
 
 def main() -> None:
@@ -342,7 +350,8 @@ def main() -> None:
         row("homatt reproduce, empty kernel cache (compiles) [s]", r["cold_s"])
     v = res.get("verify", {})
     if "wall_s" in v:
-        row("homatt verify, s per 1e4 samples, 2 workers", v["per_1e4_samples_s"])
+        row("homatt verify, fixed cost (a 2-sample run) [s]", v["fixed_s"])
+        row("homatt verify, s per 1e4 samples beyond it, 2 workers", v["per_1e4_samples_s"])
         row("homatt verify, 1e6 samples extrapolated [min]", v["extrapolated_1e6_min"])
     print("\nbaselines: norm = HCS-Toolbox-style bisection with scipy.linalg.expm (tol 1e-6, <= 20 it.);"
           "\n           single run = plain-Python loop of the same model (NumPy/SciPy per call, one step"
