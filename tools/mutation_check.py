@@ -77,6 +77,15 @@ MUTATIONS = [
      "G[:3, :3] *= 1.0 - mu", "G[:3, :3] *= 1.0 + mu", ["tests/test_design.py"]),
     ("settling bound: divide by -mu rho -> rho", "src/homatt/design/theorem3.py",
      "t = (V0 ** (-mu) - lv) / (-mu * rho)", "t = (V0 ** (-mu) - lv) / rho", ["tests/test_design.py"]),
+    # ---- a vehicle's set: its level, decay schedule and torque bound (the design search's kernels)
+    ("set level: cross term's exponent 2 - mu -> 2 + mu", "src/homatt/design/set_bounds.py",
+     "    k1 = 2.0 - mu\n", "    k1 = 2.0 + mu\n", ["tests/test_vehicle_design.py"]),
+    ("decay schedule: exponent -1/mu -> 1/mu", "src/homatt/design/set_bounds.py",
+     "    return max(0.0, r0 ** (-mu) + mu * rho * t) ** (-1.0 / mu), mu",
+     "    return max(0.0, r0 ** (-mu) + mu * rho * t) ** (1.0 / mu), mu", ["tests/test_vehicle_design.py"]),
+    ("torque bound: the reference's |g| term without the rate bound w", "src/homatt/design/set_bounds.py",
+     "reference = win[k, 2 + i] + win[k, 5 + i] * rate", "reference = win[k, 2 + i] + win[k, 5 + i] * V[k]",
+     ["tests/test_vehicle_design.py"]),
     # ---- control laws
     ("u_hom: ||xi||^(1+mu) -> ||xi||^(1-mu)", "src/homatt/controllers/homogeneous.py",
      "scale = math.exp((1.0 + mu) * s) if r > 0.0", "scale = math.exp((1.0 - mu) * s) if r > 0.0",
