@@ -81,6 +81,12 @@ def test_initial_level_limits():
     assert abs(initial_level(-0.5, 4.0, 0.1, 0.0, 0.3) - 0.6) < 1e-14
     # theta only: r0^(2(1-mu)) = a^2
     assert abs(initial_level(-1 / 3, 4.0, 0.1, 2.0, 0.0) - 2.0 ** (3 / 4)) < 1e-14
+    # outside its domain: an error naming the argument, never a silent number
+    for args, name in (((1.0, 4.0, 0.1, 1.0, 1.0), "mu"), ((math.nan, 4.0, 0.1, 1.0, 1.0), "mu"),
+                       ((-0.5, 0.0, 0.1, 1.0, 1.0), "lam_max_K1_inv"), ((-0.5, 4.0, 0.1, -1.0, 1.0), "a"),
+                       ((-0.5, 4.0, 0.1, 1.0, math.nan), "b")):
+        with pytest.raises(ValueError, match=name):
+            initial_level(*args)
 
 
 def test_initial_level_is_the_root_brentq_finds():

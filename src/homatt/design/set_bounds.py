@@ -292,8 +292,12 @@ def initial_level(mu: float, lam_max_K1_inv: float, eps: float, a: float, b: flo
 
     ``r0 = e^s`` with ``s`` the root of ``a^2 e^{-2(1-mu)s} + 2 eps a b e^{-(2-mu)s} + b^2
     lambda_max(K1^{-1}) e^{-2s} = 1`` (:func:`level_log`; each term decreases in s, so the root is
-    unique).  0 for ``a = b = 0``."""
-    return level_value(float(mu), float(lam_max_K1_inv), float(eps), float(a), float(b))
+    unique).  0 for ``a = b = 0``.  ``mu < 1`` (every exponent then decreases), ``lam_max_K1_inv >
+    0``, ``eps``, ``a``, ``b >= 0``, all finite; anything else is a ``ValueError`` naming it."""
+    mu = number_in(mu, "mu", -math.inf, 1.0, lower_open=True, upper_open=True)
+    lam_inv = positive_number(lam_max_K1_inv, "lam_max_K1_inv")
+    eps, a, b = (number_in(v, name, 0.0, math.inf, upper_open=True) for v, name in ((eps, "eps"), (a, "a"), (b, "b")))
+    return level_value(mu, lam_inv, eps, a, b)
 
 
 def sphere_constants(K: np.ndarray, P: np.ndarray) -> tuple[float, float]:
