@@ -11,7 +11,9 @@ lane that has converged idling until all have -- so that the four dependency cha
 independent instructions the core can overlap.  It prints ns per solve of each, their ratio, and
 how many roots agree bit for bit (the probe starts a lane without history at 0 rather than from
 the data, and skips the log-space branch, which these states never need: it measures, it does not
-replace ``norm_solve``).
+replace ``norm_solve``).  The probe's loop is a lane-form copy of ``norm_solve``'s iteration, kept
+here only as the evidence for item 2's route: when the engine gets its interleaved path, the lane
+forms become the implementations (one lane for a single trajectory) and this probe goes.
 """
 
 from __future__ import annotations

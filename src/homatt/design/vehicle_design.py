@@ -212,9 +212,6 @@ class _ScaledFamily:
         n = len(self.record.windows)
         self._scratch = (np.empty(n), np.empty(n), np.empty((4, 3)))
 
-    def level(self, lam: float) -> tuple[float, float]:
-        return _family_level(self.record, float(lam))
-
     def torque_ratio(self, lam: float) -> float:
         """Largest per-axis ratio of the torque bound to the design limit (inf when the settling
         bound outlasts a known reference's horizon)."""

@@ -61,7 +61,8 @@ from .._jit import JIT_DISABLED, JIT_OPTIONS, jit, overload_type_test
 from .._jit.native import call_linked, linked_entry, view_of
 from ..controllers.base import CONTROL_LAWS, MEMORY, TORQUE_LAWS
 from .integrators import Tableau, finish_step, rotate_into, stage_state
-from .parts import disturbance_law, draw_law, event_law, monitor_law, sensor_law
+from .parts import (DISTURBANCE_LAWS, DRAW_LAWS, EVENT_LAWS, MONITOR_LAWS, SENSOR_LAWS, disturbance_law, draw_law,
+                    event_law, monitor_law, sensor_law)
 from .plant import euler_acceleration
 from ..so3 import exp_into
 from .tracker import control_torque, tracker_step
@@ -839,6 +840,23 @@ def _reference_counted(ctrl_type) -> bool:
     return CONTROL_LAWS.lookup(ctrl_type, True) is not None or TORQUE_LAWS.lookup(ctrl_type, True) is not None
 
 
+_PART_LAWS = (DISTURBANCE_LAWS, SENSOR_LAWS, DRAW_LAWS, MONITOR_LAWS, EVENT_LAWS)
+
+
+def _parts_reference_counted(parts_type) -> bool:
+    """True if a part anywhere in the parts' record type has a law compiled with reference counting
+    (a Python function's torque, a user's ``numba.njit`` law).  Such a run takes the direct driver:
+    its errors are Python exceptions, and its per-step cost is the Python call's, next to which the
+    linked loop's saving is nothing, while its compile (the whole loop again, for a composition no
+    cache holds) is twice the direct driver's, whose passes are compiled per group of parts."""
+    if isinstance(parts_type, types.BaseNamedTuple) and any(
+            registry.lookup(parts_type, True) is not None for registry in _PART_LAWS):
+        return True
+    if isinstance(parts_type, types.BaseTuple):
+        return any(_parts_reference_counted(t) for t in parts_type.types)
+    return False
+
+
 def tracker_in_steps(mode) -> bool:
     """True if the mode evaluates the tracker inside the integrator's steps (a compile-time
     constant in compiled code: the driver's branches on it cost nothing)."""
@@ -911,15 +929,15 @@ def _drive_linked(mode, ctrl, parts, P, S, rows, k_end, X):
 
 
 def run_rows(mode, ctrl, parts, P, S, rows, k_end, X):
-    """:func:`_drive_linked` for a held run of a compiled law, else :func:`_drive_direct` (chosen
-    at compile time)."""
+    """:func:`_drive_linked` for a held run of a compiled law whose parts are compiled without
+    reference counting, else :func:`_drive_direct` (chosen at compile time)."""
     _drive_direct(mode, ctrl, parts, P, S, rows, k_end, X)
 
 
 @overload(run_rows, jit_options=dict(JIT_OPTIONS, cache=False))
 def _run_rows(mode, ctrl, parts, P, S, rows, k_end, X):
     if not (isinstance(mode, types.BaseNamedTuple) and mode.instance_class is Sampled) and not JIT_DISABLED \
-            and not _reference_counted(ctrl):
+            and not _reference_counted(ctrl) and not _parts_reference_counted(parts):
         return _drive_linked
 
     def direct(mode, ctrl, parts, P, S, rows, k_end, X):
@@ -934,7 +952,8 @@ def drive(mode, ctrl, parts, P, S, rows, k_end, X):
     each control period or the tracker runs at every integrator stage; ``X``: :func:`scratch` of
     the calling thread.  A held run of a compiled law is :func:`_run_linked`, compiled once for
     every controller, which calls the law through the entry point compiled here per controller;
-    stage sampling and laws that call Python run :func:`_drive_direct`, per (mode, controller)."""
+    stage sampling and laws (the controller's or a part's) that call Python run
+    :func:`_drive_direct`, per (mode, controller)."""
     run_rows(mode, ctrl, parts, P, S, rows, k_end, X)
 
 
