@@ -285,15 +285,18 @@ def certify_design(design, specs, settling_time_bound: float | None = None, torq
     lam_inv = 1 / I.num(lam_min)
     e = I.num(eps)
     A, B = I.num(a), I.num(b)
+    # the float level only seeds the interval bound: without a positive lambda_min (lam_ok False,
+    # which fails the condition below) any positive stand-in does
+    lam_inv_seed = 1.0 / lam_min if lam_min > 0 else 1.0
     if fixed:
         q = A * A + 2 * e * A * B + B * B * lam_inv
         outer = not (q <= 1)
         mu_eff = design.mu1 if outer else design.mu2
-        cand = max(1.0, initial_level(design.mu1, 1.0 / lam_min, eps, a, b)) if outer else \
-            initial_level(design.mu2, 1.0 / lam_min, eps, a, b)
+        cand = max(1.0, initial_level(design.mu1, lam_inv_seed, eps, a, b)) if outer else \
+            initial_level(design.mu2, lam_inv_seed, eps, a, b)
     else:
         mu_eff = design.mu
-        cand = initial_level(design.mu, 1.0 / lam_min, eps, a, b)
+        cand = initial_level(design.mu, lam_inv_seed, eps, a, b)
     if a == 0.0 and b == 0.0:  # pragma: no cover - VehicleSpecs refuses a one-point set
         raise ValueError("the initial set is a single point")
     ok_level, r0, f = _level_upper(I, I.num(mu_eff), lam_inv, e, a, b, max(cand, 1e-300))
