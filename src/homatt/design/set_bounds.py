@@ -223,7 +223,7 @@ def level_log(mu, lam_inv, eps, a, b):
     decreasing.  Newton's method from the left end of the bracket, ``lo = max_i ln(c_i)/k_i``
     (each term alone is 1 there, so ``f(lo) >= 0``), therefore climbs monotonically to the root
     without overshooting and converges quadratically; it stops when a step falls below 4 ulp of
-    the root or ``f`` reaches 0 (100 steps at most; ~6 from ``lo``, whose distance to the root is
+    the root or ``f`` reaches 0 (100 steps at most; a few from ``lo``, whose distance to the root is
     at most ``ln 3 / min_i k_i``).  One term alone: its root ``lo`` itself."""
     c0 = a * a
     k0 = 2.0 * (1.0 - mu)
