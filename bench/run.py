@@ -16,7 +16,10 @@ Figures (the targets of the issues in brackets):
   batch       simulate_batch summaries, noise-free and noisy [>= 2.5e6 trajectory-steps/s]
   reproduce   `homatt reproduce` warm [<= 6 s] and with an empty kernel cache [<= 60 s]
   verify      `homatt verify` per 10^4 samples on 2 workers beyond a 2-sample run's fixed cost,
-              extrapolated to 10^6 [<= 8 min]
+              extrapolated to 10^6 [<= 5 min]
+
+The text output ends with issue 32's targets, each figure beside its target and whether this run
+met it (`homatt design`'s with its default check is `python bench/design.py`'s).
 """
 
 from __future__ import annotations
@@ -353,6 +356,16 @@ def main() -> None:
         row("homatt verify, fixed cost (a 2-sample run) [s]", v["fixed_s"])
         row("homatt verify, s per 1e4 samples beyond it, 2 workers", v["per_1e4_samples_s"])
         row("homatt verify, 1e6 samples extrapolated [min]", v["extrapolated_1e6_min"])
+    print("\nissue 32's targets (this run):")
+    targets = [("single 10 s run, summaries, one thread [ms]", s["single_summary_ms"], "<=", 4.0),
+               ("  the same over one row of a 128-row batch", s["single_over_row"], "<=", 1.2),
+               ("noisy batch over the noise-free one, monitor on", b["noisy_traj_steps_per_s"] / free, ">=", 0.7)]
+    if "wall_s" in v:
+        targets.append(("homatt verify, 1e6 samples, 2 workers [min]", v["extrapolated_1e6_min"], "<=", 5.0))
+    for name, value, op, goal in targets:
+        met = value <= goal if op == "<=" else value >= goal
+        print(f"  {name:56s}{value:10.3g}  target {op} {goal:g}: {'met' if met else 'NOT met'}")
+    print("  homatt design with its default check: python bench/design.py (target < 30 s per vehicle)")
     print("\nbaselines: norm = HCS-Toolbox-style bisection with scipy.linalg.expm (tol 1e-6, <= 20 it.);"
           "\n           single run = plain-Python loop of the same model (NumPy/SciPy per call, one step"
           "\n           at a time), and MuJoCo's own RK4 stepping with homatt's tracker; the neighbour row"
