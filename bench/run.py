@@ -122,9 +122,11 @@ def _single(noisy: bool, reference):
 
 def bench_single_against_row(rounds: int = 7) -> dict:
     """The paper's 10 s Case 1 as one summary run against one row of a 128-row summary batch of the
-    same run, on one thread, alternated ``rounds`` times (best of each): the per-step cost a single
-    trajectory pays over a batch's row.  Also the first run with a new reference object (its table on
-    the grid not yet kept by the reference)."""
+    same run, on one thread, alternated ``rounds`` times (best of each): the cost a single
+    trajectory pays over a batch's row, and how much of it is the run's fixed cost (a one-step
+    run: validating, composing the parts, the dispatch, assembling the result) rather than its
+    steps.  Also the first run with a new reference object (its table on the grid not yet kept by
+    the reference)."""
     from homatt import HomogeneousController, SaveAt, get_num_threads, paper_reference, set_num_threads, simulate_batch
     from homatt.experiments import constants as C
 
@@ -136,6 +138,9 @@ def bench_single_against_row(rounds: int = 7) -> dict:
 
     def single():
         simulate_batch(ctrl, C.INERTIA, reference, R0, w0, 10.0, saveat=SaveAt.summary())
+
+    def one_step():  # what a run costs besides its steps: the Python side and one dispatch
+        simulate_batch(ctrl, C.INERTIA, reference, R0, w0, 1e-3, saveat=SaveAt.summary())
 
     def batch():
         simulate_batch(ctrl, C.INERTIA, reference, R0s, w0s, 10.0, saveat=SaveAt.summary())
@@ -150,15 +155,17 @@ def bench_single_against_row(rounds: int = 7) -> dict:
     threads = get_num_threads()
     set_num_threads(1)
     try:
-        single(), batch()
-        t_single = t_row = np.inf
+        single(), batch(), one_step()
+        t_single = t_row = t_fixed = np.inf
         for _ in range(rounds):
             t_single = min(t_single, best_time(single, 3))
             t_row = min(t_row, best_time(batch, 1) / rows)
+            t_fixed = min(t_fixed, best_time(one_step, 5))
         t_fresh = min(fresh(ref) for ref in fresh_references)
     finally:
         set_num_threads(threads)
     return {"single_summary_ms": t_single * 1e3, "batch_row_ms": t_row * 1e3, "single_over_row": t_single / t_row,
+            "single_fixed_ms": t_fixed * 1e3, "single_steps_over_row": (t_single - t_fixed) / t_row,
             "single_new_reference_ms": t_fresh * 1e3}
 
 
@@ -334,6 +341,8 @@ def main() -> None:
             ratio=s["ratio_vs_mujoco"])
     row("simulate_batch, one 10 s run, summaries, 1 thread [ms]", s["single_summary_ms"], s["batch_row_ms"],
         s["single_over_row"])
+    row("  its fixed cost (a one-step run: the Python side, one dispatch) [ms]", s["single_fixed_ms"])
+    row("  its steps alone (the run less that) over the batch row", s["single_steps_over_row"])
     row("  the same, first run with a new reference object [ms]", s["single_new_reference_ms"], s["batch_row_ms"],
         s["single_new_reference_ms"] / s["batch_row_ms"])
     row("simulate(), with Case 2 noise and perturbation [ms]", s["single_run_noisy_ms"])
