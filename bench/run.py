@@ -341,8 +341,8 @@ def main() -> None:
             ratio=s["ratio_vs_mujoco"])
     row("simulate_batch, one 10 s run, summaries, 1 thread [ms]", s["single_summary_ms"], s["batch_row_ms"],
         s["single_over_row"])
-    row("  its fixed cost (a one-step run: the Python side, one dispatch) [ms]", s["single_fixed_ms"])
-    row("  its steps alone (the run less that) over the batch row", s["single_steps_over_row"])
+    row("  its fixed cost (a one-step run) [ms]", s["single_fixed_ms"])
+    row("  its steps alone (less that) over the batch row", s["single_steps_over_row"])
     row("  the same, first run with a new reference object [ms]", s["single_new_reference_ms"], s["batch_row_ms"],
         s["single_new_reference_ms"] / s["batch_row_ms"])
     row("simulate(), with Case 2 noise and perturbation [ms]", s["single_run_noisy_ms"])
