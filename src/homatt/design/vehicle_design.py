@@ -147,20 +147,26 @@ def _family_level(F, lam):
 
 
 @jit
-def _family_settling(F, lam):
-    """Theorem 3's (Corollary 2's) settling bound at time scale ``lam`` (rates ~ lam)."""
-    r0, _ = _family_level(F, lam)
+def _family_settling_from(F, lam, r0):
+    """Theorem 3's (Corollary 2's) settling bound at time scale ``lam`` (rates ~ lam) from its level."""
     return settling_value(r0, F.mu, lam * F.rho, F.mu1, lam * F.rho1)
+
+
+@jit
+def _family_settling(F, lam):
+    """:func:`_family_settling_from` at the level of time scale ``lam``."""
+    return _family_settling_from(F, lam, _family_level(F, lam)[0])
 
 
 @jit
 def _family_ratio(F, lam, V, degree, out):
     """Largest per-axis ratio of the torque bound to the design limit at time scale ``lam``
     (``|u|`` ~ lam^2, ``|omega_e|`` ~ lam; inf when the settling bound outlasts the horizon).
-    ``V``, ``degree`` (windows,) and ``out`` (4, 3): scratch."""
-    if _family_settling(F, lam) > F.horizon:
-        return math.inf
+    ``V``, ``degree`` (windows,) and ``out`` (4, 3): scratch.  One level per scale, shared by the
+    settling bound and the decay."""
     r0, _ = _family_level(F, lam)
+    if _family_settling_from(F, lam, r0) > F.horizon:
+        return math.inf
     decay_rows(F.windows[:, 0], r0, F.mu, lam * F.rho, F.mu1, lam * F.rho1, V, degree)
     torque_parts_into(F.rows, F.q, F.windows, lam * lam * F.sigma, lam * F.w, V, degree, out)
     worst = -math.inf
