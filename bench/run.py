@@ -251,7 +251,8 @@ def bench_verify_loop(quick: bool) -> dict:
         t = best_time(lambda: verify_chunk(settings, 1), 3)
     finally:
         set_num_threads(threads)
-    return {"verify_loop_samples": n, "verify_loop_steps_per_s_one_thread": steps / t}
+    return {"verify_loop_samples": n, "verify_loop_steps_per_s_one_thread": steps / t,
+            "verify_loop_steps_per_sample": steps / n}
 
 
 def _timed(cmd, env=None) -> float:
@@ -374,6 +375,12 @@ def main() -> None:
     for name, value, op, goal in targets:
         met = value <= goal if op == "<=" else value >= goal
         print(f"  {name:56s}{value:10.3g}  target {op} {goal:g}: {'met' if met else 'NOT met'}")
+    # what bounds the two unmet targets, from this run's own figures
+    print(f"  the noisy ratio with no monitor at all: {b['noisy_unmonitored_traj_steps_per_s'] / free:.3g} "
+          "(the ceiling for any exact monitor)")
+    if "wall_s" in v:
+        print(f"  verify's 5 min needs its loop {v['extrapolated_1e6_min'] / 5.0:.2f}x as fast as in this run "
+              f"({b['verify_loop_steps_per_sample']:.0f} steps per sample)")
     print("  homatt design with its default check: python bench/design.py (target < 30 s per vehicle)")
     print("\nbaselines: norm = HCS-Toolbox-style bisection with scipy.linalg.expm (tol 1e-6, <= 20 it.);"
           "\n           single run = plain-Python loop of the same model (NumPy/SciPy per call, one step"

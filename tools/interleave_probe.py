@@ -14,6 +14,27 @@ the data, and skips the log-space branch, which these states never need: it meas
 replace ``norm_solve``).  The probe's loop is a lane-form copy of ``norm_solve``'s iteration, kept
 here only as the evidence for item 2's route: when the engine gets its interleaved path, the lane
 forms become the implementations (one lane for a single trajectory) and this probe goes.
+
+    python tools/interleave_probe.py step
+
+The whole closed-loop step of ``homatt verify`` (u_hom, its norm, the paper's reference, RKMK4 at
+1 ms, held torque; K = 4 of verify's initial errors) two ways, both calling only homatt's own
+kernels (``stage_state``, ``euler_acceleration``, ``finish_step``, ``check_state``,
+``tracking_error_into``, ``control_torque``): one trajectory's whole step after another (the
+engine's order), and each phase of the step (a stage, the update, the error map, the law) over
+the four trajectories before the next phase.  The second is what interleaving gives without lane
+forms of the kernels themselves; the law (with its norm solve) stays one call per trajectory.
+It prints ns per trajectory-step of each and whether the four trajectories end bit for bit equal.
+
+    python tools/interleave_probe.py plant
+
+The plant's RKMK4 step alone (held torque, no disturbance; K = 4 trajectories with rates of
+~1 rad/s) three ways: homatt's kernels (``stage_state``, ``euler_acceleration``, ``finish_step``) one
+trajectory after another, as the engine calls them; the same kernels phase by phase over the four;
+and a lane form -- RK4's tableau fixed, every statement over the four trajectories before the
+next, the stage and update factors from homatt's scalar helpers (``jr_inv_times``, ``angle3``,
+``sinc``, ``one_minus_cos_over_t2``) called lane by lane -- the shape the plant's kernels would take
+as the implementations of an interleaved engine path.  All three end bit for bit equal.
 """
 
 from __future__ import annotations
@@ -26,10 +47,18 @@ import numba
 import numpy as np
 
 from homatt import paper_reference, simulate
+from homatt._jit import jit
 from homatt.controllers import build_controller
 from homatt.experiments import constants as C
 from homatt.experiments.paper import paper_parameters
+from homatt.controllers.base import MEMORY
 from homatt.homogeneous import MAX_ITER, TOLERANCE, norm_solve, norm_work_size, warm_start
+from homatt.loop.engine import check_state
+from homatt.loop.integrators import RKMK4, finish_step, stage_state
+from homatt.loop.plant import euler_acceleration
+from homatt.loop.tracker import control_torque
+from homatt.loop.tracking_error import tracking_error_into
+from homatt.so3 import angle3, jr_inv_times, one_minus_cos_over_t2, rodrigues_fill, sinc
 
 LANES = 4
 
@@ -141,7 +170,214 @@ def lanes_interleaved(T, seqs, reps, roots):
                     y[i, lane] = x[lane, i] * z[T.block_of[i], lane]
 
 
+@jit(hot=True, cache=False)  # as the engine's kernels: inlined, no reference counting
+def _stages(tab, h, J, Jinv, R, w, M, Kv, ka, sig, ws, s):
+    """Stage ``s`` of one trajectory's RKMK4 step (held torque ``M``): its velocity and acceleration."""
+    Kv[s, 0], Kv[s, 1], Kv[s, 2] = stage_state(tab, s, h, w, Kv, ka, sig, ws)
+    ka[s, 0], ka[s, 1], ka[s, 2] = euler_acceleration(J, Jinv, ws[0], ws[1], ws[2], M[0], M[1], M[2])
+
+
+@jit(hot=True, cache=False)
+def _after_stages(tab, h, R, w, Kv, ka, Rn, wn, sig, E):
+    """The update and the divergence test; the new state copied in."""
+    finish_step(tab, h, R, w, Kv, ka, Rn, wn, sig, E)
+    code = check_state(Rn, wn, h, math.pi)
+    for a in range(3):
+        w[a] = wn[a]
+        for b in range(3):
+            R[a, b] = Rn[a, b]
+    return code
+
+
+@jit(cache=False)
+def steps_one_by_one(ctrl, tab, h, J, Jinv, limit, Rd, wd, dwd, R, w, M, memory, scratch, xi, u, n_steps):
+    """Each trajectory's whole step in turn: stages, update, error map, law (the engine's order)."""
+    K = R.shape[0]
+    bad = 0
+    Kv, ka, sig, ws, Rn, wn, E = scratch
+    for k in range(n_steps):
+        for lane in range(K):
+            for s in range(4):
+                _stages(tab, h, J, Jinv, R[lane], w[lane], M[lane], Kv[lane], ka[lane], sig[lane], ws[lane], s)
+            bad += _after_stages(tab, h, R[lane], w[lane], Kv[lane], ka[lane], Rn[lane], wn[lane], sig[lane], E[lane])
+            tracking_error_into(R[lane], w[lane], Rd[k + 1], wd[k + 1], xi[lane], E[lane])
+            control_torque(ctrl, memory[lane], J, limit, xi[lane], w[lane], Rd[k + 1], wd[k + 1], dwd[k + 1],
+                           M[lane], u[lane])
+    return bad
+
+
+@jit(cache=False)
+def steps_by_phase(ctrl, tab, h, J, Jinv, limit, Rd, wd, dwd, R, w, M, memory, scratch, xi, u, n_steps):
+    """The same, each phase over every trajectory before the next phase."""
+    K = R.shape[0]
+    bad = 0
+    Kv, ka, sig, ws, Rn, wn, E = scratch
+    for k in range(n_steps):
+        for s in range(4):
+            for lane in range(K):
+                _stages(tab, h, J, Jinv, R[lane], w[lane], M[lane], Kv[lane], ka[lane], sig[lane], ws[lane], s)
+        for lane in range(K):
+            bad += _after_stages(tab, h, R[lane], w[lane], Kv[lane], ka[lane], Rn[lane], wn[lane], sig[lane], E[lane])
+        for lane in range(K):
+            tracking_error_into(R[lane], w[lane], Rd[k + 1], wd[k + 1], xi[lane], E[lane])
+        for lane in range(K):
+            control_torque(ctrl, memory[lane], J, limit, xi[lane], w[lane], Rd[k + 1], wd[k + 1], dwd[k + 1],
+                           M[lane], u[lane])
+    return bad
+
+
+def main_step() -> None:
+    from homatt.studies.verify import _initial_states, sample_initial_errors
+
+    ctrl, _design = build_controller("u_hom", paper_parameters("u_hom"), C.INERTIA)
+    record = ctrl.record()
+    n_steps, h = 2000, 1e-3
+    reference = paper_reference(horizon=n_steps * h + 1.0)
+    Rd, wd, dwd = (np.ascontiguousarray(a) for a in reference.evaluate(np.arange(n_steps + 1) * h))
+    xi0, _ = sample_initial_errors(np.random.default_rng(3), LANES, 5.0)
+    R0, w0 = _initial_states(xi0, reference)
+    J = np.ascontiguousarray(C.INERTIA, dtype=np.float64)
+    Jinv, limit, tab = np.linalg.inv(J), np.full(3, np.inf), RKMK4.record()
+
+    def fresh():
+        scratch = (np.zeros((LANES, 4, 3)), np.zeros((LANES, 4, 3)), np.zeros((LANES, 3)), np.zeros((LANES, 3)),
+                   np.zeros((LANES, 3, 3)), np.zeros((LANES, 3)), np.zeros((LANES, 3, 3)))
+        R, w, xi, u, M = R0.copy(), w0.copy(), np.zeros((LANES, 6)), np.zeros((LANES, 3)), np.zeros((LANES, 3))
+        memory = np.full((LANES, MEMORY), np.nan)
+        for lane in range(LANES):  # the torque at t = 0, as the engine's first sample
+            tracking_error_into(R[lane], w[lane], Rd[0], wd[0], xi[lane], scratch[4][lane])
+            control_torque(record, memory[lane], J, limit, xi[lane], w[lane], Rd[0], wd[0], dwd[0], M[lane], u[lane])
+        return (record, tab, h, J, Jinv, limit, Rd, wd, dwd, R, w, M, memory, scratch, xi, u)
+
+    for run in (steps_one_by_one, steps_by_phase):
+        run(*fresh(), 5)
+    for _ in range(3):  # alternated, one timing at a time
+        a, b = fresh(), fresh()
+        t0 = time.perf_counter()
+        steps_one_by_one(*a, n_steps)
+        t1 = time.perf_counter()
+        steps_by_phase(*b, n_steps)
+        t2 = time.perf_counter()
+        per = n_steps * LANES
+        same = np.array_equal(a[9], b[9]) and np.array_equal(a[10], b[10]) and np.array_equal(a[11], b[11])
+        print(f"verify's step: one trajectory after another {(t1 - t0) / per * 1e9:.1f} ns, "
+              f"each phase over {LANES} trajectories {(t2 - t1) / per * 1e9:.1f} ns per trajectory-step, "
+              f"ratio {(t1 - t0) / (t2 - t1):.2f}; states bit for bit equal: {same}")
+
+
+@jit(cache=False)
+def plant_one_by_one(tab, h, J, Jinv, R, w, M, Kv, ka, sig, ws, Rn, wn, E, n_steps):
+    """homatt's plant kernels, one trajectory's step after another (the engine's order)."""
+    for _ in range(n_steps):
+        for lane in range(R.shape[0]):
+            for s in range(4):
+                _stages(tab, h, J, Jinv, R[lane], w[lane], M[lane], Kv[lane], ka[lane], sig[lane], ws[lane], s)
+            _after_stages(tab, h, R[lane], w[lane], Kv[lane], ka[lane], Rn[lane], wn[lane], sig[lane], E[lane])
+
+
+@jit(cache=False)
+def plant_by_phase(tab, h, J, Jinv, R, w, M, Kv, ka, sig, ws, Rn, wn, E, n_steps):
+    """The same kernels, each phase over every trajectory before the next phase."""
+    K = R.shape[0]
+    for _ in range(n_steps):
+        for s in range(4):
+            for lane in range(K):
+                _stages(tab, h, J, Jinv, R[lane], w[lane], M[lane], Kv[lane], ka[lane], sig[lane], ws[lane], s)
+        for lane in range(K):
+            _after_stages(tab, h, R[lane], w[lane], Kv[lane], ka[lane], Rn[lane], wn[lane], sig[lane], E[lane])
+
+
+@jit(cache=False)
+def plant_lanes(h, J, Jinv, R, w, M, Kv, ka, E, Rn, n_steps):
+    """A lane form of the RKMK4 step (RK4's tableau fixed): every statement over the lanes."""
+    K = R.shape[0]
+    nodes = (0.0, 0.5, 0.5, 1.0)
+    bad = 0
+    for _ in range(n_steps):
+        for s in range(4):
+            a = h * nodes[s]
+            for lane in range(K):
+                v0, v1, v2 = w[lane, 0], w[lane, 1], w[lane, 2]
+                if s == 0:
+                    Kv[lane, 0, 0], Kv[lane, 0, 1], Kv[lane, 0, 2] = v0, v1, v2
+                else:
+                    v0 += a * ka[lane, s - 1, 0]
+                    v1 += a * ka[lane, s - 1, 1]
+                    v2 += a * ka[lane, s - 1, 2]
+                    Kv[lane, s, 0], Kv[lane, s, 1], Kv[lane, s, 2] = jr_inv_times(
+                        a * Kv[lane, s - 1, 0], a * Kv[lane, s - 1, 1], a * Kv[lane, s - 1, 2], v0, v1, v2)
+                ka[lane, s, 0], ka[lane, s, 1], ka[lane, s, 2] = euler_acceleration(
+                    J, Jinv, v0, v1, v2, M[lane, 0], M[lane, 1], M[lane, 2])
+        c = h / 6.0
+        for lane in range(K):
+            x0 = c * (Kv[lane, 0, 0] + 2.0 * Kv[lane, 1, 0] + 2.0 * Kv[lane, 2, 0] + Kv[lane, 3, 0])
+            x1 = c * (Kv[lane, 0, 1] + 2.0 * Kv[lane, 1, 1] + 2.0 * Kv[lane, 2, 1] + Kv[lane, 3, 1])
+            x2 = c * (Kv[lane, 0, 2] + 2.0 * Kv[lane, 1, 2] + 2.0 * Kv[lane, 2, 2] + Kv[lane, 3, 2])
+            for q in range(3):
+                w[lane, q] += c * (ka[lane, 0, q] + 2.0 * ka[lane, 1, q] + 2.0 * ka[lane, 2, q] + ka[lane, 3, q])
+            t = angle3(x0, x1, x2)  # Exp of the step (the small angles of these rates)
+            rodrigues_fill(x0, x1, x2, t * t, sinc(t), one_minus_cos_over_t2(t), E[lane])
+        for lane in range(K):
+            for p in range(3):
+                for q in range(3):
+                    Rn[lane, p, q] = R[lane, p, 0] * E[lane, 0, q] + R[lane, p, 1] * E[lane, 1, q] + \
+                        R[lane, p, 2] * E[lane, 2, q]
+        for lane in range(K):
+            bad += check_state(Rn[lane], w[lane], h, math.pi)  # as the engine's step (w is the new rate)
+            for p in range(3):
+                for q in range(3):
+                    R[lane, p, q] = Rn[lane, p, q]
+    return bad
+
+
+def main_plant() -> None:
+    h, n_steps = 1e-3, 20000
+    J = np.ascontiguousarray(C.INERTIA, dtype=np.float64)
+    Jinv, tab = np.linalg.inv(J), RKMK4.record()
+    rng = np.random.default_rng(2)
+    w0 = rng.normal(size=(LANES, 3))
+    M = 0.01 * rng.normal(size=(LANES, 3))
+
+    def state():
+        return np.repeat(np.eye(3)[None], LANES, axis=0), w0.copy()
+
+    def general(run, R, w):
+        run(tab, h, J, Jinv, R, w, M, np.zeros((LANES, 4, 3)), np.zeros((LANES, 4, 3)), np.zeros((LANES, 3)),
+            np.zeros((LANES, 3)), np.zeros((LANES, 3, 3)), np.zeros((LANES, 3)), np.zeros((LANES, 3, 3)), n)
+
+    def lanes(R, w):
+        plant_lanes(h, J, Jinv, R, w, M, np.zeros((LANES, 4, 3)), np.zeros((LANES, 4, 3)), np.zeros((LANES, 3, 3)),
+                    np.zeros((LANES, 3, 3)), n)
+
+    n = 3
+    general(plant_one_by_one, *state()), general(plant_by_phase, *state()), lanes(*state())
+    n = n_steps
+    per = n_steps * LANES
+    for _ in range(3):  # alternated, one timing at a time
+        out = []
+        times = []
+        for label in ("one", "phase", "lanes"):
+            R, w = state()
+            t0 = time.perf_counter()
+            if label == "lanes":
+                lanes(R, w)
+            else:
+                general(plant_one_by_one if label == "one" else plant_by_phase, R, w)
+            times.append((time.perf_counter() - t0) / per * 1e9)
+            out.append((R, w))
+        same = all(np.array_equal(out[0][0], o[0]) and np.array_equal(out[0][1], o[1]) for o in out[1:])
+        print(f"plant RKMK4 step: kernels one trajectory after another {times[0]:.1f} ns, by phase over {LANES} "
+              f"{times[1]:.1f} ns, lane form {times[2]:.1f} ns per trajectory-step (ratios {times[0] / times[1]:.2f}, "
+              f"{times[0] / times[2]:.2f}); bit for bit equal: {same}")
+
+
 def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "step":
+        main_step()
+        return
+    if len(sys.argv) > 1 and sys.argv[1] == "plant":
+        main_plant()
+        return
     noise = float(sys.argv[1]) if len(sys.argv) > 1 else 0.0
     ctrl, design = build_controller("u_hom", paper_parameters("u_hom"), C.INERTIA)
     T = design.norm.tables
