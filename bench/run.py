@@ -375,9 +375,13 @@ def main() -> None:
     for name, value, op, goal in targets:
         met = value <= goal if op == "<=" else value >= goal
         print(f"  {name:56s}{value:10.3g}  target {op} {goal:g}: {'met' if met else 'NOT met'}")
-    # what bounds the two unmet targets, from this run's own figures
-    print(f"  the noisy ratio with no monitor at all: {b['noisy_unmonitored_traj_steps_per_s'] / free:.3g} "
-          "(the ceiling for any exact monitor)")
+    # what bounds the two unmet targets, from this run's own figures: a noisy step's time is the
+    # unmonitored one plus the monitor's exact solve (its set-up and ~2 evaluations; it cannot cost
+    # less than its set-up and one, i.e. half of what it costs now)
+    t_free, t_noisy = 1.0 / free, 1.0 / b["noisy_traj_steps_per_s"]
+    t_unmonitored = 1.0 / b["noisy_unmonitored_traj_steps_per_s"]
+    print(f"  the noisy ratio with no monitor at all: {t_free / t_unmonitored:.3g}; with the monitor at half "
+          f"its cost: {t_free / (t_unmonitored + 0.5 * (t_noisy - t_unmonitored)):.3g}")
     if "wall_s" in v:
         print(f"  verify's 5 min needs its loop {v['extrapolated_1e6_min'] / 5.0:.2f}x as fast as in this run "
               f"({b['verify_loop_steps_per_sample']:.0f} steps per sample)")

@@ -34,7 +34,8 @@ trajectory after another, as the engine calls them; the same kernels phase by ph
 and a lane form -- RK4's tableau fixed, every statement over the four trajectories before the
 next, the stage and update factors from homatt's scalar helpers (``jr_inv_times``, ``angle3``,
 ``sinc``, ``one_minus_cos_over_t2``) called lane by lane -- the shape the plant's kernels would take
-as the implementations of an interleaved engine path.  All three end bit for bit equal.
+as the implementations of an interleaved engine path -- also on one trajectory at a time (the
+single-trajectory case of that form).  All of them end bit for bit equal.
 """
 
 from __future__ import annotations
@@ -349,26 +350,35 @@ def main_plant() -> None:
         plant_lanes(h, J, Jinv, R, w, M, np.zeros((LANES, 4, 3)), np.zeros((LANES, 4, 3)), np.zeros((LANES, 3, 3)),
                     np.zeros((LANES, 3, 3)), n)
 
+    def one_lane_at_a_time(R, w):  # the lane form on one trajectory, each in turn
+        for lane in range(LANES):
+            Rl, wl = R[lane:lane + 1].copy(), w[lane:lane + 1].copy()
+            plant_lanes(h, J, Jinv, Rl, wl, M[lane:lane + 1], np.zeros((1, 4, 3)), np.zeros((1, 4, 3)),
+                        np.zeros((1, 3, 3)), np.zeros((1, 3, 3)), n)
+            R[lane], w[lane] = Rl[0], wl[0]
+
     n = 3
-    general(plant_one_by_one, *state()), general(plant_by_phase, *state()), lanes(*state())
+    general(plant_one_by_one, *state()), general(plant_by_phase, *state()), lanes(*state()), one_lane_at_a_time(*state())
     n = n_steps
     per = n_steps * LANES
     for _ in range(3):  # alternated, one timing at a time
         out = []
         times = []
-        for label in ("one", "phase", "lanes"):
+        for label in ("one", "phase", "lanes", "lane alone"):
             R, w = state()
             t0 = time.perf_counter()
             if label == "lanes":
                 lanes(R, w)
+            elif label == "lane alone":
+                one_lane_at_a_time(R, w)
             else:
                 general(plant_one_by_one if label == "one" else plant_by_phase, R, w)
             times.append((time.perf_counter() - t0) / per * 1e9)
             out.append((R, w))
         same = all(np.array_equal(out[0][0], o[0]) and np.array_equal(out[0][1], o[1]) for o in out[1:])
         print(f"plant RKMK4 step: kernels one trajectory after another {times[0]:.1f} ns, by phase over {LANES} "
-              f"{times[1]:.1f} ns, lane form {times[2]:.1f} ns per trajectory-step (ratios {times[0] / times[1]:.2f}, "
-              f"{times[0] / times[2]:.2f}); bit for bit equal: {same}")
+              f"{times[1]:.1f} ns, lane form {times[2]:.1f} ns (on one trajectory at a time {times[3]:.1f} ns) per "
+              f"trajectory-step (ratios {times[0] / times[1]:.2f}, {times[0] / times[2]:.2f}); bit for bit equal: {same}")
 
 
 def main() -> None:
