@@ -383,7 +383,8 @@ def main() -> None:
     print(f"  the noisy ratio with no monitor at all: {t_free / t_unmonitored:.3g}; with the monitor at half "
           f"its cost: {t_free / (t_unmonitored + 0.5 * (t_noisy - t_unmonitored)):.3g}")
     if "wall_s" in v:
-        print(f"  verify's 5 min needs its loop {v['extrapolated_1e6_min'] / 5.0:.2f}x as fast as in this run "
+        need = 100.0 * v["per_1e4_samples_s"] / (5.0 * 60.0 - v["fixed_s"])
+        print(f"  verify's 5 min needs its samples run {need:.2f}x as fast as in this run "
               f"({b['verify_loop_steps_per_sample']:.0f} steps per sample)")
     print("  homatt design with its default check: python bench/design.py (target < 30 s per vehicle)")
     print("\nbaselines: norm = HCS-Toolbox-style bisection with scipy.linalg.expm (tol 1e-6, <= 20 it.);"

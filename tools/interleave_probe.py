@@ -25,6 +25,8 @@ engine's order), and each phase of the step (a stage, the update, the error map,
 the four trajectories before the next phase.  The second is what interleaving gives without lane
 forms of the kernels themselves; the law (with its norm solve) stays one call per trajectory.
 It prints ns per trajectory-step of each and whether the four trajectories end bit for bit equal.
+(The law is called with its record through numba's calling convention, not through the engine's
+linked entry point, so the absolute times are not the engine's.)
 
     python tools/interleave_probe.py plant
 
