@@ -220,10 +220,10 @@ def test_delay_and_digital_law_enter_the_guarantee():
 def test_accuracy_specs_pick_a_design_or_say_what_the_period_allows():
     loop = LoopSpecs(0.1, 0, "zoh", 5e-5, 1e-5, 0.1, 1e-6)
     vd = design_for_real_loop(CUBESAT_6U, 0.003, math.radians(120), 0.02, loop=loop, certify=False, mu=-1 / 3,
-                              pointing_accuracy=math.radians(0.02), rate_stability=1e-4, check_runs=48,
+                              pointing_accuracy=math.radians(0.02), rate_stability=3e-4, check_runs=48,
                               search_runs=32)
     g = vd.practical
-    assert g.attitude_accuracy == math.radians(0.02) and g.rate_accuracy == 1e-4
+    assert g.attitude_accuracy == math.radians(0.02) and g.rate_accuracy == 3e-4
     assert g.checked["worst_attitude_error"] * ACCURACY_MARGIN <= g.attitude_accuracy
     with pytest.raises(homatt.DesignInfeasibleError, match=r"at h = 0.1 s .* best guaranteed accuracy is"):
         design_for_real_loop(CUBESAT_6U, 0.003, math.radians(120), 0.02, loop=loop, certify=False, mu=-1 / 3,

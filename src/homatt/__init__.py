@@ -28,13 +28,13 @@ from .design.vehicle_design import DesignInfeasibleError, VehicleDesign, design_
 from .design.real_loop import LoopSpecs, PracticalGuarantee
 from .errors import FileFormatError, HomattError, OutputError, RunLockedError, SimulationDivergedError
 from .loop import parts
-from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance
+from .loop.disturbances import ConstantTorque, RandomTorque, RatePerturbation, TorqueDisturbance, TorqueSequence
 from .loop.events import ConvergedBelow
 from .homogeneous import Dilation, HomogeneousNorm, SwitchedNorm
 from .loop.integrators import LIE_EULER, RKMK4, ExplicitRKMK
 from .loop.plant import RigidBody
 from .loop.results import BatchResult, BatchSummary, SimulationResult
-from .loop.sensors import MeasurementNoise
+from .loop.sensors import MeasurementNoise, NoiseSequence
 from .loop.simulate import SaveAt, simulate, simulate_batch, solve
 from .loop.tracker import AttitudeTracker, torque_law
 from .loop.tracking_error import tracking_error
@@ -99,10 +99,12 @@ __all__ = [
     "parts",
     "ConvergedBelow",
     "MeasurementNoise",
+    "NoiseSequence",
     "RatePerturbation",
     "ConstantTorque",
     "RandomTorque",
     "TorqueDisturbance",
+    "TorqueSequence",
     # simulation
     "ExplicitRKMK",
     "RKMK4",

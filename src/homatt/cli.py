@@ -36,8 +36,8 @@ from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 from .studies.chunked import default_folder
 from .studies.slew_plan import plan_slew
 from .studies.slews import compare_slews, slew_axes, table_lines
-from .studies.real_loop import (DEFAULT_CHECK_RUNS, design_for_real_loop, practical_guarantee, practical_settings,
-                                run_practical_verification)
+from .studies.real_loop import (DEFAULT_ADVERSARY_RUNS, DEFAULT_CHECK_RUNS, design_for_real_loop, falsify_guarantee,
+                                practical_guarantee, practical_settings, run_practical_verification)
 from .studies.robustness import robustness_settings
 from .studies.robustness_report import run_robustness
 from .studies.sampling_study import run_sampling_study, sampling_settings
@@ -50,7 +50,7 @@ _VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0"
 _SPEC_OPTIONS = ("inertia", "torque_limit", "max_angle", "max_rate", "settling_time", "reference_rate",
                  "reference_acceleration", "from_pd", "control_period", "reference", "save", "torque_margin",
                  "delay", "digital_law", "attitude_noise", "rate_noise", "inertia_uncertainty", "disturbance_torque",
-                 "pointing_accuracy", "rate_stability", "check")
+                 "pointing_accuracy", "rate_stability", "check", "adversary")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:
@@ -193,10 +193,18 @@ def _practical_options(args) -> tuple:
     if args.reference is not None and specs_given:
         raise ValueError("--pointing-accuracy / --rate-stability: the practical guarantee is computed for pointing "
                          "and for reference bounds (--reference-rate, --reference-acceleration), not for --reference")
-    return loop, int(runs), a, b
+    return loop, int(runs), a, b, _adversary_runs(args)
 
 
-def _with_practical(vd, args, loop, runs, a, b):
+def _adversary_runs(args) -> int:
+    """``--adversary N``: the budget of the adversary's runs (0: none)."""
+    n = DEFAULT_ADVERSARY_RUNS if args.adversary is None else _one_number(args.adversary, "--adversary")
+    if n < 0 or n != int(n) or n > 10**6:
+        raise ValueError(f"--adversary takes a whole number of runs in [0, 10^6], got {args.adversary!r}")
+    return int(n)
+
+
+def _with_practical(vd, args, loop, runs, a, b, adversary):
     """``vd`` with the practical guarantee of the loop as flown (``runs`` simulated runs), or the
     design for the real loop (the search of design_for_real_loop) unless the gains are fixed by
     --from-pd or --settling-time."""
@@ -209,11 +217,12 @@ def _with_practical(vd, args, loop, runs, a, b):
                                          "for one known reference")
         return vd
     if args.from_pd is not None or args.settling_time is not None:
-        return replace(vd, practical=practical_guarantee(vd, loop, runs=runs))
+        return replace(vd, practical=practical_guarantee(vd, loop, runs=runs, adversary=adversary))
     return design_for_real_loop(sp.inertia, sp.torque_limit, sp.max_angle, sp.max_rate, loop=loop,
                                 pointing_accuracy=a, rate_stability=b, mu=args.mu, check_runs=runs,
                                 certify=vd.certificate is not None, torque_margin=sp.torque_margin,
-                                fixed_time=args.fixed_time, start=vd if args.mu is None else None)
+                                fixed_time=args.fixed_time, start=vd if args.mu is None else None,
+                                adversary=adversary)
 
 
 def _print_slews(vd, control_period: float) -> None:
@@ -668,7 +677,22 @@ def _cmd_verify_practical(args) -> int:
           f"run(s) outside after it (bound / worst {r['time']:.3g})")
     print(f"  peak torque       [{', '.join(f'{x:.4g}' for x in g.torque_bound)}] N m: measured "
           f"[{', '.join(f'{x:.4g}' for x in v['peak_torque'])}], {v['torque_violations']} run(s) above")
-    return 1 if bad else 0
+    n = _adversary_runs(args)
+    if n == 0:
+        print("  adversary         not run (--adversary 0)")
+        return 1 if bad else 0
+    f = falsify_guarantee(vd, n, seed=args.seed + 1)
+    r = f["ratios"]
+    broken = [k for k, x in r.items() if not x <= 1.0] + (["divergence"] if f["diverged"] else [])
+    print(f"homatt verify: an adversary of {f['runs']} runs (differential evolution over square-wave, sinusoidal, "
+          f"switched and impulse-response noise, switching disturbances, inertias and starts; seed {f['seed']}): "
+          + ("no bound broken" if not broken else f"broken: {', '.join(broken)}"))
+    w = f["adversary"]["worst"]
+    for k, label in (("attitude", "pointing accuracy"), ("rate", "rate stability"), ("time", "time to both")):
+        print(f"  {label:<17} worst / bound {r[k]:.3g} (search {w[k]['search']})")
+    print(f"  {'peak torque':<17} worst / bound {r['torque']:.3g}")
+    (Path(out) / "adversary.json").write_text(strict_json(f) + "\n")
+    return 1 if (bad or broken) else 0
 
 
 def _cmd_verify(args) -> int:
@@ -864,6 +888,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "at the start [rad/s]")
     g.add_argument("--compare", action="store_true", help="also simulate the design's slews against the eigenaxis "
                    "bang-bang time, a PD of the same torque budget, a saturated PD and Lee's controller")
+    r.add_argument("--adversary", default=None, help=f"(default {DEFAULT_ADVERSARY_RUNS}) simulated runs of the "
+                   "adversary that searches the admissible noise, disturbances, inertias and starts for the worst run "
+                   "(docs/real-loop.md); the bounds cover what it finds; 0 skips it")
     r.add_argument("--check", default=None, help=f"(default {DEFAULT_CHECK_RUNS}) simulated runs behind the practical "
                    "guarantee; 0 skips it (then only the continuous-time bounds are printed)")
     g.add_argument("--torque-margin", default=None, help="(default 0.05) share of the limit kept for the sampled loop")
@@ -973,6 +1000,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "settling-time and torque bounds are checked instead of the paper's")
     p.add_argument("--practical", action="store_true", help="with --design: recheck the design's practical "
                    "guarantee (the loop as flown) on --samples new runs, in chunks on Dask; exit 1 on a violation")
+    p.add_argument("--adversary", default=None, help=f"with --practical: (default {DEFAULT_ADVERSARY_RUNS}) runs of "
+                   "an adversary (another seed than the design's) searching for the run that breaks a bound; 0 skips it")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:port)")
     p.add_argument("--scheduler-timeout", type=float, default=10.0, help="seconds to wait for --scheduler")

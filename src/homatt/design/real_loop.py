@@ -17,8 +17,12 @@ and disturbance enter through the ISS gains of Theorem 4) and gives the exponent
 of a :class:`PracticalGuarantee` are **verified**, not certified: they are the worst values
 measured by simulating the sampled loop (:mod:`homatt.studies.real_loop`) over the set's
 corners and random points, the inertia set's vertices and random members, worst-sign and random
-noise and disturbance directions, times stated margins; ``method`` says so and ``checked`` holds
-what was measured.  This module holds only the records (pure data, no simulation).
+noise and disturbance directions, and by an adversary that searches the admissible inputs for
+the worst run (:mod:`homatt.studies.falsify`: square-wave, sinusoidal, switched and
+impulse-response noise sequences, switching disturbances in either frame, inertias anywhere in
+the interval, starts anywhere in the set), times stated margins; ``method`` says so and
+``checked`` holds what was measured and searched.  No bound is proven for every admissible
+sequence.  This module holds only the records (pure data, no simulation).
 """
 
 from __future__ import annotations
@@ -38,10 +42,10 @@ __all__ = ["LoopSpecs", "PracticalGuarantee", "DIGITAL_LAWS", "gaussian_bound", 
 #: search tries all three)
 DIGITAL_LAWS = ("zoh", "implicit", "semi-implicit", "auto")
 
-#: a verified bound is the measured worst times these margins (docs/real-loop.md, "Margins"):
-#: the steady errors' worst cases are deterministic corners (a constant noise at a corner of
-#: its box shifts the equilibrium by exactly that corner), so 2x covers what other samples of
-#: the same set reach; the time bound is the latest exit over the runs, 1.25x plus two periods
+#: a verified bound is the worst the check and the adversary measured times these margins
+#: (docs/real-loop.md, "Margins"): the adversary's worst is a lower bound on the supremum, and
+#: 2x covers what a second adversary of another seed found beyond the first on the vehicles of
+#: docs/real-loop.md; the time bound is the latest exit over the runs, 1.25x plus two periods
 ACCURACY_MARGIN = 2.0
 TIME_MARGIN = 1.25
 TORQUE_MARGIN = 1.1
@@ -77,11 +81,11 @@ class LoopSpecs:
     :class:`~homatt.controllers.ImplicitHomogeneousController`), ``"semi-implicit"``
     (:class:`~homatt.controllers.SemiImplicitHomogeneousController`) or ``"auto"`` (the design picks);
     ``attitude_noise`` (rad) and ``rate_noise`` (rad/s): bounds on each component of the
-    measurement errors ``n_R`` (``R~ = Exp(n_R) R``) and ``n_w`` (``omega~ = omega + n_w``), any
-    sequence within them (:func:`gaussian_bound` maps a sigma);
+    measurement errors ``n_R`` (``R~ = Exp(n_R) R``) and ``n_w`` (``omega~ = omega + n_w``), the
+    set of sequences a guarantee is verified over (:func:`gaussian_bound` maps a sigma);
     ``inertia_uncertainty`` D in [0, 0.5): the true inertia is any J with
     ``(1 - D) J0 <= J <= (1 + D) J0`` (Loewner order) while the torque law uses J0;
-    ``disturbance_torque`` (N m): any body torque of at most that norm, constant or varying.
+    ``disturbance_torque`` (N m): body torques of at most that norm, constant or varying.
     """
 
     control_period: float = 1e-3
@@ -152,17 +156,20 @@ def inertia_vertices(J0, D: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PracticalGuarantee:
-    """What the real loop achieves, for every initial error of the set, every admissible inertia,
-    noise sequence and disturbance (as far as ``method`` says):
+    """What the real loop achieves over the initial set, the inertia interval, the noise box and
+    the disturbance bound, as far as ``method`` and ``checked`` say (verified: measured on the
+    check's runs and against an adversary's search, never proven for every member):
 
     ``time_to_accuracy`` T (s): from T on, ``|theta_e| <= attitude_accuracy`` (rad) and
     ``|omega_e| <= rate_accuracy`` (rad/s); ``torque_bound`` (3,) N m: the largest ``|M_i|`` the
     controller commands over the whole run (with saturation at the limit, never above it;
     ``saturated``: the limit was reached in some run, so the guarantee is for the saturated
-    loop); ``method``: ``"verified"`` -- measured on ``checked["runs"]`` simulated runs up to
-    ``checked["horizon"]`` s, times the margins in ``margins`` -- never ``"certified"`` (no part
-    of the sampled loop's guarantee is proven in interval arithmetic yet); ``checked``: the
-    measured worst values beside each bound."""
+    loop); ``method``: ``"verified"`` -- measured on ``checked["runs"]`` simulated runs and the
+    adversary's ``checked["adversary"]["runs"]`` up to ``checked["horizon"]`` s, times the margins
+    in ``margins`` -- never ``"certified"`` (no part of the sampled loop's guarantee is proven in
+    interval arithmetic yet); ``checked``: the measured worst values beside each bound
+    (``checked["sampled"]``: the check's alone; ``checked["adversary"]``: the search's budget,
+    seed and worst inputs, None if no adversary ran)."""
 
     loop: LoopSpecs
     time_to_accuracy: float
@@ -208,14 +215,18 @@ class PracticalGuarantee:
         """The guarantee in words, one line per bound with the measured worst beside it."""
         c = self.checked
         n = c["runs"]
+        adv = c.get("adversary")
+        searched = (f"{n} simulated runs of the sampled loop and an adversary's {adv['runs']} (differential evolution "
+                    f"over square-wave, sinusoidal, switched and impulse-response noise, switching disturbances, "
+                    f"inertias and starts; seed {adv['seed']})") if adv else \
+            f"{n} simulated runs of the sampled loop (no adversary searched the inputs)"
         return [
-            f"  practical guarantee   verified on {n} simulated runs of the sampled loop (not certified), up to "
-            f"t = {c['horizon']:.6g} s",
+            f"  practical guarantee   verified (not certified) on {searched}, up to t = {c['horizon']:.6g} s",
             f"  pointing accuracy     |theta_e| <= {math.degrees(self.attitude_accuracy):.4g} deg "
             f"({self.attitude_accuracy:.4g} rad); worst measured {math.degrees(c['worst_attitude_error']):.4g} deg",
             f"  rate stability        |omega_e| <= {self.rate_accuracy:.4g} rad/s; worst measured "
             f"{c['worst_rate_error']:.4g} rad/s",
-            f"  time to both          {self.time_to_accuracy:.6g} s after the start, for every run; latest measured "
+            f"  time to both          {self.time_to_accuracy:.6g} s after the start in the runs above; latest measured "
             f"{c['worst_time']:.6g} s",
             f"  peak torque           [{', '.join(f'{v:.4g}' for v in self.torque_bound)}] N m over the whole run; "
             f"measured [{', '.join(f'{v:.4g}' for v in c['peak_torque'])}]"

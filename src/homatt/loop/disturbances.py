@@ -33,13 +33,14 @@ from numba.core.registry import CPUDispatcher
 from .._checks import as_float_array, import_object, real_number
 from .._jit import call_python, jit, python_callback
 from .parts import DISTURBANCE_LAWS, DRAW_LAWS, Disturbance, register_scenario_part
-from .sensors import MeasurementNoise, draw_direction, pcg64_state
+from .sensors import MeasurementNoise, draw_direction, next_row, pcg64_state
 
 __all__ = [
     "MeasurementNoise",
     "RatePerturbation",
     "ConstantTorque",
     "RandomTorque",
+    "TorqueSequence",
     "TorqueDisturbance",
     "PERTURBATION_MODES",
 ]
@@ -212,6 +213,91 @@ def _random_law(p, i, t, R, w, reference, torque, acceleration):
     if p.amplitude[i] > 0.0:
         for a in range(3):
             torque[a] += p.held[i, a]
+    return None
+
+
+class TorqueTableRecord(NamedTuple):
+    """Rows of :class:`TorqueSequence`: the table and ``[active, rows, current row, cyclic,
+    inertial]``."""
+
+    table: np.ndarray  # (N, K, 3)
+    state: np.ndarray  # (N, 5)
+
+
+TORQUE_FRAMES = ("body", "inertial")
+
+
+@dataclass(frozen=True)
+class TorqueSequence(Disturbance, standard=True):
+    """A torque given control period by control period: ``torque`` ``(K, 3)`` (N m), row ``k``
+    acting over period ``k``, in the body frame (``frame="body"``: it turns with the body) or
+    fixed in the inertial frame (``"inertial"``: the body feels ``R^T tau``, R body to inertial).
+    After the last row the table starts again (``cyclic``) or its last row is held.  The
+    falsifier (:mod:`homatt.studies.falsify`) writes switching and rotating disturbances this way."""
+
+    torque: Any = ((0.0, 0.0, 0.0),)
+    frame: str = "body"
+    cyclic: bool = False
+    needs_attitude = True
+
+    def __post_init__(self):
+        t = np.array(self.torque, dtype=np.float64)
+        if t.shape == (3,):
+            t = t[None, :]
+        if t.ndim != 2 or t.shape[1] != 3 or t.shape[0] == 0 or not np.isfinite(t).all():
+            raise ValueError(f"TorqueSequence.torque must be a (K, 3) table of finite numbers (N m, one row per "
+                             f"control period), got shape {t.shape}")
+        if self.frame not in TORQUE_FRAMES:
+            raise ValueError(f"TorqueSequence.frame must be 'body' or 'inertial', got {self.frame!r}")
+        t.setflags(write=False)
+        object.__setattr__(self, "torque", t)
+        object.__setattr__(self, "cyclic", bool(self.cyclic))
+
+    @property
+    def bound(self) -> float:
+        """The largest torque norm in the table (N m)."""
+        return float(np.linalg.norm(self.torque, axis=1).max())
+
+    def describe(self) -> str:
+        """One line saying what acts (for summaries)."""
+        return (f"{self.frame}-frame torque sequence of {len(self.torque)} periods, norm <= {self.bound:g} N m"
+                f"{' (cyclic)' if self.cyclic else ''}")
+
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One :class:`TorqueTableRecord`; at most one TorqueSequence per trajectory."""
+        n = len(acting)
+        k = max([len(d.torque) for items in acting for d in items] + [1])
+        record = TorqueTableRecord(np.zeros((n, k, 3)), np.zeros((n, 5)))
+        for i, items in enumerate(acting):
+            if len(items) > 1:
+                raise ValueError(f"trajectory {i} has {len(items)} TorqueSequence disturbances: at most one")
+            for d in items:
+                m = len(d.torque)
+                record.table[i, :m] = d.torque
+                record.state[i] = (1.0, m, -1.0, 1.0 if d.cyclic else 0.0, 1.0 if d.frame == "inertial" else 0.0)
+        return [record]
+
+
+@DRAW_LAWS.register(TorqueTableRecord)
+@jit(hot=True)
+def _torque_table_draw(p, i):
+    if p.state[i, 0] != 0.0:
+        next_row(p.state[i])
+    return None
+
+
+@DISTURBANCE_LAWS.register(TorqueTableRecord)
+@jit(hot=True)
+def _torque_table_law(p, i, t, R, w, reference, torque, acceleration):
+    if p.state[i, 0] != 0.0:
+        row = p.table[i, int(p.state[i, 2])]
+        if p.state[i, 4] != 0.0:
+            for a in range(3):  # R^T tau: the inertial torque in the body frame
+                torque[a] += R[0, a] * row[0] + R[1, a] * row[1] + R[2, a] * row[2]
+        else:
+            for a in range(3):
+                torque[a] += row[a]
     return None
 
 

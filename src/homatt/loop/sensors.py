@@ -28,7 +28,7 @@ from .._jit import jit
 from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor, register_scenario_part
 from ..so3 import exp_into
 
-__all__ = ["MeasurementNoise", "SensorBias", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
+__all__ = ["MeasurementNoise", "SensorBias", "NoiseSequence", "SequenceRecord", "next_row", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
            "measure", "NoiseRecord", "BiasRecord", "DelayRecord"]
 
 _M32 = np.uint64(0xFFFFFFFF)
@@ -283,6 +283,108 @@ def _bias_law(p, i, R, w, E):
     if p.mode[i, 0] == 0.0:
         return False
     measure(p.held[i], R, w, E)
+    return True
+
+
+def _table(value, name: str) -> np.ndarray:
+    t = np.array(value, dtype=np.float64)
+    if t.ndim == 1 and t.shape == (3,):
+        t = t[None, :]
+    if t.ndim != 2 or t.shape[1] != 3 or t.shape[0] == 0 or not np.isfinite(t).all():
+        raise ValueError(f"{name} must be a (K, 3) table of finite numbers (one row per control period), got "
+                         f"shape {t.shape}")
+    return t
+
+
+@dataclass(frozen=True)
+class NoiseSequence(Sensor, standard=True):
+    """A measurement error given control period by control period: in period ``k`` the measured
+    attitude is ``R~ = Exp(n_R[k]) R`` and the rate ``omega~ = omega + n_w[k]``, with ``attitude``
+    and ``rate`` ``(K, 3)`` tables (rad, rad/s; one of them may be a single row, repeated).  After
+    the last row the table starts again (``cyclic``) or its last row is held.  Any bounded noise
+    sequence is one of these: the falsifier (:mod:`homatt.studies.falsify`) writes square waves,
+    sinusoids, switched corners and the time-reversed impulse response of the loop as tables."""
+
+    attitude: object = ((0.0, 0.0, 0.0),)
+    rate: object = ((0.0, 0.0, 0.0),)
+    cyclic: bool = False
+
+    def __post_init__(self):
+        a = _table(self.attitude, "NoiseSequence.attitude")
+        b = _table(self.rate, "NoiseSequence.rate")
+        if len(a) != len(b):
+            if len(a) == 1:
+                a = np.repeat(a, len(b), axis=0)
+            elif len(b) == 1:
+                b = np.repeat(b, len(a), axis=0)
+            else:
+                raise ValueError(f"NoiseSequence.attitude has {len(a)} rows and rate {len(b)}: give the same number "
+                                 "(or one row for a constant)")
+        a.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "attitude", a)
+        object.__setattr__(self, "rate", b)
+        object.__setattr__(self, "cyclic", bool(self.cyclic))
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """``(max |n_R_i|, max |n_w_i|)`` over the table: the noise box it stays in."""
+        return float(np.abs(self.attitude).max()), float(np.abs(self.rate).max())
+
+    def describe(self) -> str:
+        """One line saying what the sensor does (for summaries)."""
+        a, b = self.bounds
+        return (f"noise sequence of {len(self.attitude)} periods ({'cyclic' if self.cyclic else 'last row held'}), "
+                f"|n_R_i| <= {a:g} rad, |n_w_i| <= {b:g} rad/s")
+
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One :class:`SequenceRecord` (its table as long as the longest row's)."""
+        n = len(acting)
+        k = max([len(s.attitude) for items in acting for s in items] + [1])
+        record = SequenceRecord(np.zeros((n, k, 6)), np.zeros((n, 4)))
+        for i, items in enumerate(acting):
+            if len(items) > 1:
+                raise ValueError(f"trajectory {i} has {len(items)} NoiseSequence sensors: at most one")
+            for s in items:
+                m = len(s.attitude)
+                record.table[i, :m, :3], record.table[i, :m, 3:] = s.attitude, s.rate
+                record.state[i] = (1.0, m, -1.0, 1.0 if s.cyclic else 0.0)
+        return [record]
+
+
+class SequenceRecord(NamedTuple):
+    """Rows of :class:`NoiseSequence` (and of :class:`~homatt.loop.disturbances.TorqueSequence`):
+    the table and ``[active, rows, current row, cyclic]``; the draw law moves to the next row at
+    every control instant (row 0 at instant 0)."""
+
+    table: np.ndarray  # (N, K, 6)
+    state: np.ndarray  # (N, 4)
+
+
+@jit(hot=True)
+def next_row(state):
+    """Advance a sequence's ``[active, rows, current, cyclic]`` to the next control period's row."""
+    k = state[2] + 1.0
+    if k >= state[1]:
+        k = k - state[1] if state[3] != 0.0 else state[1] - 1.0
+    state[2] = k
+
+
+@DRAW_LAWS.register(SequenceRecord)
+@jit(hot=True)
+def _sequence_draw(p, i):
+    if p.state[i, 0] != 0.0:
+        next_row(p.state[i])
+    return None
+
+
+@SENSOR_LAWS.register(SequenceRecord)
+@jit(hot=True)
+def _sequence_law(p, i, R, w, E):
+    if p.state[i, 0] == 0.0:
+        return False
+    measure(p.table[i, int(p.state[i, 2])], R, w, E)
     return True
 
 

@@ -45,8 +45,11 @@ from ..loop.trajectories import ConstantAttitude, IntegratedReference, Polynomia
 from ..files import atomic_write_text, output_dir, strict_json
 from ..so3 import exp
 from .chunked import cluster_arguments, read_chunks, run_chunks
+from .falsify import (DEFAULT_ADVERSARY_RUNS, FAMILIES, POPULATION, AdversaryResult, AdversarySetting, evaluate_inputs,
+                      impulse_inputs, record_runs, search)
 
-__all__ = ["check_real_loop", "practical_guarantee", "design_for_real_loop", "verify_guarantee", "judge_run",
+__all__ = ["check_real_loop", "practical_guarantee", "adversary_setting", "adversary_steady", "adversary_transient",
+           "falsify_guarantee", "DEFAULT_ADVERSARY_RUNS", "design_for_real_loop", "verify_guarantee", "judge_run",
            "digital_controller", "run_columns", "summarise_runs", "practical_chunk", "practical_settings",
            "run_practical_verification",
            "DEFAULT_CHECK_RUNS", "LADDER"]
@@ -270,21 +273,78 @@ def _exit_time(check: dict, a: float, b: float) -> float:
     return float(max(exits[:, 0, ia].max(), exits[:, 1, ib].max()))
 
 
+def adversary_setting(vd: VehicleDesign, loop: LoopSpecs, threads: int | None = None,
+                      horizon: float | None = None) -> AdversarySetting:
+    """What the adversary's runs of ``vd`` flown as ``loop`` share: the digital controller, the
+    check's integrator step, run length (or ``horizon``) and steady window."""
+    dt, h0 = _grid(vd, loop)
+    H = h0 if horizon is None else float(horizon)
+    steady_from = math.floor(2.0 / 3.0 * H / loop.control_period) * loop.control_period
+    return AdversarySetting(digital_controller(vd, loop), loop, vd.specs, dt, H, steady_from, threads)
+
+
+def adversary_steady(setting: AdversarySetting, runs: int, seed: int, reference: tuple,
+                     result: AdversaryResult | None = None) -> AdversaryResult:
+    """The adversary's search for the largest steady errors (about ``runs`` runs from rest on
+    target): the impulse-response cases, then for the attitude and the rate error one search per
+    noise family.  ``reference``: ``(attitude, rate)`` the ratios are taken to."""
+    result = AdversaryResult(seed=seed, budget=runs) if result is None else result
+    fixed = impulse_inputs(setting, seed)
+    if fixed:
+        m = evaluate_inputs(setting, fixed, None, seed=seed)
+        _record_fixed(result, m, fixed, "impulse")
+    share = max((runs - len(fixed) - 1) // (2 * len(FAMILIES)), POPULATION)
+    for objective, ref in zip(("attitude", "rate"), reference):
+        for family in FAMILIES:
+            search(setting, objective, family, share, seed, max(ref, 1e-300), result)
+    return result
+
+
+def adversary_transient(setting: AdversarySetting, runs: int, seed: int, levels: tuple, reference: tuple,
+                        result: AdversaryResult) -> AdversaryResult:
+    """The adversary's search for the latest exit from ``levels = (a, b)`` and the largest torque
+    (about ``runs`` runs from starts anywhere in the initial set); ``reference``: ``(time,
+    torque (3,))`` the ratios are taken to."""
+    share = max(runs // 2, POPULATION)
+    search(setting, "time", "square", share, seed, max(reference[0], setting.loop.control_period), result, levels)
+    search(setting, "torque", "square", share, seed, np.maximum(reference[1], 1e-300), result, levels)
+    return result
+
+
+def _record_fixed(result: AdversaryResult, measured: dict, inputs: list, family: str, levels=None) -> None:
+    record_runs(result, measured, inputs, family, family, levels)
+    result.tried.append({"search": family, "objective": "attitude, rate", "family": family, "runs": len(inputs)})
+
+
 def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None = None,
                         attitude_accuracy: float | None = None, rate_accuracy: float | None = None,
-                        runs: int = DEFAULT_CHECK_RUNS, seed: int = 0) -> PracticalGuarantee:
+                        runs: int = DEFAULT_CHECK_RUNS, seed: int = 0,
+                        adversary: int = DEFAULT_ADVERSARY_RUNS, threads: int | None = None) -> PracticalGuarantee:
     """The verified practical guarantee of ``vd`` flown as ``loop``: from ``check``
-    (:func:`check_real_loop`, run here with ``runs`` and ``seed`` if not given).  With
+    (:func:`check_real_loop`, run here with ``runs`` and ``seed`` if not given) and an adversary
+    of about ``adversary`` runs (:mod:`homatt.studies.falsify`; 0: none, and the guarantee says
+    so).  Each bound is the worst the check and the adversary measured times its margin.  With
     ``attitude_accuracy`` (rad) / ``rate_accuracy`` (rad/s) the guarantee is stated for those
-    accuracies (ValueError if the loop does not reach them: the message names what it reaches);
-    without, for the accuracies the loop reaches (its measured steady errors times the margin)."""
-    c = check_real_loop(vd, loop, runs, seed) if check is None else check
+    accuracies (DesignInfeasibleError if the loop does not reach them: the message names what it
+    reaches); without, for the accuracies the loop reaches."""
+    c = check_real_loop(vd, loop, runs, seed, threads=threads) if check is None else check
     h = loop.control_period
     if len(c["diverged"]):
         raise DesignInfeasibleError(
             f"control_period: the loop diverges in {len(c['diverged'])} of {c['runs']} runs at h = {h:g} s")
-    worst_a = float(c["steady_attitude"].max())
-    worst_b = float(c["steady_rate"].max())
+    adversary = nonnegative_integer(adversary, "adversary")
+    check_a = float(c["steady_attitude"].max())
+    check_b = float(c["steady_rate"].max())
+    adv = setting = None
+    worst_a, worst_b = check_a, check_b
+    if adversary:
+        setting = adversary_setting(vd, loop, threads, horizon=c["horizon"])
+        adv = adversary_steady(setting, (2 * adversary) // 3, seed, (check_a, check_b))
+        if adv.diverged:
+            raise DesignInfeasibleError(f"control_period: the adversary drives the loop to diverge in {adv.diverged} "
+                                        f"of its {adv.runs} runs at h = {h:g} s")
+        worst_a = max(worst_a, adv.value("attitude"))
+        worst_b = max(worst_b, adv.value("rate"))
     if c["substeps"] < SUBSTEPS:
         # watched at the control instants only: between two of them theta_e leaves its chord by at
         # most |u| h^2 / 8 <= h max|omega_e| / 4 (a held acceleration changes omega_e by <= 2 max)
@@ -298,24 +358,40 @@ def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None =
     floor = float(c["levels"][0])
     a = max(reach_a, floor) if attitude_accuracy is None else float(attitude_accuracy)
     b = max(reach_b, floor) if rate_accuracy is None else float(rate_accuracy)
+    searched = "" if adv is None else f" and an adversary's {adv.runs} runs"
     if a < reach_a or b < reach_b:
         raise DesignInfeasibleError(
             f"at h = {h:g} s the best guaranteed accuracy is {math.degrees(reach_a):.4g} deg and {reach_b:.4g} rad/s "
-            f"(the worst steady errors of {c['runs']} runs, {math.degrees(worst_a):.4g} deg and {worst_b:.4g} rad/s, "
-            f"times {ACCURACY_MARGIN:g})")
+            f"(the worst steady errors of {c['runs']} runs{searched}, {math.degrees(worst_a):.4g} deg and "
+            f"{worst_b:.4g} rad/s, times {ACCURACY_MARGIN:g})")
     t_exit = _exit_time(c, a, b)
     if not t_exit < c["steady_from"]:
         raise DesignInfeasibleError(
             f"the loop does not settle within {math.degrees(a):.4g} deg and {b:.4g} rad/s before t = "
             f"{c['steady_from']:.4g} s in every run (latest exit {t_exit:.4g} s)")
-    T = TIME_MARGIN * t_exit + 2.0 * h
     limit = np.asarray(c["torque_limit"], dtype=float)
     peak = np.asarray(c["peak_torque"], dtype=float)
+    check_t, check_peak = t_exit, peak.copy()
+    if adv is not None:
+        adversary_transient(setting, adversary - (2 * adversary) // 3, seed, (a, b), (t_exit, peak), adv)
+        if adv.diverged:
+            raise DesignInfeasibleError(f"control_period: the adversary drives the loop to diverge in {adv.diverged} "
+                                        f"of its {adv.runs} runs at h = {h:g} s")
+        t_exit = max(t_exit, adv.value("time"))
+        peak = np.maximum(peak, [adv.value(f"torque_{x}") for x in "xyz"])
+        if not t_exit < c["steady_from"]:
+            raise DesignInfeasibleError(
+                f"the adversary keeps the loop outside {math.degrees(a):.4g} deg and {b:.4g} rad/s until t = "
+                f"{t_exit:.4g} s (the check's steady window starts at {c['steady_from']:.4g} s)")
+    T = TIME_MARGIN * t_exit + 2.0 * h
     saturated = bool((peak >= limit * (1 - 1e-12)).any())
     torque = np.minimum(limit, TORQUE_MARGIN * peak)
     checked = {"runs": int(c["runs"]), "horizon": float(c["horizon"]), "dt": float(c["dt"]),
                "steady_from": float(c["steady_from"]), "worst_attitude_error": worst_a, "worst_rate_error": worst_b,
                "worst_time": t_exit, "peak_torque": peak.tolist(), "seed": seed,
+               "sampled": {"worst_attitude_error": check_a, "worst_rate_error": check_b, "worst_time": check_t,
+                           "peak_torque": check_peak.tolist()},
+               "adversary": None if adv is None else _adversary_summary(adv),
                "varied": "set corners and random points x inertia vertices and random members x uniform, "
                          "constant-corner and alternating-corner noise x disturbance directions (constant, random)"
                          + ("" if c.get("references", 1) == 1 else
@@ -325,11 +401,41 @@ def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None =
     return PracticalGuarantee(loop, float(T), float(a), float(b), torque, saturated, "verified", checked)
 
 
+def _adversary_summary(adv: AdversaryResult) -> dict:
+    """What a saved guarantee keeps of its adversary: its budget, seed, runs and worst values with
+    the family and inputs that produced them."""
+    d = adv.as_dict()
+    d["searches"] = [t["search"] for t in adv.tried]
+    del d["tried"]
+    return d
+
+
+def falsify_guarantee(vd: VehicleDesign, runs: int = DEFAULT_ADVERSARY_RUNS, seed: int = 1,
+                      threads: int | None = None) -> dict:
+    """An adversary of ``runs`` runs (seed ``seed``, another than the design's) against
+    ``vd.practical`` as printed: per bound the worst measured, ``ratios`` measured / printed (a
+    ratio above 1 breaks the bound) and what produced it.  ``homatt verify --practical`` runs it."""
+    g = _practical_of(vd)
+    runs = positive_integer(runs, "runs")
+    setting = adversary_setting(vd, g.loop, threads, horizon=g.checked["horizon"])
+    adv = adversary_steady(setting, (2 * runs) // 3, seed, (g.attitude_accuracy, g.rate_accuracy))
+    adversary_transient(setting, runs - (2 * runs) // 3, seed, (g.attitude_accuracy, g.rate_accuracy),
+                        (g.time_to_accuracy, g.torque_bound), adv)
+    tb = np.asarray(g.torque_bound)
+    peak = np.array([adv.value(f"torque_{x}") for x in "xyz"])
+    ratios = {"attitude": adv.value("attitude") / g.attitude_accuracy, "rate": adv.value("rate") / g.rate_accuracy,
+              "time": adv.value("time") / g.time_to_accuracy, "torque": float((peak / tb).max())}
+    return {"runs": adv.runs, "seed": seed, "diverged": adv.diverged, "ratios": ratios,
+            "worst_attitude_error": adv.value("attitude"), "worst_rate_error": adv.value("rate"),
+            "worst_time": adv.value("time"), "peak_torque": peak.tolist(), "adversary": adv.as_dict()}
+
+
 def design_for_real_loop(inertia, torque_limit, max_angle, max_rate: float = 0.0, *, loop: LoopSpecs,
                          pointing_accuracy: float | None = None, rate_stability: float | None = None, mu=None,
                          check_runs: int = DEFAULT_CHECK_RUNS, search_runs: int = 64, seed: int = 0,
                          certify: bool = True, torque_margin: float = 0.05, fixed_time: bool = False,
-                         start: VehicleDesign | None = None, threads: int | None = None):
+                         start: VehicleDesign | None = None, threads: int | None = None,
+                         adversary: int = DEFAULT_ADVERSARY_RUNS):
     """The design for the loop as flown, with its practical guarantee.
 
     Candidates: the fastest certified design of :func:`~homatt.design.vehicle_design.design_for_vehicle`
@@ -340,7 +446,8 @@ def design_for_real_loop(inertia, torque_limit, max_angle, max_rate: float = 0.0
     disturbance less), and for ``digital_law="auto"`` both digital laws.  Each is simulated on
     ``search_runs`` runs; among those that reach ``pointing_accuracy`` (rad) and
     ``rate_stability`` (rad/s) the one reaching them soonest is rechecked on ``check_runs`` runs
-    (another seed) and its guarantee returned.  Without accuracy specs: the first (fastest)
+    (another seed) and by an adversary of about ``adversary`` runs (:mod:`homatt.studies.falsify`),
+    and its guarantee returned (the next candidate if the adversary's worst misses the specs).  Without accuracy specs: the first (fastest)
     candidate of the default degree whose loop settles, searched directly on ``check_runs`` runs
     (its check is the guarantee's).  ``start``: the default degree's design
     if already made (its specs must be these).  At a period where every candidate diverges or does
@@ -386,10 +493,21 @@ def design_for_real_loop(inertia, torque_limit, max_angle, max_rate: float = 0.0
             f"designs); asked " + ", ".join(x for x in (
                 None if a_req is None else f"{math.degrees(a_req):.4g} deg",
                 None if b_req is None else f"{b_req:.4g} rad/s") if x))
-    _, _, vd, lp, c = min(ok, key=lambda t: t[:2])
+    # the candidates in the order of their time to the accuracies; the adversary may widen a
+    # candidate's bounds past the specs, and then the next one is tried
+    failures = []
+    for _, _, vd, lp, c in sorted(ok, key=lambda t: t[:2]):
+        try:
+            g = practical_guarantee(vd, lp, None if specs_given else c, a_req, b_req, runs=check_runs, seed=seed,
+                                    adversary=adversary, threads=threads)
+            break
+        except DesignInfeasibleError as e:
+            failures.append(str(e))
+    else:
+        raise DesignInfeasibleError(f"every candidate that met the specs on the sampled runs fails them against the "
+                                    f"adversary ({len(failures)} tried); the fastest: {failures[0]}")
     if certify:
         vd = vd.certified_copy()
-    g = practical_guarantee(vd, lp, None if specs_given else c, a_req, b_req, runs=check_runs, seed=seed)
     notes = dict(vd.notes, real_loop_search={"candidates": len(tried), "feasible": len(ok), "search_runs": search_runs})
     return replace(vd, practical=g, notes=notes)
 
@@ -413,7 +531,7 @@ def _search(start_of, degrees, laws, loop: LoopSpecs, a_req, b_req, search_runs:
                 c = check_real_loop(vd, lp, search_runs, seed, threads=threads)
                 tried.append(c)
                 try:
-                    g = practical_guarantee(vd, lp, c, a_req, b_req)
+                    g = practical_guarantee(vd, lp, c, a_req, b_req, adversary=0)
                 except DesignInfeasibleError:
                     steady = (float(c["steady_attitude"].max()), float(c["steady_rate"].max()))
                     if not len(c["diverged"]) and previous is not None and \

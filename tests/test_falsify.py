@@ -1,0 +1,191 @@
+"""The adversary of the practical guarantee (homatt.studies.falsify, docs/real-loop.md "The
+adversary") and the parts it drives (NoiseSequence, TorqueSequence).
+
+A printed practical bound must survive an adversary it was not made from: on each vehicle the
+guarantee is designed with the default adversary (seed 0) and then attacked by another (seed 7)
+and by the slow square wave of noise that broke the bounds of homatt 0.3.  A guarantee computed
+without the adversary is shown to fall to that square wave, so the regression case has teeth.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import homatt
+from homatt import NoiseSequence, TorqueSequence
+from homatt.cli import main
+from homatt.design.real_loop import ACCURACY_MARGIN, LoopSpecs
+from homatt.loop.disturbances import TorqueDisturbance
+from homatt.loop.sensors import SensorBias
+from homatt.studies.falsify import decode, evaluate_inputs, impulse_inputs, square_wave_inputs, FAMILIES, bounds_of
+from homatt.studies.real_loop import adversary_setting, design_for_real_loop, falsify_guarantee, practical_guarantee
+
+CUBESAT_6U = np.array([[0.12, 0.002, -0.001], [0.002, 0.14, 0.003], [-0.001, 0.003, 0.06]])
+CUBESAT_12U = np.array([[0.35, 0.004, -0.002], [0.004, 0.42, 0.006], [-0.002, 0.006, 0.21]])
+MICROSAT = np.array([[4.2, 0.12, -0.08], [0.12, 5.1, 0.15], [-0.08, 0.15, 3.3]])
+
+# ---------------------------------------------------------------------------------------------
+# the parts: a table per control period
+
+
+def _design():
+    return homatt.HomogeneousController(homatt.design_attitude(-0.2, np.eye(3) * 0.01, 0.2))
+
+
+def test_noise_sequence_equals_the_constant_and_alternating_bias_bit_for_bit():
+    c, J = _design(), np.diag([0.12, 0.14, 0.06])
+    b, r = np.array([5e-3, -5e-3, 5e-3]), np.array([1e-3, 1e-3, -1e-3])
+    alt = np.array([1.0, -1.0] * 100)[:, None]
+    sensors = [NoiseSequence(b, r), SensorBias(b, r), NoiseSequence(alt * b, alt * r, cyclic=True),
+               SensorBias(b, r, alternate=True), NoiseSequence(alt[:2] * b, alt[:2] * r, cyclic=True)]
+    R0 = np.broadcast_to(homatt.so3.exp(np.array([0.3, -0.2, 0.1])), (5, 3, 3)).copy()
+    res = homatt.simulate_batch(c, J, homatt.ConstantAttitude(np.eye(3)), R0, np.zeros((5, 3)), 30.0, dt=0.025,
+                                control_period=0.1, sensor=sensors, monitor=None)
+    assert np.array_equal(res[0].omega_e, res[1].omega_e)
+    assert np.array_equal(res[2].omega_e, res[3].omega_e)  # 200 rows, cycled over the 300 periods
+    assert np.array_equal(res[3].omega_e, res[4].omega_e)  # two rows cycled: the same alternation
+    assert not np.array_equal(res[0].omega_e, res[2].omega_e)
+
+
+def test_noise_sequence_holds_its_last_row_unless_cyclic():
+    c, J = _design(), np.diag([0.12, 0.14, 0.06])
+    up = np.array([[1e-3, 0, 0], [-1e-3, 0, 0]])
+    held = [NoiseSequence(up, np.zeros((2, 3))), NoiseSequence(up, np.zeros((2, 3)), cyclic=True),
+            SensorBias((1e-3, 0, 0), (0, 0, 0), alternate=True)]
+    res = homatt.simulate_batch(c, J, homatt.ConstantAttitude(np.eye(3)), np.broadcast_to(np.eye(3), (3, 3, 3)).copy(),
+                                np.zeros((3, 3)), 5.0, dt=0.025, control_period=0.1, sensor=held, monitor=None)
+    assert np.array_equal(res[1].omega_e, res[2].omega_e)
+    assert not np.array_equal(res[0].omega_e, res[1].omega_e)
+    with pytest.raises(ValueError, match=r"NoiseSequence.attitude must be a \(K, 3\) table"):
+        NoiseSequence(np.zeros((4, 2)), np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="3 rows and rate 2"):
+        NoiseSequence(np.zeros((3, 3)), np.zeros((2, 3)))
+
+
+def test_torque_sequence_in_the_inertial_frame_is_R_transpose_tau():
+    c, J = _design(), np.diag([0.12, 0.14, 0.06])
+    tau = np.array([2e-3, -1e-3, 5e-4])
+    R0 = np.broadcast_to(homatt.so3.exp(np.array([0.4, 0.9, -0.3])), (3, 3, 3)).copy()
+    w0 = np.array([[0.05, -0.02, 0.03]] * 3)
+    dist = [TorqueSequence(tau, frame="inertial"), TorqueDisturbance(lambda t, R, w: R.T @ tau),
+            TorqueSequence(tau)]
+    res = homatt.simulate_batch(c, J, homatt.ConstantAttitude(np.eye(3)), R0, w0, 4.0, dt=0.01, control_period=0.01,
+                                disturbances=dist, monitor=None)
+    assert np.abs(res[0].omega_e - res[1].omega_e).max() < 1e-13
+    assert np.abs(res[0].omega_e - res[2].omega_e).max() > 1e-4
+    with pytest.raises(ValueError, match="frame must be 'body' or 'inertial'"):
+        TorqueSequence(tau, frame="orbit")
+
+
+# ---------------------------------------------------------------------------------------------
+# the adversary's inputs stay admissible
+
+
+def test_decoded_inputs_stay_inside_the_stated_sets():
+    loop = LoopSpecs(0.1, 1, "zoh", 5e-5, 1e-5, 0.1, 1e-6)
+    vd = homatt.design_for_vehicle(CUBESAT_6U, 0.003, math.radians(120), 0.02, control_period=0.1, certify=False)
+    st = adversary_setting(vd, loop)
+    rng = np.random.default_rng(3)
+    w, V = np.linalg.eigh(CUBESAT_6U)
+    S_inv = (V / np.sqrt(w)) @ V.T
+    for family in FAMILIES:
+        for with_start in (False, True):
+            b = np.array(bounds_of(family, st, with_start))
+            for _ in range(20):
+                x = decode(family, b[:, 0] + (b[:, 1] - b[:, 0]) * rng.random(len(b)), st, with_start)
+                assert np.abs(x["noise"][:, :3]).max() <= 5e-5 * (1 + 1e-15)
+                assert np.abs(x["noise"][:, 3:]).max() <= 1e-5 * (1 + 1e-15)
+                assert np.linalg.norm(x["torque"], axis=1).max() <= 1e-6 * (1 + 1e-12)
+                e = np.linalg.eigvalsh(S_inv @ x["inertia"] @ S_inv)
+                assert e.min() >= 0.9 - 1e-12 and e.max() <= 1.1 + 1e-12
+                assert np.linalg.norm(x["xi0"][:3]) <= math.radians(120) * (1 + 1e-12)
+                assert np.linalg.norm(x["xi0"][3:]) <= 0.02 * (1 + 1e-12)
+    for x in impulse_inputs(st):
+        assert np.array_equal(np.abs(x["noise"]), np.tile([5e-5] * 3 + [1e-5] * 3, (st.periods, 1)))
+
+
+# ---------------------------------------------------------------------------------------------
+# printed bounds against an independent adversary and the slow square wave
+
+
+VEHICLES = {
+    "6U, 10 Hz, one period of delay": (CUBESAT_6U, 0.003, 120, 0.02, LoopSpecs(0.1, 1, "zoh", 5e-5, 1e-5, 0.1, 1e-6)),
+    "6U, 10 Hz": (CUBESAT_6U, 0.003, 120, 0.02, LoopSpecs(0.1, 0, "zoh", 5e-5, 1e-5, 0.1, 1e-6)),
+    "12U, 5 Hz, one period of delay": (CUBESAT_12U, 0.004, 120, 0.02,
+                                       LoopSpecs(0.2, 1, "zoh", 5e-5, 1e-5, 0.08, 5e-6)),
+    "microsat, 1 Hz": (MICROSAT, 0.02, 90, 0.01, LoopSpecs(1.0, 0, "zoh", 2e-5, 5e-6, 0.15, 2e-5)),
+}
+
+
+@pytest.fixture(scope="module", params=list(VEHICLES), ids=list(VEHICLES))
+def designed(request):
+    J, limit, angle, rate, loop = VEHICLES[request.param]
+    vd = design_for_real_loop(J, limit, math.radians(angle), rate, loop=loop, certify=False)
+    return request.param, vd
+
+
+def _square_waves(vd):
+    g = vd.practical
+    st = adversary_setting(vd, g.loop, horizon=g.checked["horizon"])
+    h = g.loop.control_period
+    D = g.loop.inertia_uncertainty
+    cases = [square_wave_inputs(st, P, inertia_factor=f, corner=corner)
+             for P in (30 * h, 40 * h, 50 * h, 60 * h, 80 * h)
+             for f in (1 - D, 0.9 if D >= 0.1 else 1.0)
+             for corner in ((1, 1, 1, 1, 1, 1), (1, 1, 1, -1, -1, -1))]
+    return st, cases
+
+
+@pytest.mark.slow
+def test_printed_bounds_hold_against_another_adversary_and_are_not_vacuous(designed):
+    name, vd = designed
+    g = vd.practical
+    assert g.checked["adversary"]["runs"] >= 900
+    f = falsify_guarantee(vd, runs=512, seed=7)
+    assert f["diverged"] == 0
+    for bound, ratio in f["ratios"].items():
+        assert ratio <= 1.0, (name, bound, ratio)
+    # within 3x of the worst found: a bound padded until nothing breaks it is no answer
+    assert f["ratios"]["attitude"] >= 1 / 3 and f["ratios"]["rate"] >= 1 / 3, (name, f["ratios"])
+    assert g.checked["worst_rate_error"] * ACCURACY_MARGIN <= g.rate_accuracy * (1 + 1e-12)
+
+
+@pytest.mark.slow
+def test_the_slow_square_wave_stays_within_the_printed_bounds(designed):
+    name, vd = designed
+    g = vd.practical
+    st, cases = _square_waves(vd)
+    m = evaluate_inputs(st, cases, levels=(g.attitude_accuracy, g.rate_accuracy))
+    assert (m["status"] == 0).all()
+    assert m["steady_attitude"].max() <= g.attitude_accuracy, name
+    assert m["steady_rate"].max() <= g.rate_accuracy, name
+    assert m["exits"].max() <= g.time_to_accuracy, name
+    assert (m["peak"] <= g.torque_bound).all(), name
+
+
+@pytest.mark.slow
+def test_a_guarantee_without_the_adversary_falls_to_the_square_wave():
+    """The planted weakening: the same design and check, no adversary -- the square wave breaks
+    the rate bound (homatt 0.3's guarantee, 1.75x in the issue that found it)."""
+    J, limit, angle, rate, loop = VEHICLES["6U, 10 Hz, one period of delay"]
+    vd = design_for_real_loop(J, limit, math.radians(angle), rate, loop=loop, certify=False, adversary=0)
+    assert vd.practical.checked["adversary"] is None
+    assert "no adversary searched" in vd.practical.lines()[0]
+    st, cases = _square_waves(vd)
+    m = evaluate_inputs(st, cases)
+    assert m["steady_rate"].max() / vd.practical.rate_accuracy > 1.5
+
+
+@pytest.mark.slow
+def test_verify_practical_runs_the_adversary_and_fails_a_weak_bound(tmp_path, capsys):
+    J, limit, angle, rate, loop = VEHICLES["6U, 10 Hz, one period of delay"]
+    weak = design_for_real_loop(J, limit, math.radians(angle), rate, loop=loop, certify=False, adversary=0,
+                                check_runs=32)
+    weak.save(tmp_path / "weak.json")
+    code = main(["verify", "--design", str(tmp_path / "weak.json"), "--practical", "--samples", "16", "--adversary",
+                 "160", "--workers", "1", "--quiet", "--out", str(tmp_path / "v")])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "an adversary of" in out and "broken: " in out and "rate" in out.split("broken: ")[1]
+    assert (tmp_path / "v" / "adversary.json").exists()
