@@ -9,7 +9,8 @@ loop that settles (docs/real-loop.md).
     python examples/real_loop_periods.py --out docs/real-loop
 
 writes ``real_loop_periods.png`` (one column per vehicle) and ``real_loop_periods.json`` and
-prints the table.  Each point: ``design_for_real_loop`` (check on ``--check`` runs), then
+prints the table.  Each point: ``design_for_real_loop`` (check on ``--check`` runs, an adversary of
+``--adversary`` runs, none by default), then
 ``verify_guarantee`` on ``--verify`` runs of another seed.
 
 The figure as committed (``docs/real-loop``):
@@ -51,6 +52,8 @@ def main(argv=None):
     ap.add_argument("--check", type=int, default=100, help="runs behind each guarantee")
     ap.add_argument("--verify", type=int, default=200, help="new runs that recheck each guarantee")
     ap.add_argument("--periods", type=int, default=7, help="periods per vehicle: 1 ms times 4^k")
+    ap.add_argument("--adversary", type=int, default=0, help="runs of the adversary behind each guarantee (0: the "
+                    "sampled check alone, as the committed table; its runs are as long as the check's, so short periods cost most)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -64,7 +67,7 @@ def main(argv=None):
                 loop = LoopSpecs(h, 0, law, noise[0], noise[1], D, tau)
                 try:
                     vd = design_for_real_loop(J, limit, math.radians(angle), rate, loop=loop, certify=False,
-                                              check_runs=args.check, start=start)
+                                              check_runs=args.check, start=start, adversary=args.adversary)
                 except homatt.DesignInfeasibleError as exc:
                     rows.append({"vehicle": name, "law": law, "h": h, "feasible": False, "why": str(exc)})
                     print(f"{name:24s} {law:14s} h = {h:8.4g} s: {exc}")

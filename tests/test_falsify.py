@@ -114,6 +114,8 @@ VEHICLES = {
     "6U, 10 Hz": (CUBESAT_6U, 0.003, 120, 0.02, LoopSpecs(0.1, 0, "zoh", 5e-5, 1e-5, 0.1, 1e-6)),
     "12U, 5 Hz, one period of delay": (CUBESAT_12U, 0.004, 120, 0.02,
                                        LoopSpecs(0.2, 1, "zoh", 5e-5, 1e-5, 0.08, 5e-6)),
+    "3U (README), 100 Hz": (np.diag([0.02, 0.025, 0.03]), 0.01, 90, 0.05,
+                            LoopSpecs(0.01, 0, "zoh", 5e-5, 1e-5, 0.1, 1e-6)),
     "microsat, 1 Hz": (MICROSAT, 0.02, 90, 0.01, LoopSpecs(1.0, 0, "zoh", 2e-5, 5e-6, 0.15, 2e-5)),
 }
 

@@ -114,7 +114,7 @@ def test_from_specs_is_certified_within_the_rotors_limits_and_flies():
     is the flight's, stated with margin)."""
     c = HomogeneousControl.from_specs(quad_params)
     g = c.design.guarantee
-    assert g.within_limit and (g.torque_bound <= vehicle_moment_limits(quad_params)).all()
+    assert c.design.certified and g.within_limit and (g.torque_bound <= vehicle_moment_limits(quad_params)).all()
     assert g.settling_time_bound == pytest.approx(12 * quad_params["tau_m"], rel=1e-6)
     f = fly(c, "cmd_ctbm", quad_params, HoverTraj(x0=np.zeros(3)), 2.5, initial_state=upset_start(quad_params, 60.0))
     assert f.tilt_settled(5.0) <= 2.0

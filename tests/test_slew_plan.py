@@ -165,3 +165,166 @@ def test_cli_objective_slew_saves_a_design_certify_rechecks(tmp_path, capsys):
                  "--objective", "slew", "--slew-axis", "0,0,1", "--start-rate", "-0.05"]) == 0
     out = capsys.readouterr().out
     assert "from -0.05 rad/s about the axis" in out and "certified (interval arithmetic)" in out
+
+
+# ---------------------------------------------------------------------------------------------
+# the profile from a start rate, against the double integrator's minimum-time formulas
+
+
+@pytest.mark.parametrize("start_rate", [-0.3, -0.05, 0.0, 0.2, 0.5])
+def test_profile_from_a_start_rate_meets_the_minimum_time_formulas(start_rate):
+    """A rate ``v0`` about the axis, acceleration bound ``a``, angle ``q``: the minimum-time
+    profile accelerates to ``v_p = sqrt(a q + v0^2 / 2)`` (the rate at which the remaining angle
+    is exactly the braking distance) and brakes: switch ``(v_p - v0)/a``, duration ``(2 v_p -
+    v0)/a``; phi and phi' are continuous, phi(T) = q, phi'(T) = 0.  A sign error in the switch for
+    a nonzero start rate fails here."""
+    a, q = 0.4, 1.2
+    ref = EigenaxisSlew(np.eye(3), exp(np.array([0.0, 0.0, q])), a, start_rate)
+    vp = math.sqrt(a * q + start_rate ** 2 / 2)
+    # an independent derivation: accelerate for t1, brake for t2, t2 = (v0 + a t1)/a and
+    # v0 (t1 + t2) + a t1^2 / 2 + a t1 t2 - a t2^2 / 2 = q, solved by scipy
+    from scipy.optimize import brentq
+    def remaining(t1):
+        t2 = (start_rate + a * t1) / a
+        return start_rate * t1 + 0.5 * a * t1 ** 2 + (start_rate + a * t1) * t2 - 0.5 * a * t2 ** 2 - q
+    t1 = brentq(remaining, 0.0, 20.0)
+    assert ref.switch == pytest.approx(t1, rel=1e-10, abs=1e-12)
+    assert ref.switch == pytest.approx((vp - start_rate) / a, rel=1e-14)
+    assert ref.duration == pytest.approx((2 * vp - start_rate) / a, rel=1e-14)
+    eps = 1e-9
+    p = ref.profile(np.array([0.0, ref.switch - eps, ref.switch + eps, ref.duration - eps, ref.duration,
+                              ref.duration + 1.0]))
+    assert p[0, 1] == pytest.approx(start_rate, abs=1e-15)
+    assert abs(p[1, 0] - p[2, 0]) < 1e-8 and abs(p[1, 1] - p[2, 1]) < 1e-8  # phi, phi' continuous
+    assert p[1, 2] == a and p[2, 2] == -a
+    assert p[4, 0] == pytest.approx(q, abs=1e-12) and p[5, 0] == pytest.approx(q, abs=1e-12)
+    assert abs(p[3, 1]) < 1e-8 and p[5, 1] == 0.0
+
+
+def test_a_slew_from_a_start_rate_is_flown_within_its_bounds():
+    """Turning away from the target at the start: the plan's profile, flown at a 1 ms hold from the
+    start rate, is on target by the completion bound within the torque bound."""
+    axis = np.array([0.0, 0.0, 1.0])
+    plan = plan_slew(J, LIMIT, exp(-math.radians(90) * axis), np.eye(3), start_rate=-0.05, control_period=1e-3)
+    ref, vd = plan.reference, plan.design
+    assert ref.start_rate == -0.05 and ref.switch > ref.duration / 2  # it first stops the wrong-way rate
+    T = math.ceil(1.2 * plan.completion_bound / 1e-3) * 1e-3
+    res = simulate(vd.controller(), J, ref, exp(-math.radians(90) * axis), -0.05 * axis, T, dt=2.5e-4,
+                   control_period=1e-3, monitor=None)
+    late = res.time >= plan.completion_bound
+    assert rotation_angle(log(res.R[late])).max() < math.radians(0.01)
+    assert (np.abs(res.torque).max(axis=0) <= LIMIT).all()
+
+
+# ---------------------------------------------------------------------------------------------
+# the saved plan keeps its word: a tampered field is refused unless the file's own profile, flown
+# with its gains at a 0.1 ms hold, stays within the file's stated bounds
+
+CUBESAT_12U = np.array([[0.35, 0.004, -0.002], [0.004, 0.42, 0.006], [-0.002, 0.006, 0.21]])
+
+
+@pytest.fixture(scope="module")
+def saved_plan(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plan") / "slew.json"
+    assert main(["design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01", "--max-angle", "60",
+                 "--objective", "slew", "--slew-axis", "1,1,1", "--control-period", "0.01",
+                 "--save", str(path)]) == 0
+    return json.loads(path.read_text())
+
+
+def _flies_within_its_bounds(data) -> bool:
+    """The file's own profile (start, target, acceleration, start rate) flown with its gains in the
+    loop the certificate is for -- the continuous-time law, evaluated at every RK4 stage of a 0.1 ms
+    step -- from the profile's start: torque within the stated bound on every axis, on target (0.01
+    deg) by the stated completion bound.  (A 0.1 ms zero-order hold is not that loop: the
+    finite-time law is not Lipschitz at zero error, and the held torque at the profile's switch
+    exceeds the continuous bound by 0.4 % on this plan; the torque margin and the plan's sampled
+    check cover the hold.)"""
+    import homatt
+    p = data["slew"]
+    try:
+        ref = EigenaxisSlew(np.array(p["R_start"]), np.array(p["R_target"]), p["acceleration"], p["start_rate"])
+    except ValueError:
+        return False
+    c = homatt.HomogeneousController(homatt.design_attitude(data["mu"], np.array(data["K1"]), data["k2"],
+                                                            data["epsilon"]))
+    T = math.ceil(1.1 * max(ref.duration, p["completion_bound"]) / 1e-4) * 1e-4
+    res = simulate(c, np.array(data["specs"]["inertia"]), ref, ref.R_start, ref.start_rate * ref.axis, T, dt=1e-4,
+                   sampling="stage", monitor=None)
+    late = res.time >= p["completion_bound"]
+    return bool((np.abs(res.torque).max(axis=0) <= np.array(data["torque_bound"])).all()
+                and np.degrees(rotation_angle(log(np.einsum("nij,jk->nik", res.R[late], ref.R_target.T)))).max() < 0.01)
+
+
+def _tampered(data):
+    """Each numeric field of the profile, the windows and the bounds, changed alone (x 0.5, x 1.5)."""
+    out = []
+    for key in ("angle", "acceleration", "start_rate", "switch", "duration", "completion_bound"):
+        for f in (0.5, 1.5):
+            d = json.loads(json.dumps(data))
+            d["slew"][key] = d["slew"][key] * f if d["slew"][key] != 0 else 0.01 * (f - 1)
+            out.append((f"slew.{key} x {f}", d))
+    for key in ("angle", "acceleration", "start_rate", "switch", "duration"):
+        for f in (0.5, 1.5):
+            d = json.loads(json.dumps(data))
+            prof = d["specs"]["reference_profile"]
+            prof[key] = prof[key] * f if prof[key] != 0 else 0.01 * (f - 1)
+            d["slew"][key] = prof[key]  # the plan changed consistently with the specs
+            out.append((f"profile.{key} x {f}", d))
+    d = json.loads(json.dumps(data))
+    d["specs"]["reference_profile"]["axis"][0] *= 1.5
+    out.append(("profile.axis[0] x 1.5", d))
+    for k in (0, 40, 120):
+        for col in (1, 2, 3, 4, 5, 6, 7):
+            for f in (0.5, 1.5):
+                d = json.loads(json.dumps(data))
+                d["specs"]["reference_windows"][k][col] *= f
+                out.append((f"window {k} column {col} x {f}", d))
+    for key in ("reference_rate", "reference_acceleration"):
+        for f in (0.5, 1.5):
+            d = json.loads(json.dumps(data))
+            d["specs"][key] *= f
+            out.append((f"specs.{key} x {f}", d))
+    for key, f in (("settling_time_bound", 0.5), ("settling_time_bound", 1.5)):
+        d = json.loads(json.dumps(data))
+        d[key] *= f
+        out.append((f"{key} x {f}", d))
+    for i in range(3):
+        for f in (0.5, 1.5):
+            d = json.loads(json.dumps(data))
+            d["torque_bound"][i] *= f
+            out.append((f"torque_bound[{i}] x {f}", d))
+    return out
+
+
+@pytest.mark.slow
+def test_a_tampered_plan_is_refused_unless_its_own_profile_keeps_the_bounds(saved_plan, tmp_path, capsys):
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(saved_plan))
+    assert main(["certify", str(path)]) == 0
+    capsys.readouterr()
+    accepted_bad, refused = [], 0
+    for name, d in _tampered(saved_plan):
+        path.write_text(json.dumps(d))
+        code = main(["certify", str(path)])
+        capsys.readouterr()
+        if code == 0:
+            if not _flies_within_its_bounds(d):
+                accepted_bad.append(name)
+        else:
+            refused += 1
+    assert not accepted_bad, accepted_bad
+    assert refused >= 40  # every lowered bound, every profile change, every broken tiling
+
+
+@pytest.mark.slow
+def test_the_12U_plan_at_5_Hz_keeps_the_sampled_peak_within_the_limit(capsys):
+    """At h = 0.2 s the shares 0.9 and 0.85 command more than the limit in the sampled loop (their
+    nominal slews are refused); the plan printed flies within it."""
+    assert main(["design", "--inertia", ",".join(str(x) for x in CUBESAT_12U.ravel()), "--torque-limit", "0.004",
+                 "--max-angle", "120", "--objective", "slew", "--control-period", "0.2"]) == 0
+    out = capsys.readouterr().out
+    share = float(out.split(" x the eigenaxis limit")[0].split("= ")[-1])
+    assert share < 0.9
+    of_limit = float(out.split(" of the limit; measured")[0].split("(")[-1])
+    assert of_limit <= 1.0

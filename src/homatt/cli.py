@@ -34,7 +34,7 @@ from .loop.results import stays_below_from
 from .loop.simulate import simulate as homatt_simulate
 from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 from .studies.chunked import default_folder
-from .studies.slew_plan import plan_slew
+from .studies.slew_plan import plan_conditions, plan_slew
 from .studies.slews import compare_slews, slew_axes, table_lines
 from .studies.real_loop import (DEFAULT_ADVERSARY_RUNS, DEFAULT_CHECK_RUNS, design_for_real_loop, falsify_guarantee,
                                 practical_guarantee, practical_settings, run_practical_verification)
@@ -101,11 +101,12 @@ def _one_number(text, name: str) -> float:
     return vals[0]
 
 
-def _inertia_text(text: str):
+def _inertia_text(text: str) -> np.ndarray:
+    """``--inertia``: 3 principal moments or 9 numbers (row-major), as the (3, 3) matrix every mode uses."""
     vals = _numbers(text, "--inertia")
     if len(vals) not in (3, 9):
         raise ValueError(f"--inertia takes 3 principal moments or 9 numbers (a 3x3, row-major), got {len(vals)}")
-    return np.array(vals)
+    return np.diag(vals) if len(vals) == 3 else np.array(vals, dtype=float).reshape(3, 3)
 
 
 def _print_vehicle_design(vd) -> None:
@@ -282,7 +283,7 @@ def _cmd_design_slew(args) -> int:
         raise ValueError(f"--max-angle must lie in (0, 180] deg for a slew, got {angle_deg:g}")
     angle = math.radians(angle_deg)
     h = _one_number(args.control_period or "0.01", "--control-period")
-    J3 = np.diag(J) if np.ndim(J) == 1 else np.asarray(J, dtype=float).reshape(3, 3)
+    J3 = J
     if args.slew_axis in (None, "worst"):
         name, axis = "worst", slew_axes(J3, limit, angle)["worst"]
     else:
@@ -299,13 +300,13 @@ def _cmd_design_slew(args) -> int:
                      torque_margin=_one_number(args.torque_margin or "0.05", "--torque-margin"), certify=True)
     vd, ref = plan.design, plan.reference
     T = math.ceil(2.0 * plan.completion_bound / h) * h
-    res = homatt_simulate(vd.controller(), J3, ref, R_start, start_rate * axis, T, dt=h, control_period=h,
+    res = homatt_simulate(vd.controller(), J3, ref, R_start, start_rate * axis, T, dt=h / 4.0, control_period=h,
                           monitor=None)
     settled = stays_below_from(res.time, rotation_angle(log(res.R)), math.radians(0.01))
     peak = np.abs(res.torque).max(axis=0)
     if args.save:
         output_dir(Path(args.save).parent if str(Path(args.save).parent) else ".", "--save folder")
-        vd.save(args.save)
+        atomic_write_text(args.save, strict_json(plan.file_dict()) + "\n")
     g = vd.guarantee
     start = "rest" if start_rate == 0.0 else f"{start_rate:g} rad/s about the axis"
     print(f"Planned slew of {angle_deg:g} deg about {name} = {np.round(axis, 6).tolist()} (body axes), from {start} "
@@ -325,7 +326,12 @@ def _cmd_design_slew(args) -> int:
           f"feed-forward included)")
     print(f"  simulated, ZOH {h:g} s  |theta_e| < 0.01 deg for good after {settled:.4g} s "
           f"({settled / plan.bang_bang_time:.3f} x bang-bang), peak torque {_fmt_list(peak)} N m "
-          f"({(peak / limit).max():.2f} of the limit)")
+          f"({(peak / limit).max():.2f} of the limit; measured, one nominal run)")
+    over = peak / np.asarray(g.torque_bound)
+    if (over > 1.0).any():
+        print(f"  note                  the sampled loop's peak is {100 * (over.max() - 1):.1f} % above the "
+              f"continuous-time bound on axis {int(np.argmax(over)) + 1}: that bound is for the continuous loop; the "
+              f"plan keeps the sampled peak within the limit (shares whose nominal slew exceeds it are refused)")
     if args.save:
         print(f"  saved to              {args.save}   (homatt certify rechecks it)")
     return 0
@@ -400,8 +406,6 @@ def _cmd_export_c(args) -> int:
         design = design_fixed_time(args.mu1, mu, K1, args.k2, args.epsilon) if args.fixed_time else \
             design_attitude(mu, K1, args.k2, args.epsilon)
         inertia = INERTIA if args.inertia is None else _inertia_text(args.inertia)
-        if np.ndim(inertia) == 1 and len(inertia) == 3:
-            inertia = np.diag(inertia)
         limit = None if args.torque_limit is None else _numbers(args.torque_limit, "--torque-limit")
         if limit is not None and len(limit) not in (1, 3):
             raise ValueError("--torque-limit takes one number or 3 (per body axis) [N m]")
@@ -422,21 +426,29 @@ def _cmd_certify(args) -> int:
             print(strict_json(cert.as_dict()))
         else:
             print(f"homatt certify {args.design}: the homogeneous PID's chain "
-                  f"{'certified' if cert.passed else 'NOT certified'} ({cert.method}; the attitude system is not)")
+                  f"{'certified' if cert.passed else 'NOT certified'} ({cert.method}; the attitude system is not, "
+                  f"and the file's verified time and accuracy rest on simulated runs this command does not rerun)")
             for c in cert.conditions:
                 lo, hi = c["interval"]
                 print(f"  {'pass' if c['passed'] else 'FAIL'}  {c['name']:24s} [{lo:.10g}, {hi:.10g}]  {c['statement']}")
         return 0 if cert.passed else 1
     vd = VehicleDesign.load(args.design, certify=True)
     cert = vd.certificate
+    conditions = list(cert.conditions)
+    if isinstance(data, dict) and "slew" in data:  # homatt design --objective slew --save: the plan's own claims
+        conditions += plan_conditions(data, cert)
+    passed = all(c["passed"] for c in conditions)
     if args.json:
-        print(strict_json(cert.as_dict()))
+        print(strict_json(dict(cert.as_dict(), conditions=conditions, passed=passed)))
     else:
-        print(f"homatt certify {args.design}: {'certified' if cert.passed else 'NOT certified'} ({cert.method})")
-        for c in cert.conditions:
+        print(f"homatt certify {args.design}: {'certified' if passed else 'NOT certified'} ({cert.method})")
+        for c in conditions:
             lo, hi = c["interval"]
             print(f"  {'pass' if c['passed'] else 'FAIL'}  {c['name']:24s} [{lo:.10g}, {hi:.10g}]  {c['statement']}")
-    return 0 if cert.passed else 1
+        if vd.practical is not None:
+            print(f"  not covered             the practical guarantee ({vd.practical.method} by simulation and an "
+                  f"adversary's search; homatt verify --design {args.design} --practical reruns it)")
+    return 0 if passed else 1
 
 
 def _cmd_design_integral(args) -> int:
@@ -462,7 +474,7 @@ def _cmd_design_integral(args) -> int:
         J = _inertia_text(args.inertia)
         limit = _numbers(args.torque_limit, "--torque-limit")
         vehicle = design_integral_for_vehicle(
-            np.diag(J) if np.ndim(J) == 1 else J, limit if len(limit) == 3 else limit[0],
+            J, limit if len(limit) == 3 else limit[0],
             math.radians(_one_number(args.max_angle, "--max-angle")), _one_number(args.max_rate or "0", "--max-rate"),
             _one_number(args.disturbance_torque or "0", "--disturbance-torque"),
             control_period=_one_number(args.control_period or "0.01", "--control-period"), mu=args.mu,
@@ -543,7 +555,6 @@ def _integral_controller(args):
     windup, J, limit = math.inf, None, None
     if args.inertia is not None:
         J = _inertia_text(args.inertia)
-        J = np.diag(J) if np.ndim(J) == 1 else np.asarray(J)
     if args.torque_limit is not None:
         limit = np.broadcast_to(np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,))
     if args.windup_limit is not None:

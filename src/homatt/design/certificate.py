@@ -336,6 +336,26 @@ def certify_design(design, specs, settling_time_bound: float | None = None, torq
     J = specs.inertia
     stated_M = g.torque_bound if torque_bound is None else np.asarray(torque_bound, dtype=float)
     qf = gyroscopic_coefficients(J)
+    profile_c = profile_g = None
+    if specs.reference_profile is not None and specs.reference_windows is not None:
+        pconds, profile_c, profile_g, vp, alpha = _profile_windows(I, J, specs.reference_profile, windows)
+        cert.conditions += pconds
+        tiles = bool(np.all(windows[1:, 0] == windows[:-1, 1]))
+        covered = tiles and all(all(I.hi(profile_c[k][i]) <= windows[k, 2 + i] and I.hi(profile_g[k][i])
+                                    <= windows[k, 5 + i] for i in range(3)) for k in range(len(windows)))
+        worst = max((I.hi(profile_c[k][i]) / max(windows[k, 2 + i], 1e-300) for k in range(len(windows))
+                     for i in range(3)), default=0.0)
+        cert.conditions.append(_condition(
+            "reference_windows_cover_profile", f"the {len(windows)} stated windows tile [0, {specs.horizon:g} s] and "
+            "each stated maximum of |c_i| and |g_i| is at least the profile's, enclosed in interval arithmetic "
+            "(largest ratio of the profile's |c_i| to the stated)", [float(worst), float(worst)], 1.0, covered, I))
+        top_rate = max(abs(float(specs.reference_profile["start_rate"])), I.hi(vp))
+        cert.conditions.append(_condition(
+            "reference_bounds_cover_profile", f"the stated reference bounds {specs.reference_rate:.10g} rad/s, "
+            f"{specs.reference_acceleration:.10g} rad/s^2 are at least the profile's peak rate and acceleration",
+            [top_rate, I.hi(alpha)], [specs.reference_rate, specs.reference_acceleration],
+            top_rate <= specs.reference_rate * (1 + 1e-12) and I.hi(alpha) <= specs.reference_acceleration *
+            (1 + 1e-12), I))
     bounds = []
     for i in range(3):
         row = arb(0)
@@ -350,11 +370,17 @@ def certify_design(design, specs, settling_time_bound: float | None = None, torq
             Wr, Ar = I.num(specs.reference_rate), I.num(specs.reference_acceleration)
             ci, gi = [row * Ar + qi * Wr * Wr], [row * Wr + 2 * qi * Wr]
             how = "|J_i|(W V w + A) + q_i(W^2 + 2 W V w)"
+        elif profile_c is not None:
+            ci = [profile_c[k][i] for k in range(len(windows))]
+            gi = [profile_g[k][i] for k in range(len(windows))]
+            how = (f"max over {len(windows)} windows of the profile's |c_i| + |g_i| V(t) w (enclosed in interval "
+                   f"arithmetic from its angle, acceleration and start rate)")
         else:
             ci = [I.num(x) for x in windows[:, 2 + i]]
             gi = [I.num(x) for x in windows[:, 5 + i]]
             how = (f"max over {len(windows)} windows of the reference's |c_i| + |g_i| V(t) w (maxima over its "
-                   f"samples in floating point, raised by 1e-12)")
+                   f"samples in floating point, raised by 1e-12: a bound between samples only where the "
+                   f"reference's coefficients are monotone between them)")
         Mi = None
         for k, (Vk, deg) in enumerate(V):
             rate = Vk * w
@@ -373,6 +399,69 @@ def certify_design(design, specs, settling_time_bound: float | None = None, torq
                                           T, specs.horizon, T <= specs.horizon, I))
     cert.torque_bound = bounds
     return cert
+
+
+def _profile_windows(I: _Arb, J: np.ndarray, profile: dict, windows: np.ndarray) -> tuple:
+    """The eigenaxis profile's feed-forward maxima per window, in interval arithmetic, and its
+    conditions.
+
+    The profile (:class:`~homatt.loop.trajectories.EigenaxisSlew`) is ``omega_d = phi' e``,
+    ``domega_d = phi'' e`` with ``phi'' = +alpha`` on ``[0, t_s]``, ``-alpha`` on ``[t_s, T]``, 0
+    after, ``phi'`` affine on each piece; the exact ``t_s = (v_p - v_0)/alpha`` and ``T = t_s +
+    v_p/alpha`` (``v_p = sqrt(alpha angle + v_0^2/2)``) are computed here from ``(angle, alpha,
+    v_0)``.  Then ``c = phi'^2 (e x J e) + phi'' J e`` is affine in ``phi'^2`` on each piece (its
+    largest magnitude is at the extremes of ``phi'^2``) and ``|g_i| = |phi'| |G(e)_i|``; each
+    piece a window can touch contributes its enclosure.  Returns ``(conditions, c, g)`` with ``c``
+    and ``g`` lists of per-window arb triples."""
+    arb = I.arb
+    conds = []
+    e = [I.num(x) for x in profile["axis"]]
+    angle, alpha, v0 = I.num(profile["angle"]), I.num(profile["acceleration"]), I.num(profile["start_rate"])
+    vp = (alpha * angle + v0 * v0 / 2).sqrt()
+    ts = (vp - v0) / alpha
+    T = ts + vp / alpha
+    norm_e = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+    consistent = bool(abs(norm_e - 1) < 1e-12 and 0 < profile["angle"] <= math.pi * (1 + 1e-15) and alpha > 0
+                      and v0 <= (2 * alpha * angle).sqrt()
+                      and abs(I.num(profile["switch"]) - ts) <= 1e-12 * (1 + abs(ts))
+                      and abs(I.num(profile["duration"]) - T) <= 1e-12 * (1 + abs(T)))
+    conds.append(_condition("reference_profile", f"the profile is a unit axis, an angle in (0, pi], a start rate <= "
+                            f"sqrt(2 alpha angle), and its switch {profile['switch']:.12g} s and duration "
+                            f"{profile['duration']:.12g} s are those of its angle, acceleration and start rate (to "
+                            f"1e-12)", T, float(profile["duration"]), consistent, I))
+    Jm = [[I.num(J[i, j]) for j in range(3)] for i in range(3)]
+    Je = [sum((Jm[i][j] * e[j] for j in range(3)), arb(0)) for i in range(3)]
+    q = [e[1] * Je[2] - e[2] * Je[1], e[2] * Je[0] - e[0] * Je[2], e[0] * Je[1] - e[1] * Je[0]]
+    # G(e) = hat(e) J - J hat(e) - hat(J e), row norms
+    H = [[arb(0), -e[2], e[1]], [e[2], arb(0), -e[0]], [-e[1], e[0], arb(0)]]
+    HJe = [[arb(0), -Je[2], Je[1]], [Je[2], arb(0), -Je[0]], [-Je[1], Je[0], arb(0)]]
+    G = [[sum((H[i][k] * Jm[k][j] - Jm[i][k] * H[k][j] for k in range(3)), arb(0)) - HJe[i][j] for j in range(3)]
+         for i in range(3)]
+    gnorm = [sum((G[i][j] * G[i][j] for j in range(3)), arb(0)).sqrt() for i in range(3)]
+    pieces = [(arb(0), ts, alpha, lambda t: v0 + alpha * t), (ts, T, -alpha, lambda t: alpha * (T - t)),
+              (T, None, arb(0), lambda t: arb(0))]
+    cs, gs = [], []
+    for w0, w1 in windows[:, :2]:
+        c_up, g_up = [arb(0)] * 3, [arb(0)] * 3
+        for start, end, acc, rate in pieces:
+            lo = max(float(w0), I.lo(start))
+            hi = float(w1) if end is None else min(float(w1), I.hi(end))
+            if lo > hi:
+                continue
+            # phi' is affine on the piece: its range is the hull of its values at the two ends (a ball
+            # over the whole span would carry arb's 30-bit radius, ~1e-9 of the span)
+            ends = (rate(arb(lo)), rate(arb(hi)))
+            r_lo, r_hi = min(I.lo(x) for x in ends), max(I.hi(x) for x in ends)
+            rmax = max(abs(r_lo), abs(r_hi))
+            smax = arb(rmax) * arb(rmax)
+            smin = arb(0) if r_lo <= 0 <= r_hi else arb(min(abs(r_lo), abs(r_hi))) ** 2
+            for i in range(3):
+                top = max(I.hi(abs(q[i] * smin + acc * Je[i])), I.hi(abs(q[i] * smax + acc * Je[i])))
+                c_up[i] = arb(max(I.hi(c_up[i]), top))
+                g_up[i] = arb(max(I.hi(g_up[i]), I.hi(arb(rmax) * gnorm[i])))
+        cs.append(c_up)
+        gs.append(g_up)
+    return conds, cs, gs, vp, alpha
 
 
 def _decay_upper(I: _Arb, r0, design, rhos: dict, switched: bool, times) -> list:

@@ -58,6 +58,28 @@ def _per_axis(value, name: str) -> np.ndarray:
     return arr
 
 
+#: what a piecewise-polynomial reference profile states (an eigenaxis bang-bang slew)
+PROFILE_KEYS = ("axis", "angle", "acceleration", "start_rate", "switch", "duration")
+
+
+def _profile_from(value) -> dict:
+    """A reference profile's numbers, checked: ``axis`` 3 finite numbers, the others finite."""
+    if not isinstance(value, dict):
+        raise ValueError(f"reference_profile must be a dict with {', '.join(PROFILE_KEYS)}, got {type(value).__name__}")
+    missing = [k for k in PROFILE_KEYS if k not in value]
+    unknown = sorted(set(value) - set(PROFILE_KEYS))
+    if missing or unknown:
+        raise ValueError(f"reference_profile: {'missing ' + ', '.join(missing) if missing else ''}"
+                         f"{'; ' if missing and unknown else ''}{'unknown ' + ', '.join(unknown) if unknown else ''}")
+    axis = as_float_array(value["axis"], "reference_profile.axis", copy=True).reshape(-1)
+    if axis.shape != (3,) or not np.isfinite(axis).all():
+        raise ValueError(f"reference_profile.axis must be 3 finite numbers, got {value['axis']!r}")
+    out = {"axis": axis.tolist()}
+    for k in PROFILE_KEYS[1:]:
+        out[k] = real_number(value[k], f"reference_profile.{k}")
+    return out
+
+
 @dataclass(frozen=True)
 class VehicleSpecs:
     """What a user knows about the vehicle and the manoeuvre (SI units, angles in radians).
@@ -85,6 +107,7 @@ class VehicleSpecs:
     control_period: float = 1e-3
     torque_margin: float = 0.05
     reference_windows: np.ndarray | None = None
+    reference_profile: dict | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "inertia", _inertia_from(self.inertia))
@@ -109,6 +132,10 @@ class VehicleSpecs:
                                  f"from t = 0, shape (m, 8), got {win.shape}")
             win.setflags(write=False)
             object.__setattr__(self, "reference_windows", win)
+        if self.reference_profile is not None:
+            object.__setattr__(self, "reference_profile", _profile_from(self.reference_profile))
+            if self.reference_windows is None:
+                raise ValueError("reference_profile needs the reference_windows sampled from it (with_reference)")
         if self.max_angle == 0.0 and self.max_rate == 0.0:
             raise ValueError("the initial set is a single point (max_angle = max_rate = 0): nothing to design for")
         for arr in (self.inertia, self.torque_limit):
@@ -164,7 +191,8 @@ class VehicleSpecs:
                 "max_angle": self.max_angle, "max_rate": self.max_rate, "reference_rate": self.reference_rate,
                 "reference_acceleration": self.reference_acceleration, "control_period": self.control_period,
                 "torque_margin": self.torque_margin,
-                "reference_windows": None if self.reference_windows is None else self.reference_windows.tolist()}
+                "reference_windows": None if self.reference_windows is None else self.reference_windows.tolist(),
+                "reference_profile": None if self.reference_profile is None else dict(self.reference_profile)}
 
     def with_reference(self, reference, horizon: float, dt: float = 1e-3, windows: int = 200) -> "VehicleSpecs":
         """These specs with ``reference`` (anything with ``evaluate(t)``) sampled on ``[0, horizon]``
@@ -196,15 +224,17 @@ class VehicleSpecs:
             # floating-point maxima, raised by 1e-12 relative: upper bounds of the exact values at the samples
             rows.append(np.concatenate([[t[k0], t[k1]], c[sl].max(axis=0) * (1 + 1e-12) + 1e-300,
                                         g[sl].max(axis=0) * (1 + 1e-12) + 1e-300]))
+        parameters = getattr(reference, "profile_parameters", None)
         return _replace(self, reference_windows=np.array(rows), reference_rate=float(np.linalg.norm(w_d, axis=1).max()),
-                        reference_acceleration=float(np.linalg.norm(dw_d, axis=1).max()))
+                        reference_acceleration=float(np.linalg.norm(dw_d, axis=1).max()),
+                        reference_profile=parameters() if callable(parameters) else None)
 
     @classmethod
     def from_dict(cls, d: dict) -> "VehicleSpecs":
         """The specs from the dict :meth:`as_dict` wrote (a saved design's ``"specs"``); the first
         three keys are required, the others take their defaults."""
         keys = ("inertia", "torque_limit", "max_angle", "max_rate", "reference_rate", "reference_acceleration",
-                "control_period", "torque_margin", "reference_windows")
+                "control_period", "torque_margin", "reference_windows", "reference_profile")
         missing = [k for k in keys[:3] if k not in d]
         if missing:
             raise ValueError(f"specs: missing {', '.join(missing)}")

@@ -175,11 +175,13 @@ class HomogeneousControl:
     @classmethod
     def from_specs(cls, quad_params, abstraction: str = "cmd_ctbm", *, max_angle: float = math.pi / 3,
                    max_rate: float = 2.0, settling_time: float | None = None, control_period: float = 1 / 500,
-                   **options) -> "HomogeneousControl":
-        """The controller whose attitude law is homatt's certified design from the vehicle's specs
+                   certify: bool = True, **options) -> "HomogeneousControl":
+        """The controller whose attitude law is homatt's design from the vehicle's specs
         (:func:`homatt.design.vehicle_design.design_for_vehicle`): its inertia, the rotors' moment
         limits at hover (:func:`vehicle_moment_limits`), the initial set ``|theta_e| <= max_angle``,
-        ``|omega_e| <= max_rate`` and the settling target; the design is in ``self.design``.
+        ``|omega_e| <= max_rate`` and the settling target; the design is in ``self.design``,
+        certified in interval arithmetic (python-flint, ``homatt[certify]``) unless
+        ``certify=False`` (``self.design.certified`` says which).
 
         The certificate is for the attitude loop with the moment applied at once; RotorPy's motors
         follow their command with the time constant ``tau_m`` (72 ms on the Crazyflie), which it does
@@ -192,7 +194,7 @@ class HomogeneousControl:
         if settling_time is None:
             settling_time = 12.0 * float(p.get("tau_m", 0.0)) or None
         vd = design_for_vehicle(vehicle_inertia(p), vehicle_moment_limits(p), max_angle, max_rate,
-                                settling_time=settling_time, control_period=control_period, certify=False)
+                                settling_time=settling_time, control_period=control_period, certify=certify)
         out = cls(p, abstraction, controller=vd.controller(), **options)
         out.design = vd
         return out

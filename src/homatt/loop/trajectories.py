@@ -280,6 +280,12 @@ class EigenaxisSlew(Reference):
         out = (self.switch, self.duration)
         return ((-self.start_rate / self.alpha,) + out) if self.start_rate < 0.0 else out
 
+    def profile_parameters(self) -> dict:
+        """The profile's numbers (``VehicleSpecs.reference_profile``: the certificate encloses the
+        feed-forward from them in interval arithmetic)."""
+        return {"axis": self.axis.tolist(), "angle": self.angle, "acceleration": self.alpha,
+                "start_rate": self.start_rate, "switch": self.switch, "duration": self.duration}
+
     def __repr__(self) -> str:
         return (f"EigenaxisSlew(angle={self.angle:.6g} rad, axis={self.axis.round(6).tolist()}, "
                 f"acceleration={self.alpha:g}, start_rate={self.start_rate:g}, duration={self.duration:.6g} s)")

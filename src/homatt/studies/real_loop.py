@@ -490,7 +490,7 @@ def design_for_real_loop(inertia, torque_limit, max_angle, max_rate: float = 0.0
         raise DesignInfeasibleError(
             f"at h = {h:g} s with these noise, inertia and disturbance bounds the best guaranteed accuracy is "
             f"{math.degrees(best_a):.4g} deg and {best_b:.4g} rad/s (each the best of {len(settled)} candidate "
-            f"designs); asked " + ", ".join(x for x in (
+            f"designs, on sampled runs: the adversary can only widen it); asked " + ", ".join(x for x in (
                 None if a_req is None else f"{math.degrees(a_req):.4g} deg",
                 None if b_req is None else f"{b_req:.4g} rad/s") if x))
     # the candidates in the order of their time to the accuracies; the adversary may widen a
