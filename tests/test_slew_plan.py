@@ -328,3 +328,35 @@ def test_the_12U_plan_at_5_Hz_keeps_the_sampled_peak_within_the_limit(capsys):
     assert share < 0.9
     of_limit = float(out.split(" of the limit; measured")[0].split("(")[-1])
     assert of_limit <= 1.0
+
+
+@pytest.mark.slow
+def test_the_12U_slew_as_flown_keeps_its_practical_completion_time(tmp_path, capsys):
+    """The 12U at 5 Hz with one period of delay, 5e-5 rad / 1e-5 rad/s noise, +-8 % inertia and a
+    5e-6 N m disturbance: the plan for that loop prints a practical completion time and torque
+    (verified by its check and adversary), an adversary of another seed breaks none of them, the
+    loop does not reach the limit, and homatt verify --practical agrees."""
+    path = tmp_path / "slew.json"
+    assert main(["design", "--inertia", ",".join(str(x) for x in CUBESAT_12U.ravel()), "--torque-limit", "0.004",
+                 "--max-angle", "120", "--objective", "slew", "--control-period", "0.2", "--delay", "1",
+                 "--attitude-noise", "5e-5", "--rate-noise", "1e-5", "--inertia-uncertainty", "0.08",
+                 "--disturbance-torque", "5e-6", "--save", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "The slew as flown: h = 0.2 s (zoh, one period of delay)" in out and "on target (both) by" in out
+    from homatt.design.vehicle_design import VehicleDesign
+    from homatt.studies.real_loop import falsify_guarantee
+    data = json.loads(path.read_text())
+    vd = VehicleDesign.load(path)
+    g = vd.practical
+    assert g is not None and not g.saturated and g.checked["adversary"]["runs"] >= 900
+    p = data["slew"]
+    ref = EigenaxisSlew(np.array(p["R_start"]), np.array(p["R_target"]), p["acceleration"], p["start_rate"])
+    f = falsify_guarantee(vd, 512, seed=7, reference=ref)
+    assert f["diverged"] == 0
+    assert all(x <= 1.0 for x in f["ratios"].values()), f["ratios"]
+    assert (np.array(f["peak_torque"]) < 0.004).all()
+    assert g.time_to_accuracy >= p["duration"]
+    assert main(["certify", str(path)]) == 0
+    assert main(["verify", "--design", str(path), "--practical", "--adversary", "128", "--quiet",
+                 "--out", str(tmp_path / "v")]) == 0
+    assert "no bound broken" in capsys.readouterr().out

@@ -32,9 +32,10 @@ from .files import atomic_write_text, output_dir, read_json, strict_json
 from .integrations.c_export import export_c
 from .loop.results import stays_below_from
 from .loop.simulate import simulate as homatt_simulate
+from .loop.trajectories import EigenaxisSlew
 from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 from .studies.chunked import default_folder
-from .studies.slew_plan import plan_conditions, plan_slew
+from .studies.slew_plan import plan_conditions, plan_slew, plan_slew_for_loop
 from .studies.slews import compare_slews, slew_axes, table_lines
 from .studies.real_loop import (DEFAULT_ADVERSARY_RUNS, DEFAULT_CHECK_RUNS, design_for_real_loop, falsify_guarantee,
                                 practical_guarantee, practical_settings, run_practical_verification)
@@ -253,7 +254,11 @@ def _cmd_design_specs(args) -> int:
     return 0
 
 
-_SLEW_OPTIONS = ("inertia", "torque_limit", "max_angle", "control_period", "torque_margin", "save", "start_rate")
+#: the loop as flown, for a slew: any of them makes --objective slew verify the plan in that loop
+_SLEW_LOOP_OPTIONS = ("delay", "digital_law", "attitude_noise", "rate_noise", "inertia_uncertainty",
+                      "disturbance_torque", "check", "adversary")
+_SLEW_OPTIONS = ("inertia", "torque_limit", "max_angle", "control_period", "torque_margin", "save",
+                 "start_rate") + _SLEW_LOOP_OPTIONS
 
 
 def _cmd_design_slew(args) -> int:
@@ -267,8 +272,9 @@ def _cmd_design_slew(args) -> int:
     other += [o for o, on in (("--fixed-time", args.fixed_time), ("--compare", args.compare)) if on]
     if other:
         raise ValueError(f"--objective slew takes --inertia, --torque-limit, --max-angle, --slew-axis, --start-rate, "
-                         f"--tracking-angle, --tracking-rate, --control-period, --torque-margin, --save; not "
-                         f"{', '.join(other)}")
+                         f"--tracking-angle, --tracking-rate, --control-period, --torque-margin, --save and the loop "
+                         f"as flown (--delay, --digital-law, --attitude-noise, --rate-noise, --inertia-uncertainty, "
+                         f"--disturbance-torque, --check, --adversary); not {', '.join(other)}")
     missing = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
                               ("--max-angle", args.max_angle)) if v is None]
     if missing:
@@ -294,10 +300,22 @@ def _cmd_design_slew(args) -> int:
     axis = axis / np.linalg.norm(axis)
     R_start = exp(-angle * axis)
     start_rate = _one_number(args.start_rate or "0", "--start-rate")
-    plan = plan_slew(J, limit, R_start, np.eye(3), start_rate=start_rate, control_period=h,
-                     tracking_angle=math.radians(_one_number(args.tracking_angle or "0.0573", "--tracking-angle")),
-                     tracking_rate=_one_number(args.tracking_rate or "1e-4", "--tracking-rate"),
-                     torque_margin=_one_number(args.torque_margin or "0.05", "--torque-margin"), certify=True)
+    plan_options = dict(start_rate=start_rate, control_period=h,
+                        tracking_angle=math.radians(_one_number(args.tracking_angle or "0.0573", "--tracking-angle")),
+                        tracking_rate=_one_number(args.tracking_rate or "1e-4", "--tracking-rate"),
+                        torque_margin=_one_number(args.torque_margin or "0.05", "--torque-margin"), certify=True)
+    flown = [k for k in _SLEW_LOOP_OPTIONS if getattr(args, k, None) is not None]
+    practical = None
+    if flown:
+        loop = _loop_specs(args)
+        runs = 64 if args.check is None else int(_one_number(args.check, "--check"))
+        if runs < 1:
+            raise ValueError(f"--check takes a whole number of runs >= 1 for a slew, got {args.check!r}")
+        plan, practical = plan_slew_for_loop(J, limit, R_start, np.eye(3), loop, runs=runs,
+                                             adversary=_adversary_runs(args), **plan_options)
+        plan = replace(plan, design=replace(plan.design, practical=practical))
+    else:
+        plan = plan_slew(J, limit, R_start, np.eye(3), **plan_options)
     vd, ref = plan.design, plan.reference
     T = math.ceil(2.0 * plan.completion_bound / h) * h
     res = homatt_simulate(vd.controller(), J3, ref, R_start, start_rate * axis, T, dt=h / 4.0, control_period=h,
@@ -332,6 +350,14 @@ def _cmd_design_slew(args) -> int:
         print(f"  note                  the sampled loop's peak is {100 * (over.max() - 1):.1f} % above the "
               f"continuous-time bound on axis {int(np.argmax(over)) + 1}: that bound is for the continuous loop; the "
               f"plan keeps the sampled peak within the limit (shares whose nominal slew exceeds it are refused)")
+    if practical is not None:
+        lp = practical.loop
+        print(f"The slew as flown: h = {_num(lp.control_period)} s ({lp.digital_law}"
+              + (", one period of delay" if lp.delay else "") + f"), noise <= {_num(lp.attitude_noise)} rad / "
+              f"{_num(lp.rate_noise)} rad/s per component, inertia +-{_num(100 * lp.inertia_uncertainty)} %, "
+              f"disturbance <= {_num(lp.disturbance_torque)} N m, saturation at the limit")
+        for line in practical.lines():
+            print(line.replace("time to both         ", "on target (both) by  "))
     if args.save:
         print(f"  saved to              {args.save}   (homatt certify rechecks it)")
     return 0
@@ -661,38 +687,52 @@ def _cmd_reproduce(args) -> int:
 
 def _cmd_verify_practical(args) -> int:
     """``homatt verify --design FILE --practical``: the saved design's practical guarantee rechecked
-    on --samples new runs in chunks on Dask; exit 1 if a run exceeds a bound."""
+    on --samples new runs in chunks on Dask, then by an adversary of another seed; exit 1 if a run
+    or the adversary exceeds a bound.  A saved slew plan is rechecked by the adversary alone,
+    flying the plan's profile."""
     if args.design is None:
         raise ValueError("--practical rechecks a saved design's practical guarantee: give --design FILE")
+    data = read_json(args.design, "design file")
     vd = VehicleDesign.load(args.design)
     if vd.practical is None:
         raise ValueError(f"{args.design} has no practical guarantee (design it with the loop's specs: homatt design "
                          "... --control-period H --attitude-noise ... --save FILE)")
-    out = args.out or default_folder("verify-practical", practical_settings(vd, args.samples, args.seed + 1,
-                                                                            args.chunk_size))
-    v = run_practical_verification(vd, args.samples, out, seed=args.seed + 1, chunk_size=args.chunk_size,
-                                   workers=args.workers, scheduler=args.scheduler,
-                                   scheduler_timeout=args.scheduler_timeout, progress=not args.quiet,
-                                   overwrite=args.overwrite)
     g = vd.practical
-    bad = v["time_violations"] + v["torque_violations"] + v["diverged"]
-    print(f"homatt verify: the practical guarantee of {args.design} ({g.method} on {g.checked['runs']} runs) on "
-          f"{v['runs']} new runs (seed {v['seed']}, {v['chunks']} chunks, {v['wall_time_s']:.1f} s) -> {out}: "
-          + ("no run exceeds a bound" if not bad else f"{bad} violation(s)"))
-    r = v["ratios"]
-    print(f"  pointing accuracy {np.degrees(g.attitude_accuracy):.4g} deg: worst {np.degrees(v['worst_attitude_error']):.4g}"
-          f" (bound / worst {r['attitude']:.3g})")
-    print(f"  rate stability    {g.rate_accuracy:.4g} rad/s: worst {v['worst_rate_error']:.4g} (bound / worst "
-          f"{r['rate']:.3g})")
-    print(f"  time to both      {g.time_to_accuracy:.6g} s: latest {v['worst_time']:.6g} s, {v['time_violations']} "
-          f"run(s) outside after it (bound / worst {r['time']:.3g})")
-    print(f"  peak torque       [{', '.join(f'{x:.4g}' for x in g.torque_bound)}] N m: measured "
-          f"[{', '.join(f'{x:.4g}' for x in v['peak_torque'])}], {v['torque_violations']} run(s) above")
+    reference = None
+    bad = 0
+    if isinstance(data, dict) and "slew" in data:
+        p = data["slew"]
+        reference = EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
+                                  p["acceleration"], p["start_rate"])
+        out = args.out or default_folder("verify-practical", {"design": data, "seed": args.seed + 1})
+        output_dir(out, "verify output folder")
+        print(f"homatt verify: the practical guarantee of the slew plan {args.design} ({g.method} on "
+              f"{g.checked['runs']} runs): its sampled runs are the plan's check; the adversary flies the profile")
+    else:
+        out = args.out or default_folder("verify-practical", practical_settings(vd, args.samples, args.seed + 1,
+                                                                                args.chunk_size))
+        v = run_practical_verification(vd, args.samples, out, seed=args.seed + 1, chunk_size=args.chunk_size,
+                                       workers=args.workers, scheduler=args.scheduler,
+                                       scheduler_timeout=args.scheduler_timeout, progress=not args.quiet,
+                                       overwrite=args.overwrite)
+        bad = v["time_violations"] + v["torque_violations"] + v["diverged"]
+        print(f"homatt verify: the practical guarantee of {args.design} ({g.method} on {g.checked['runs']} runs) on "
+              f"{v['runs']} new runs (seed {v['seed']}, {v['chunks']} chunks, {v['wall_time_s']:.1f} s) -> {out}: "
+              + ("no run exceeds a bound" if not bad else f"{bad} violation(s)"))
+        r = v["ratios"]
+        print(f"  pointing accuracy {np.degrees(g.attitude_accuracy):.4g} deg: worst "
+              f"{np.degrees(v['worst_attitude_error']):.4g} (bound / worst {r['attitude']:.3g})")
+        print(f"  rate stability    {g.rate_accuracy:.4g} rad/s: worst {v['worst_rate_error']:.4g} (bound / worst "
+              f"{r['rate']:.3g})")
+        print(f"  time to both      {g.time_to_accuracy:.6g} s: latest {v['worst_time']:.6g} s, {v['time_violations']} "
+              f"run(s) outside after it (bound / worst {r['time']:.3g})")
+        print(f"  peak torque       [{', '.join(f'{x:.4g}' for x in g.torque_bound)}] N m: measured "
+              f"[{', '.join(f'{x:.4g}' for x in v['peak_torque'])}], {v['torque_violations']} run(s) above")
     n = _adversary_runs(args)
     if n == 0:
         print("  adversary         not run (--adversary 0)")
         return 1 if bad else 0
-    f = falsify_guarantee(vd, n, seed=args.seed + 1)
+    f = falsify_guarantee(vd, n, seed=args.seed + 1, reference=reference)
     r = f["ratios"]
     broken = [k for k, x in r.items() if not x <= 1.0] + (["divergence"] if f["diverged"] else [])
     print(f"homatt verify: an adversary of {f['runs']} runs (differential evolution over square-wave, sinusoidal, "

@@ -76,7 +76,8 @@ class AdversarySetting:
     """What every run of one adversary shares: the controller as flown (its digital law), the
     integrator step ``dt`` and the run's length ``horizon`` (those of the guarantee's check),
     the steady window's start, the loop's specs and the vehicle's (initial set, nominal inertia,
-    torque limit)."""
+    torque limit), and the reference (None: pointing at the identity; a start ``xi0`` is the
+    tracking error at ``t = 0``, ``R = Exp(theta_e) R_d``, ``omega = omega_d + R_d^T omega_e``)."""
 
     controller: object
     loop: object  # LoopSpecs
@@ -85,6 +86,7 @@ class AdversarySetting:
     horizon: float
     steady_from: float
     threads: int | None = None
+    reference: object = None  # None: pointing at the identity; else the reference flown (a slew's profile)
 
     @property
     def periods(self) -> int:
@@ -253,15 +255,18 @@ def evaluate_inputs(setting: AdversarySetting, inputs: list, levels=None, seed: 
     lp, sp = setting.loop, setting.specs
     m = len(inputs)
     xi0 = np.array([x["xi0"] for x in inputs])
-    R0 = exp(xi0[:, :3])  # the pointing reference is the identity: R_e = R
+    reference = ConstantAttitude(np.eye(3)) if setting.reference is None else setting.reference
+    R_d0, w_d0, _ = reference.evaluate(np.array(0.0))
+    R0 = exp(xi0[:, :3]) @ R_d0  # R_e = R R_d^T = Exp(theta_e)
+    w0 = w_d0 + xi0[:, 3:] @ R_d0  # omega = omega_d + R_d^T omega_e
     sensors = []
     for x in inputs:
         seq = NoiseSequence(x["noise"][:, :3], x["noise"][:, 3:])
         sensors.append((seq, ComputationDelay()) if lp.delay else seq)
     dist = [TorqueSequence(x["torque"], frame=x["frame"]) if lp.disturbance_torque > 0 else None for x in inputs]
     lv = () if levels is None else tuple(sorted({float(levels[0]), float(levels[1])}))
-    res = simulate_batch(setting.controller, np.array([x["inertia"] for x in inputs]), ConstantAttitude(np.eye(3)),
-                         R0, xi0[:, 3:].copy(), setting.horizon, dt=setting.dt, control_period=lp.control_period,
+    res = simulate_batch(setting.controller, np.array([x["inertia"] for x in inputs]), reference,
+                         R0, w0, setting.horizon, dt=setting.dt, control_period=lp.control_period,
                          torque_limit=sp.torque_limit, sensor=sensors, disturbances=dist,
                          controller_inertia=sp.inertia, seeds=[seed + i for i in range(m)],
                          saveat=saveat or SaveAt.summary(window_start=setting.steady_from),

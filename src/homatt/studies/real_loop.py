@@ -48,8 +48,8 @@ from .chunked import cluster_arguments, read_chunks, run_chunks
 from .falsify import (DEFAULT_ADVERSARY_RUNS, FAMILIES, POPULATION, AdversaryResult, AdversarySetting, evaluate_inputs,
                       impulse_inputs, record_runs, search)
 
-__all__ = ["check_real_loop", "practical_guarantee", "adversary_setting", "adversary_steady", "adversary_transient",
-           "falsify_guarantee", "DEFAULT_ADVERSARY_RUNS", "design_for_real_loop", "verify_guarantee", "judge_run",
+__all__ = ["check_real_loop", "check_grid", "practical_guarantee", "adversary_setting", "adversary_steady", "adversary_transient",
+           "falsify_guarantee", "adversary_summary", "DEFAULT_ADVERSARY_RUNS", "design_for_real_loop", "verify_guarantee", "judge_run",
            "digital_controller", "run_columns", "summarise_runs", "practical_chunk", "practical_settings",
            "run_practical_verification",
            "DEFAULT_CHECK_RUNS", "LADDER"]
@@ -152,7 +152,7 @@ def _scenario(vd: VehicleDesign, loop: LoopSpecs, runs: int, seed: int, corners:
     return xi0, J, sensors, dist
 
 
-def _grid(vd: VehicleDesign, loop: LoopSpecs):
+def check_grid(vd: VehicleDesign, loop: LoopSpecs):
     """Integrator step (a whole fraction of the period, at most a quarter of it and 1/20 of the
     design's time unit 1/sqrt(lambda_max K1)) and the run's length: three settling-time bounds of the continuous
     design (the steady errors are read over the last third)."""
@@ -191,7 +191,7 @@ def check_real_loop(vd: VehicleDesign, loop: LoopSpecs, runs: int = DEFAULT_CHEC
     if specs.reference_windows is not None:
         raise ValueError("the practical guarantee is computed for pointing and for reference bounds (--reference-rate, "
                          "--reference-acceleration); this design was made for one known reference")
-    dt, horizon = _grid(vd, loop)
+    dt, horizon = check_grid(vd, loop)
     if t_final is not None:
         horizon = math.ceil(positive_number(t_final, "t_final") / loop.control_period) * loop.control_period
     steady_from = math.floor(2.0 / 3.0 * horizon / loop.control_period) * loop.control_period
@@ -274,13 +274,14 @@ def _exit_time(check: dict, a: float, b: float) -> float:
 
 
 def adversary_setting(vd: VehicleDesign, loop: LoopSpecs, threads: int | None = None,
-                      horizon: float | None = None) -> AdversarySetting:
+                      horizon: float | None = None, reference=None) -> AdversarySetting:
     """What the adversary's runs of ``vd`` flown as ``loop`` share: the digital controller, the
-    check's integrator step, run length (or ``horizon``) and steady window."""
-    dt, h0 = _grid(vd, loop)
+    check's integrator step, run length (or ``horizon``), steady window and the ``reference``
+    (None: pointing)."""
+    dt, h0 = check_grid(vd, loop)
     H = h0 if horizon is None else float(horizon)
     steady_from = math.floor(2.0 / 3.0 * H / loop.control_period) * loop.control_period
-    return AdversarySetting(digital_controller(vd, loop), loop, vd.specs, dt, H, steady_from, threads)
+    return AdversarySetting(digital_controller(vd, loop), loop, vd.specs, dt, H, steady_from, threads, reference)
 
 
 def adversary_steady(setting: AdversarySetting, runs: int, seed: int, reference: tuple,
@@ -391,7 +392,7 @@ def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None =
                "worst_time": t_exit, "peak_torque": peak.tolist(), "seed": seed,
                "sampled": {"worst_attitude_error": check_a, "worst_rate_error": check_b, "worst_time": check_t,
                            "peak_torque": check_peak.tolist()},
-               "adversary": None if adv is None else _adversary_summary(adv),
+               "adversary": None if adv is None else adversary_summary(adv),
                "varied": "set corners and random points x inertia vertices and random members x uniform, "
                          "constant-corner and alternating-corner noise x disturbance directions (constant, random)"
                          + ("" if c.get("references", 1) == 1 else
@@ -401,7 +402,7 @@ def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None =
     return PracticalGuarantee(loop, float(T), float(a), float(b), torque, saturated, "verified", checked)
 
 
-def _adversary_summary(adv: AdversaryResult) -> dict:
+def adversary_summary(adv: AdversaryResult) -> dict:
     """What a saved guarantee keeps of its adversary: its budget, seed, runs and worst values with
     the family and inputs that produced them."""
     d = adv.as_dict()
@@ -411,13 +412,17 @@ def _adversary_summary(adv: AdversaryResult) -> dict:
 
 
 def falsify_guarantee(vd: VehicleDesign, runs: int = DEFAULT_ADVERSARY_RUNS, seed: int = 1,
-                      threads: int | None = None) -> dict:
+                      threads: int | None = None, reference=None) -> dict:
     """An adversary of ``runs`` runs (seed ``seed``, another than the design's) against
     ``vd.practical`` as printed: per bound the worst measured, ``ratios`` measured / printed (a
-    ratio above 1 breaks the bound) and what produced it.  ``homatt verify --practical`` runs it."""
+    ratio above 1 breaks the bound) and what produced it.  ``homatt verify --practical`` runs it.
+    ``reference``: the reference the guarantee is for (a slew's profile; None: pointing)."""
     g = _practical_of(vd)
     runs = positive_integer(runs, "runs")
-    setting = adversary_setting(vd, g.loop, threads, horizon=g.checked["horizon"])
+    if vd.specs.reference_windows is not None and reference is None:
+        raise ValueError("this design tracks one known reference (a slew plan): give the reference its practical "
+                         "guarantee is for (the plan's profile)")
+    setting = adversary_setting(vd, g.loop, threads, horizon=g.checked["horizon"], reference=reference)
     adv = adversary_steady(setting, (2 * runs) // 3, seed, (g.attitude_accuracy, g.rate_accuracy))
     adversary_transient(setting, runs - (2 * runs) // 3, seed, (g.attitude_accuracy, g.rate_accuracy),
                         (g.time_to_accuracy, g.torque_bound), adv)

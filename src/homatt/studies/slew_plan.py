@@ -30,19 +30,23 @@ reference bounds or completion bound disagree with it (:func:`plan_conditions`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._checks import number_in, positive_number
+from .._checks import number_in, positive_integer, positive_number
 from ..design.set_bounds import VehicleSpecs
-from ..design.vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle
+from ..design.vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle, set_samples
 from ..loop.trajectories import EigenaxisSlew
+from ..design.real_loop import (ACCURACY_MARGIN, TIME_MARGIN, TORQUE_MARGIN, LoopSpecs, PracticalGuarantee,
+                                inertia_vertices)
 from ..loop.simulate import simulate
 from ..so3 import log, validate_rotation
+from .falsify import DEFAULT_ADVERSARY_RUNS, evaluate_inputs
+from .real_loop import SUBSTEPS, adversary_setting, adversary_steady, adversary_transient, adversary_summary
 from .slews import bang_bang_time, eigenaxis_acceleration
 
-__all__ = ["PlannedSlew", "plan_slew", "plan_conditions", "SHARES"]
+__all__ = ["PlannedSlew", "plan_slew", "plan_conditions", "slew_guarantee", "plan_slew_for_loop", "SHARES"]
 
 #: the profile's shares of the eigenaxis acceleration tried, largest first
 SHARES = (0.9, 0.85, 0.8, 0.75, 0.7, 0.6, 0.5, 0.4, 0.3)
@@ -201,3 +205,121 @@ def plan_slew(inertia, torque_limit, R_start, R_target, *, start_rate: float = 0
                            peak)
     raise DesignInfeasibleError("torque_limit: no profile share leaves room for a certified tracking design ("
                                 + "; ".join(reasons[-2:]) + ")")
+
+
+def _sampled_inputs(setting, runs: int, seed: int) -> list:
+    """The sampled part of a slew's check: the tracking set's corners and random points, the
+    inertia interval's J0 and vertices, noise drawn uniformly in its box every period, a constant
+    disturbance of the bound's norm in a random direction (body frame)."""
+    lp, sp = setting.loop, setting.specs
+    rng = np.random.default_rng([seed, 47])
+    xi0 = set_samples(sp, runs, seed)[:max(runs, 1)]
+    D = lp.inertia_uncertainty
+    pool = np.concatenate([[sp.inertia], inertia_vertices(sp.inertia, D)]) if D > 0 else np.array([sp.inertia])
+    box = np.array([lp.attitude_noise] * 3 + [lp.rate_noise] * 3)
+    K = setting.periods
+    out = []
+    for j, x in enumerate(xi0):
+        u = rng.normal(size=3)
+        out.append({"xi0": x, "inertia": pool[j % len(pool)], "noise": rng.uniform(-1.0, 1.0, (K, 6)) * box,
+                    "torque": np.tile(lp.disturbance_torque * u / np.linalg.norm(u), (K, 1)), "frame": "body",
+                    "words": {"sampled": j}})
+    return out
+
+
+def slew_guarantee(plan: PlannedSlew, loop: LoopSpecs, *, runs: int = 64, adversary: int = DEFAULT_ADVERSARY_RUNS,
+                   seed: int = 0, threads: int | None = None) -> PracticalGuarantee:
+    """The plan flown as ``loop`` (its period, delay, noise, inertia error and disturbance): a
+    practical guarantee whose ``time_to_accuracy`` is the slew's completion time -- from then on
+    ``|theta_e| <= attitude_accuracy`` and ``|omega_e| <= rate_accuracy`` relative to the profile,
+    which is at rest on the target from its duration -- and ``torque_bound`` the peak torque over
+    the slew.  Verified, as :func:`~homatt.studies.real_loop.practical_guarantee`: the worst of
+    ``runs`` sampled runs (the tracking set's corners and random points, J0 and the inertia
+    vertices, uniform noise, constant disturbances) and of an adversary of about ``adversary``
+    runs flying the profile, times the margins.  The runs last three completion bounds; the
+    steady errors are read over their last third."""
+    if not isinstance(loop, LoopSpecs):
+        raise TypeError(f"loop must be a LoopSpecs, got {type(loop).__name__}")
+    vd, h = plan.design, loop.control_period
+    H = math.ceil(3.0 * plan.completion_bound / h) * h
+    setting = adversary_setting(vd, loop, threads, horizon=H, reference=plan.reference)
+    sampled = _sampled_inputs(setting, positive_integer(runs, "runs"), seed)
+    m = evaluate_inputs(setting, sampled, None, seed=seed)
+    if (m["status"] != 0).any():
+        raise DesignInfeasibleError(f"control_period: the slew diverges in {int((m['status'] != 0).sum())} of "
+                                    f"{len(sampled)} sampled runs at h = {h:g} s")
+    check_a, check_b = float(m["steady_attitude"].max()), float(m["steady_rate"].max())
+    adv = adversary_steady(setting, (2 * adversary) // 3, seed, (check_a, check_b)) if adversary else None
+    worst_a = max(check_a, adv.value("attitude") if adv else 0.0)
+    worst_b = max(check_b, adv.value("rate") if adv else 0.0)
+    if round(h / setting.dt) < SUBSTEPS:
+        worst_a += 0.25 * h * worst_b  # watched at the control instants only (practical_guarantee)
+    a, b = ACCURACY_MARGIN * worst_a, ACCURACY_MARGIN * worst_b
+    m = evaluate_inputs(setting, sampled, (a, b), seed=seed)
+    t_exit, peak = float(m["exits"].max()), m["peak"].max(axis=0)
+    check_t, check_peak = t_exit, peak.copy()
+    if adv is not None:
+        adversary_transient(setting, adversary - (2 * adversary) // 3, seed, (a, b), (t_exit, peak), adv)
+        if adv.diverged:
+            raise DesignInfeasibleError(f"control_period: the adversary drives the slew to diverge in {adv.diverged} "
+                                        f"of its {adv.runs} runs at h = {h:g} s")
+        t_exit = max(t_exit, adv.value("time"))
+        peak = np.maximum(peak, [adv.value(f"torque_{x}") for x in "xyz"])
+    if not t_exit < setting.steady_from:
+        raise DesignInfeasibleError(f"the slew does not settle within {math.degrees(a):.4g} deg and {b:.4g} rad/s "
+                                    f"before t = {setting.steady_from:.4g} s (latest exit {t_exit:.4g} s)")
+    limit = np.asarray(vd.specs.torque_limit, dtype=float)
+    checked = {"runs": len(sampled), "horizon": H, "dt": setting.dt, "steady_from": setting.steady_from,
+               "worst_attitude_error": worst_a, "worst_rate_error": worst_b, "worst_time": t_exit,
+               "peak_torque": peak.tolist(), "seed": seed,
+               "sampled": {"worst_attitude_error": check_a, "worst_rate_error": check_b, "worst_time": check_t,
+                           "peak_torque": check_peak.tolist()},
+               "adversary": None if adv is None else adversary_summary(adv),
+               "varied": "the slew's profile from the tracking set's corners and random points x J0 and the inertia "
+                         "vertices x uniform noise x constant disturbances in random directions"}
+    return PracticalGuarantee(loop, float(TIME_MARGIN * t_exit + 2.0 * h), float(a), float(b),
+                              np.minimum(limit, TORQUE_MARGIN * peak), bool((peak >= limit * (1 - 1e-12)).any()),
+                              "verified", checked)
+
+
+def plan_slew_for_loop(inertia, torque_limit, R_start, R_target, loop: LoopSpecs, *, runs: int = 64,
+                       adversary: int = DEFAULT_ADVERSARY_RUNS, seed: int = 0, shares=SHARES, slowdowns: int = 5,
+                       **options):
+    """The planned slew for the loop as flown: :func:`plan_slew` at ``loop``'s period, then
+    :func:`slew_guarantee`.  While the guarantee's loop saturates (the sampled, noisy, delayed loop
+    commands the limit in some run: noise amplified by fast tracking gains, or a profile that
+    leaves too little torque), the tracking design is slowed by ``2^(-k/2)``, ``k = 1 ..
+    slowdowns - 1`` (time scaling keeps its certificate; the slower gains amplify the noise less),
+    then the next lower share is planned.  Returns ``(plan, guarantee)``: the first unsaturated
+    one, else the one completing soonest (saturated: its guarantee says so)."""
+    options.setdefault("control_period", loop.control_period)
+    certify = options.pop("certify", True)
+    tried = []
+    remaining = sorted(shares, reverse=True)
+    while remaining:
+        plan = plan_slew(inertia, torque_limit, R_start, R_target, shares=remaining, certify=False, **options)
+        for k in range(max(int(slowdowns), 1)):
+            candidate = plan if k == 0 else replace(plan, design=plan.design.time_scaled(2.0 ** (-k / 2.0)))
+            if candidate.completion_bound > 1.5 * candidate.reference.duration:
+                break  # the torque bound covers the reference's horizon only
+            try:
+                g = slew_guarantee(candidate, loop, runs=runs, adversary=adversary, seed=seed)
+            except DesignInfeasibleError:
+                continue
+            tried.append((candidate, g))
+            if not g.saturated:
+                return _certified(tried[-1], certify)
+        remaining = [x for x in remaining if x < plan.share]
+    if not tried:
+        raise DesignInfeasibleError(f"control_period: no planned slew settles in the loop as flown at h = "
+                                    f"{loop.control_period:g} s")
+    return _certified(min(tried, key=lambda t: t[1].time_to_accuracy), certify)
+
+
+def _certified(pair, certify: bool):
+    plan, g = pair
+    if certify:
+        plan = replace(plan, design=plan.design.certified_copy())
+        if not plan.design.certified:
+            raise DesignInfeasibleError("the slowed tracking design could not be certified")
+    return plan, g
