@@ -164,6 +164,10 @@ def test_the_slow_square_wave_stays_within_the_printed_bounds(designed):
     assert m["steady_rate"].max() <= g.rate_accuracy, name
     assert m["exits"].max() <= g.time_to_accuracy, name
     assert (m["peak"] <= g.torque_bound).all(), name
+    # the design's adversary found the regression case itself, within 10 %: a family dropped from
+    # its search fails here before any bound breaks (measured: at most 5.4 % beyond, the 12U)
+    assert m["steady_rate"].max() <= 1.10 * g.checked["worst_rate_error"], name
+    assert m["steady_attitude"].max() <= 1.10 * g.checked["worst_attitude_error"], name
 
 
 @pytest.mark.slow
