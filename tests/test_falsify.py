@@ -63,6 +63,29 @@ def test_noise_sequence_holds_its_last_row_unless_cyclic():
         NoiseSequence(np.zeros((3, 3)), np.zeros((2, 3)))
 
 
+def test_feedback_noise_is_the_sign_of_the_state_it_names():
+    """FeedbackNoise with phi_a = 0 (the sign of theta_e) and phi_b = pi/2 (the sign of omega_e):
+    the tracker sees Exp(a sign(theta)) R and omega + b sign(omega), which a hand-built
+    NoiseSequence of those signs (read off the run itself) reproduces bit for bit."""
+    c, J = _design(), np.diag([0.12, 0.14, 0.06])
+    a, b = np.array([1e-3, -1e-3, 1e-3]), np.array([2e-4, 2e-4, -2e-4])
+    R0 = homatt.so3.exp(np.array([0.3, -0.2, 0.1]))
+    w0 = np.array([0.01, -0.03, 0.02])
+    fb = homatt.loop.sensors.FeedbackNoise(a, b, (0.0, 1.0, 0.0, math.pi / 2, 1.0, 0.0))
+    res = homatt.simulate(c, J, homatt.ConstantAttitude(np.eye(3)), R0, w0, 3.0, dt=0.025, control_period=0.1,
+                          sensor=fb, monitor=None)
+    k = np.arange(0, len(res.time), 4)  # the control instants
+    th, om = res.theta_e[k], res.omega_e[k]
+    # sin(pi/2) is not exactly 1 nor cos(pi/2) exactly 0: the signs are of those very mixes
+    sa = np.where(np.cos(0.0) * th + np.sin(0.0) * om >= 0, 1.0, -1.0)
+    sb = np.where(np.cos(math.pi / 2) * th + np.sin(math.pi / 2) * om >= 0, 1.0, -1.0)
+    seq = NoiseSequence(sa * a, sb * b)
+    again = homatt.simulate(c, J, homatt.ConstantAttitude(np.eye(3)), R0, w0, 3.0, dt=0.025, control_period=0.1,
+                            sensor=seq, monitor=None)
+    assert np.array_equal(res.omega_e, again.omega_e)
+    assert len(set(map(tuple, np.hstack([sa, sb])))) > 1  # the signs do change along the run
+
+
 def test_torque_sequence_in_the_inertial_frame_is_R_transpose_tau():
     c, J = _design(), np.diag([0.12, 0.14, 0.06])
     tau = np.array([2e-3, -1e-3, 5e-4])
@@ -89,18 +112,23 @@ def test_decoded_inputs_stay_inside_the_stated_sets():
     rng = np.random.default_rng(3)
     w, V = np.linalg.eigh(CUBESAT_6U)
     S_inv = (V / np.sqrt(w)) @ V.T
+    factors = []
     for family in FAMILIES:
         for with_start in (False, True):
             b = np.array(bounds_of(family, st, with_start))
             for _ in range(20):
                 x = decode(family, b[:, 0] + (b[:, 1] - b[:, 0]) * rng.random(len(b)), st, with_start)
-                assert np.abs(x["noise"][:, :3]).max() <= 5e-5 * (1 + 1e-15)
-                assert np.abs(x["noise"][:, 3:]).max() <= 1e-5 * (1 + 1e-15)
+                noise = x["noise"] if x["feedback"] is None else x["feedback"][0][None, :]
+                assert np.abs(noise[:, :3]).max() <= 5e-5 * (1 + 1e-15)
+                assert np.abs(noise[:, 3:]).max() <= 1e-5 * (1 + 1e-15)
                 assert np.linalg.norm(x["torque"], axis=1).max() <= 1e-6 * (1 + 1e-12)
                 e = np.linalg.eigvalsh(S_inv @ x["inertia"] @ S_inv)
                 assert e.min() >= 0.9 - 1e-12 and e.max() <= 1.1 + 1e-12
+                factors += e.tolist()
                 assert np.linalg.norm(x["xi0"][:3]) <= math.radians(120) * (1 + 1e-12)
                 assert np.linalg.norm(x["xi0"][3:]) <= 0.02 * (1 + 1e-12)
+    # the search reaches the interval's ends (the outer third of each factor maps to them)
+    assert min(factors) < 0.9 + 1e-6 and max(factors) > 1.1 - 1e-6
     for x in impulse_inputs(st):
         assert np.array_equal(np.abs(x["noise"]), np.tile([5e-5] * 3 + [1e-5] * 3, (st.periods, 1)))
 

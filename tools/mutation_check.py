@@ -148,8 +148,10 @@ MUTATIONS = [
     ("noise draw in [0, 2) instead of [-1, 1)", "src/homatt/loop/sensors.py",
      "v = -1.0 + 2.0 * next_uniform(state)", "v = 2.0 * next_uniform(state)", ["tests/test_simulate.py", "tests/test_engine.py"]),
     # ---- the adversary behind the practical guarantee
-    ("adversary: the square-wave family removed", "src/homatt/studies/falsify.py",
-     'FAMILIES = ("square", "sine", "switched")', 'FAMILIES = ("sine", "switched")', ["tests/test_falsify.py"]),
+    ("adversary: the square-wave family left out of the steady searches", "src/homatt/studies/real_loop.py",
+     'families = [f for f in FAMILIES if f != "feedback" or setting.reference is None]',
+     'families = [f for f in FAMILIES if f != "square" and (f != "feedback" or setting.reference is None)]',
+     ["tests/test_falsify.py"]),
     ("practical accuracy margin 2 -> 1", "src/homatt/design/real_loop.py",
      "ACCURACY_MARGIN = 2.0", "ACCURACY_MARGIN = 1.0", ["tests/test_falsify.py"]),
     ("adversary: inertia factors ignored (J0 always)", "src/homatt/studies/falsify.py",

@@ -18,8 +18,8 @@ of a :class:`PracticalGuarantee` are **verified**, not certified: they are the w
 measured by simulating the sampled loop (:mod:`homatt.studies.real_loop`) over the set's
 corners and random points, the inertia set's vertices and random members, worst-sign and random
 noise and disturbance directions, and by an adversary that searches the admissible inputs for
-the worst run (:mod:`homatt.studies.falsify`: square-wave, sinusoidal, switched and
-impulse-response noise sequences, switching disturbances in either frame, inertias anywhere in
+the worst run (:mod:`homatt.studies.falsify`: square-wave, sinusoidal, switched,
+state-dependent and impulse-response noise, switching disturbances in either frame, inertias anywhere in
 the interval, starts anywhere in the set), times stated margins; ``method`` says so and
 ``checked`` holds what was measured and searched.  No bound is proven for every admissible
 sequence.  This module holds only the records (pure data, no simulation).
@@ -217,7 +217,7 @@ class PracticalGuarantee:
         n = c["runs"]
         adv = c.get("adversary")
         searched = (f"{n} simulated runs of the sampled loop and an adversary's {adv['runs']} (differential evolution "
-                    f"over square-wave, sinusoidal, switched and impulse-response noise, switching disturbances, "
+                    f"over square-wave, sinusoidal, switched, state-dependent and impulse-response noise, switching disturbances, "
                     f"inertias and starts; seed {adv['seed']})") if adv else \
             f"{n} simulated runs of the sampled loop (no adversary searched the inputs)"
         return [

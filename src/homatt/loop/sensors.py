@@ -26,9 +26,9 @@ import numpy as np
 from .._checks import nonnegative_integer, real_number
 from .._jit import jit
 from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor, register_scenario_part
-from ..so3 import exp_into
+from ..so3 import exp_into, log_into
 
-__all__ = ["MeasurementNoise", "SensorBias", "NoiseSequence", "SequenceRecord", "next_row", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
+__all__ = ["MeasurementNoise", "SensorBias", "NoiseSequence", "SequenceRecord", "next_row", "FeedbackNoise", "FeedbackRecord", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
            "measure", "NoiseRecord", "BiasRecord", "DelayRecord"]
 
 _M32 = np.uint64(0xFFFFFFFF)
@@ -385,6 +385,110 @@ def _sequence_law(p, i, R, w, E):
     if p.state[i, 0] == 0.0:
         return False
     measure(p.table[i, int(p.state[i, 2])], R, w, E)
+    return True
+
+
+@dataclass(frozen=True)
+class FeedbackNoise(Sensor, standard=True):
+    """A measurement error that depends on the state, for a pointing loop (``R_d = I``, so
+    ``theta_e = Log(R)`` and ``omega_e = omega``): at each control instant component ``i`` of the
+    attitude error is ``attitude[i] * sign(cos(phi_a) theta_i + sin(phi_a) T_a omega_i + beta_a
+    a + A_a a sin(2 pi k / P + psi_a))`` and of the rate error ``rate[i] * sign(cos(phi_b) theta_i +
+    sin(phi_b) T_b omega_i + beta_b a + A_b a sin(2 pi k / P + psi_b))`` (``a = max |attitude|``,
+    ``k`` the control instant; sign(0) = +1), with ``gains = (phi_a, T_a, beta_a, phi_b, T_b,
+    beta_b)`` and ``dither = (A_a, A_b, P, psi_a, psi_b)`` (P in control periods; zeros: none) --
+    the worst-sign noise of the falsifier's ``feedback`` family (the sign of the error, of its
+    rate or of a mix, with a bias and a dither, chosen each period), which no fixed sequence
+    reproduces."""
+
+    attitude: object = (0.0, 0.0, 0.0)
+    rate: object = (0.0, 0.0, 0.0)
+    gains: object = (0.0, 1.0, 0.0, 0.0, 1.0, 0.0)
+    dither: object = (0.0, 0.0, 1.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "attitude", _vector3(self.attitude, "FeedbackNoise.attitude"))
+        object.__setattr__(self, "rate", _vector3(self.rate, "FeedbackNoise.rate"))
+        g = np.array(self.gains, dtype=np.float64).reshape(-1)
+        if g.shape != (6,) or not np.isfinite(g).all():
+            raise ValueError(f"FeedbackNoise.gains must be 6 finite numbers (phi_a, T_a, beta_a, phi_b, T_b, beta_b), "
+                             f"got {self.gains!r}")
+        object.__setattr__(self, "gains", g)
+        d = np.array(self.dither, dtype=np.float64).reshape(-1)
+        if d.shape != (5,) or not np.isfinite(d).all() or not d[2] > 0:
+            raise ValueError(f"FeedbackNoise.dither must be 5 finite numbers (A_a, A_b, P > 0, psi_a, psi_b), got "
+                             f"{self.dither!r}")
+        object.__setattr__(self, "dither", d)
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """``(max |n_R_i|, max |n_w_i|)``: the noise box it stays in."""
+        return float(np.abs(self.attitude).max()), float(np.abs(self.rate).max())
+
+    def describe(self) -> str:
+        """One line saying what the sensor does (for summaries)."""
+        a, b = self.bounds
+        return f"state-dependent worst-sign noise, |n_R_i| <= {a:g} rad, |n_w_i| <= {b:g} rad/s"
+
+    @classmethod
+    def batch_records(cls, acting, seeds):
+        """One :class:`FeedbackRecord`: at most one FeedbackNoise per trajectory."""
+        n = len(acting)
+        record = FeedbackRecord(np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n),
+                                np.tile([0.0, 0.0, 1.0, 0.0, 0.0], (n, 1)), np.full(n, -1.0))
+        for i, items in enumerate(acting):
+            if len(items) > 1:
+                raise ValueError(f"trajectory {i} has {len(items)} FeedbackNoise sensors: at most one")
+            for s in items:
+                record.amplitude[i, :3], record.amplitude[i, 3:] = s.attitude, s.rate
+                record.gains[i] = s.gains
+                record.dither[i] = s.dither
+                record.active[i] = 1.0
+        return [record]
+
+
+class FeedbackRecord(NamedTuple):
+    """Rows of :class:`FeedbackNoise`: signed amplitudes, gains, scratch for the error, active,
+    the dither and the control instant (advanced by the draw law)."""
+
+    amplitude: np.ndarray  # (N, 6)
+    gains: np.ndarray  # (N, 6)
+    work: np.ndarray  # (N, 6): theta_e, then the error applied
+    active: np.ndarray  # (N,)
+    dither: np.ndarray  # (N, 5)
+    clock: np.ndarray  # (N,): the control instant, -1 before the first
+
+
+@DRAW_LAWS.register(FeedbackRecord)
+@jit(hot=True)
+def _feedback_draw(p, i):
+    if p.active[i] != 0.0:
+        p.clock[i] += 1.0
+    return None
+
+
+@SENSOR_LAWS.register(FeedbackRecord)
+@jit(hot=True)
+def _feedback_law(p, i, R, w, E):
+    if p.active[i] == 0.0:
+        return False
+    n = p.work[i]
+    g = p.gains[i]
+    amp = p.amplitude[i]
+    a = max(abs(amp[0]), abs(amp[1]), abs(amp[2]))
+    log_into(R, n[0:3])
+    ca, sa, cb, sb = math.cos(g[0]), math.sin(g[0]) * g[1], math.cos(g[3]), math.sin(g[3]) * g[4]
+    d = p.dither[i]
+    phase = 2.0 * math.pi * p.clock[i] / d[2]
+    da = (g[2] + d[0] * math.sin(phase + d[3])) * a
+    db = (g[5] + d[1] * math.sin(phase + d[4])) * a
+    for k in range(3):
+        th, om = n[k], w[k]
+        sa_k = 1.0 if ca * th + sa * om + da >= 0.0 else -1.0
+        sb_k = 1.0 if cb * th + sb * om + db >= 0.0 else -1.0
+        n[k] = amp[k] * sa_k
+        n[3 + k] = amp[3 + k] * sb_k
+    measure(n, R, w, E)
     return True
 
 

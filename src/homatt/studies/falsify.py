@@ -19,6 +19,11 @@ control period, :class:`~homatt.loop.sensors.NoiseSequence`):
 * ``sine`` -- a sinusoid of free period, per-component amplitude and phase;
 * ``switched`` -- eight segments of free durations, cycled, each with its own signs on a free
   corner;
+* ``feedback`` (pointing only) -- noise that depends on the state, chosen each period: per
+  component the sign of a free mix of ``theta_e``, ``omega_e`` (over a free time scale), a bias
+  and a sinusoidal dither of free period and phases, on a free corner
+  (:class:`~homatt.loop.sensors.FeedbackNoise`): the sign of the error, of its rate, and
+  everything between;
 * ``impulse`` (fixed, not searched) -- for each output component, the sign of the loop's
   time-reversed impulse response, measured by finite differences at the noise floor (for a
   linear loop this sequence attains the peak-to-peak gain exactly).
@@ -49,7 +54,7 @@ from scipy.stats import qmc
 
 from ..loop.disturbances import TorqueSequence
 from ..loop.events import ExitTimes
-from ..loop.sensors import ComputationDelay, NoiseSequence
+from ..loop.sensors import ComputationDelay, FeedbackNoise, NoiseSequence
 from ..loop.simulate import SaveAt, simulate_batch
 from ..loop.trajectories import ConstantAttitude
 from ..so3 import exp
@@ -58,7 +63,7 @@ __all__ = ["AdversarySetting", "AdversaryResult", "FAMILIES", "OBJECTIVES", "sea
            "impulse_inputs", "square_wave_inputs", "record_runs", "decode", "DEFAULT_ADVERSARY_RUNS", "POPULATION"]
 
 #: the searched families of noise (``impulse`` is evaluated as fixed cases besides)
-FAMILIES = ("square", "sine", "switched")
+FAMILIES = ("square", "sine", "switched", "feedback")
 #: what the adversary maximises
 OBJECTIVES = ("attitude", "rate", "time", "torque")
 #: the default budget of simulated runs of one adversary (all its searches together)
@@ -66,7 +71,7 @@ DEFAULT_ADVERSARY_RUNS = 1024
 #: candidates per generation of differential evolution (one batch)
 POPULATION = 16
 _SEGMENTS = 8
-_FAMILY_DIMS = {"square": 9, "sine": 13, "switched": 6 + 3 * _SEGMENTS}
+_FAMILY_DIMS = {"square": 9, "sine": 13, "switched": 6 + 3 * _SEGMENTS, "feedback": 17}
 _COMMON = 11  # disturbance (5) and inertia (6)
 _START = 6
 
@@ -165,7 +170,9 @@ def bounds_of(family: str, setting: AdversarySetting, with_start: bool) -> list:
     lp = (math.log(h), math.log(max(H / 3.0, 2.0 * h)))
     fam = {"square": [lp, (0, 1), (0, 1)] + [(-1, 1)] * 6,
            "sine": [(math.log(2 * h), lp[1])] + [(-1, 1)] * 6 + [(0, 2 * math.pi)] * 6,
-           "switched": [(-1, 1)] * 6 + [lp] * _SEGMENTS + [(-1, 1)] * (2 * _SEGMENTS)}[family]
+           "switched": [(-1, 1)] * 6 + [lp] * _SEGMENTS + [(-1, 1)] * (2 * _SEGMENTS),
+           "feedback": [(-1, 1)] * 6 + [(0, 2 * math.pi), lp, (-1, 1)] * 2 + [(0, 2), (0, 2),
+                        (math.log(2.0), math.log(max(H / (3.0 * h), 4.0))), (0, 2 * math.pi), (0, 2 * math.pi)]}[family]
     common = [(math.log(h), math.log(4.0 * H)), (0, 1), (-1, 1), (0, 2 * math.pi), (0, 1)] + \
              [(-1, 1)] * 3 + [(-math.pi, math.pi)] * 3
     start = [(-1, 1), (0, 2 * math.pi), (0, 1), (-1, 1), (0, 2 * math.pi), (0, 1)] if with_start else []
@@ -194,6 +201,13 @@ def decode(family: str, z, setting: AdversarySetting, with_start: bool) -> dict:
         amp = _corner(f[1:7])
         noise = amp * np.sin(2 * math.pi * t[:, None] / P + f[7:13]) * box
         words = {"period": P, "amplitude": amp.tolist(), "phase": f[7:13].tolist()}
+    elif family == "feedback":
+        corner = _corner(f[:6]) * box
+        gains = np.array([f[6], math.exp(f[7]), f[8], f[9], math.exp(f[10]), f[11]])
+        dither = np.array([f[12], f[13], math.exp(f[14]), f[15], f[16]])
+        noise = None
+        words = {"corner": (corner / np.where(box > 0, box, 1.0)).tolist(), "gains": gains.tolist(),
+                 "dither": dither.tolist()}
     else:
         corner = _corner(f[:6])
         durations = np.exp(f[6:6 + _SEGMENTS])
@@ -203,7 +217,11 @@ def decode(family: str, z, setting: AdversarySetting, with_start: bool) -> dict:
         sb = np.where(f[6 + 2 * _SEGMENTS:] >= 0, 1.0, -1.0)[seg]
         noise = np.column_stack([sa] * 3 + [sb] * 3) * corner * box
         words = {"durations": durations.tolist(), "corner": corner.tolist()}
-    noise = np.clip(noise, -box, box)
+    feedback = None
+    if noise is None:
+        feedback = (corner, gains, dither)
+    else:
+        noise = np.clip(noise, -box, box)
     tau = lp.disturbance_torque
     Pd = math.exp(c[0])
     direction = _unit(float(np.clip(c[2], -1, 1)), float(c[3]))
@@ -219,7 +237,8 @@ def decode(family: str, z, setting: AdversarySetting, with_start: bool) -> dict:
                   "disturbance_frame": frame,
                   "inertia_factors": (np.linalg.eigvalsh(np.linalg.solve(sp.inertia, J)).tolist()),
                   "start": xi0.tolist()})
-    return {"xi0": xi0, "inertia": J, "noise": noise, "torque": torque, "frame": frame, "words": words}
+    return {"xi0": xi0, "inertia": J, "noise": noise, "feedback": feedback, "torque": torque, "frame": frame,
+            "words": words}
 
 
 def square_wave_inputs(setting: AdversarySetting, half_period: float, *, corner=(1, 1, 1, 1, 1, 1),
@@ -261,7 +280,11 @@ def evaluate_inputs(setting: AdversarySetting, inputs: list, levels=None, seed: 
     w0 = w_d0 + xi0[:, 3:] @ R_d0  # omega = omega_d + R_d^T omega_e
     sensors = []
     for x in inputs:
-        seq = NoiseSequence(x["noise"][:, :3], x["noise"][:, 3:])
+        if x.get("feedback") is not None:
+            corner, gains, dither = x["feedback"]
+            seq = FeedbackNoise(corner[:3], corner[3:], gains, dither)
+        else:
+            seq = NoiseSequence(x["noise"][:, :3], x["noise"][:, 3:])
         sensors.append((seq, ComputationDelay()) if lp.delay else seq)
     dist = [TorqueSequence(x["torque"], frame=x["frame"]) if lp.disturbance_torque > 0 else None for x in inputs]
     lv = () if levels is None else tuple(sorted({float(levels[0]), float(levels[1])}))
@@ -331,6 +354,14 @@ def _seeds(family: str, setting: AdversarySetting, with_start: bool, bounds: lis
     # the disturbance switching near the noise's period, along (1, 1, 1), in the body frame
     if family == "square":
         z[:, nf] = np.clip(z[:, 0] + math.log(0.75), bounds[nf][0], bounds[nf][1])
+    if family == "feedback":
+        # the sign of the error, of its rate, and their opposites, on the aligned corner
+        z[:, :6] = 1.0
+        z[:, 6] = (np.arange(n) % 4) * (math.pi / 2.0)
+        z[:, 9] = ((np.arange(n) // 4 + np.arange(n)) % 4) * (math.pi / 2.0)
+        z[:, 7] = z[:, 10] = 0.5 * (bounds[7][0] + bounds[7][1])
+        z[:, 8] = z[:, 11] = 0.0
+        z[:, 12] = z[:, 13] = np.where(np.arange(n) < n // 2, 0.0, 1.0)  # no dither, then a full one
     z[:, nf + 1] = 0.0
     z[:, nf + 2] = 1.0 / math.sqrt(3.0)
     z[:, nf + 3] = math.pi / 4.0

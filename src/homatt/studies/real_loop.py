@@ -294,9 +294,11 @@ def adversary_steady(setting: AdversarySetting, runs: int, seed: int, reference:
     if fixed:
         m = evaluate_inputs(setting, fixed, None, seed=seed)
         _record_fixed(result, m, fixed, "impulse")
-    share = max((runs - len(fixed) - 1) // (2 * len(FAMILIES)), POPULATION)
+    # the state-dependent family reads theta_e = Log(R): pointing only
+    families = [f for f in FAMILIES if f != "feedback" or setting.reference is None]
+    share = max((runs - len(fixed) - 1) // (2 * len(families)), POPULATION)
     for objective, ref in zip(("attitude", "rate"), reference):
-        for family in FAMILIES:
+        for family in families:
             search(setting, objective, family, share, seed, max(ref, 1e-300), result)
     return result
 
