@@ -33,7 +33,7 @@ from numba.core.registry import CPUDispatcher
 from .._checks import as_float_array, import_object, real_number
 from .._jit import call_python, jit, python_callback
 from .parts import DISTURBANCE_LAWS, DRAW_LAWS, Disturbance, register_scenario_part
-from .sensors import MeasurementNoise, draw_direction, next_row, pcg64_state
+from .sensors import MeasurementNoise, draw_direction, next_row, pcg64_state, sequence_rows
 
 __all__ = [
     "MeasurementNoise",
@@ -266,17 +266,9 @@ class TorqueSequence(Disturbance, standard=True):
     @classmethod
     def batch_records(cls, acting, seeds):
         """One :class:`TorqueTableRecord`; at most one TorqueSequence per trajectory."""
-        n = len(acting)
-        k = max([len(d.torque) for items in acting for d in items] + [1])
-        record = TorqueTableRecord(np.zeros((n, k, 3)), np.zeros((n, 5)))
-        for i, items in enumerate(acting):
-            if len(items) > 1:
-                raise ValueError(f"trajectory {i} has {len(items)} TorqueSequence disturbances: at most one")
-            for d in items:
-                m = len(d.torque)
-                record.table[i, :m] = d.torque
-                record.state[i] = (1.0, m, -1.0, 1.0 if d.cyclic else 0.0, 1.0 if d.frame == "inertial" else 0.0)
-        return [record]
+        table, state = sequence_rows(acting, "TorqueSequence disturbances", lambda d: d.torque, 3,
+                                     lambda d: (1.0 if d is not None and d.frame == "inertial" else 0.0,))
+        return [TorqueTableRecord(table, state)]
 
 
 @DRAW_LAWS.register(TorqueTableRecord)

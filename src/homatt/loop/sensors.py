@@ -28,7 +28,7 @@ from .._jit import jit
 from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor, register_scenario_part
 from ..so3 import exp_into, log_into
 
-__all__ = ["MeasurementNoise", "SensorBias", "NoiseSequence", "SequenceRecord", "next_row", "FeedbackNoise", "FeedbackRecord", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
+__all__ = ["MeasurementNoise", "SensorBias", "NoiseSequence", "SequenceRecord", "next_row", "sequence_rows", "FeedbackNoise", "FeedbackRecord", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
            "measure", "NoiseRecord", "BiasRecord", "DelayRecord"]
 
 _M32 = np.uint64(0xFFFFFFFF)
@@ -340,17 +340,29 @@ class NoiseSequence(Sensor, standard=True):
     @classmethod
     def batch_records(cls, acting, seeds):
         """One :class:`SequenceRecord` (its table as long as the longest row's)."""
-        n = len(acting)
-        k = max([len(s.attitude) for items in acting for s in items] + [1])
-        record = SequenceRecord(np.zeros((n, k, 6)), np.zeros((n, 4)))
-        for i, items in enumerate(acting):
-            if len(items) > 1:
-                raise ValueError(f"trajectory {i} has {len(items)} NoiseSequence sensors: at most one")
-            for s in items:
-                m = len(s.attitude)
-                record.table[i, :m, :3], record.table[i, :m, 3:] = s.attitude, s.rate
-                record.state[i] = (1.0, m, -1.0, 1.0 if s.cyclic else 0.0)
-        return [record]
+        table, state = sequence_rows(acting, "NoiseSequence sensors", lambda s: np.hstack([s.attitude, s.rate]), 6)
+        return [SequenceRecord(table, state)]
+
+
+def sequence_rows(acting, what: str, table_of, width: int, extra_of=lambda part: ()) -> tuple:
+    """The ``(table (N, K, width), state (N, 4 + extra))`` of a part given period by period:
+    ``table_of(part)`` its ``(m, width)`` rows, ``extra_of(part)`` its state columns after
+    ``[active, rows, current row (-1 before the first instant), cyclic]`` (the same number for
+    every part of a class); at most one per row."""
+    n = len(acting)
+    parts = [items[0] if items else None for items in acting]
+    for i, items in enumerate(acting):
+        if len(items) > 1:
+            raise ValueError(f"trajectory {i} has {len(items)} {what}: at most one")
+    tables = [None if p is None else table_of(p) for p in parts]
+    k = max([len(t) for t in tables if t is not None] + [1])
+    n_extra = len(extra_of(None))
+    table, state = np.zeros((n, k, width)), np.zeros((n, 4 + n_extra))
+    for i, (p, t) in enumerate(zip(parts, tables)):
+        if p is not None:
+            table[i, :len(t)] = t
+            state[i] = (1.0, len(t), -1.0, 1.0 if p.cyclic else 0.0) + tuple(extra_of(p))
+    return table, state
 
 
 class SequenceRecord(NamedTuple):

@@ -49,7 +49,7 @@ from .falsify import (DEFAULT_ADVERSARY_RUNS, FAMILIES, POPULATION, AdversaryRes
                       impulse_inputs, record_runs, search)
 
 __all__ = ["check_real_loop", "check_grid", "practical_guarantee", "adversary_setting", "adversary_steady", "adversary_transient",
-           "falsify_guarantee", "adversary_summary", "DEFAULT_ADVERSARY_RUNS", "design_for_real_loop", "verify_guarantee", "judge_run",
+           "falsify_guarantee", "adversary_summary", "transient_worst", "DEFAULT_ADVERSARY_RUNS", "design_for_real_loop", "verify_guarantee", "judge_run",
            "digital_controller", "run_columns", "summarise_runs", "practical_chunk", "practical_settings",
            "run_practical_verification",
            "DEFAULT_CHECK_RUNS", "LADDER"]
@@ -314,6 +314,18 @@ def adversary_transient(setting: AdversarySetting, runs: int, seed: int, levels:
     return result
 
 
+def transient_worst(setting: AdversarySetting, adv: AdversaryResult, runs: int, seed: int, levels: tuple,
+                    t_exit: float, peak, what: str = "loop") -> tuple:
+    """:func:`adversary_transient` against the sampled runs' latest exit ``t_exit`` and ``peak``
+    torque, returning both raised to the adversary's worst; DesignInfeasibleError if it drives
+    the ``what`` to diverge."""
+    adversary_transient(setting, runs, seed, levels, (t_exit, peak), adv)
+    if adv.diverged:
+        raise DesignInfeasibleError(f"control_period: the adversary drives the {what} to diverge in {adv.diverged} of "
+                                    f"its {adv.runs} runs at h = {setting.loop.control_period:g} s")
+    return max(t_exit, adv.value("time")), np.maximum(peak, [adv.value(f"torque_{x}") for x in "xyz"])
+
+
 def _record_fixed(result: AdversaryResult, measured: dict, inputs: list, family: str, levels=None) -> None:
     record_runs(result, measured, inputs, family, family, levels)
     result.tried.append({"search": family, "objective": "attitude, rate", "family": family, "runs": len(inputs)})
@@ -376,12 +388,7 @@ def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None =
     peak = np.asarray(c["peak_torque"], dtype=float)
     check_t, check_peak = t_exit, peak.copy()
     if adv is not None:
-        adversary_transient(setting, adversary - (2 * adversary) // 3, seed, (a, b), (t_exit, peak), adv)
-        if adv.diverged:
-            raise DesignInfeasibleError(f"control_period: the adversary drives the loop to diverge in {adv.diverged} "
-                                        f"of its {adv.runs} runs at h = {h:g} s")
-        t_exit = max(t_exit, adv.value("time"))
-        peak = np.maximum(peak, [adv.value(f"torque_{x}") for x in "xyz"])
+        t_exit, peak = transient_worst(setting, adv, adversary - (2 * adversary) // 3, seed, (a, b), t_exit, peak)
         if not t_exit < c["steady_from"]:
             raise DesignInfeasibleError(
                 f"the adversary keeps the loop outside {math.degrees(a):.4g} deg and {b:.4g} rad/s until t = "

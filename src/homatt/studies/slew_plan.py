@@ -43,7 +43,7 @@ from ..design.real_loop import (ACCURACY_MARGIN, TIME_MARGIN, TORQUE_MARGIN, Loo
 from ..loop.simulate import simulate
 from ..so3 import log, validate_rotation
 from .falsify import DEFAULT_ADVERSARY_RUNS, evaluate_inputs
-from .real_loop import SUBSTEPS, adversary_setting, adversary_steady, adversary_transient, adversary_summary
+from .real_loop import SUBSTEPS, adversary_setting, adversary_steady, adversary_summary, transient_worst
 from .slews import bang_bang_time, eigenaxis_acceleration
 
 __all__ = ["PlannedSlew", "plan_slew", "plan_conditions", "slew_guarantee", "plan_slew_for_loop", "SHARES"]
@@ -259,12 +259,8 @@ def slew_guarantee(plan: PlannedSlew, loop: LoopSpecs, *, runs: int = 64, advers
     t_exit, peak = float(m["exits"].max()), m["peak"].max(axis=0)
     check_t, check_peak = t_exit, peak.copy()
     if adv is not None:
-        adversary_transient(setting, adversary - (2 * adversary) // 3, seed, (a, b), (t_exit, peak), adv)
-        if adv.diverged:
-            raise DesignInfeasibleError(f"control_period: the adversary drives the slew to diverge in {adv.diverged} "
-                                        f"of its {adv.runs} runs at h = {h:g} s")
-        t_exit = max(t_exit, adv.value("time"))
-        peak = np.maximum(peak, [adv.value(f"torque_{x}") for x in "xyz"])
+        t_exit, peak = transient_worst(setting, adv, adversary - (2 * adversary) // 3, seed, (a, b), t_exit, peak,
+                                       "slew")
     if not t_exit < setting.steady_from:
         raise DesignInfeasibleError(f"the slew does not settle within {math.degrees(a):.4g} deg and {b:.4g} rad/s "
                                     f"before t = {setting.steady_from:.4g} s (latest exit {t_exit:.4g} s)")
