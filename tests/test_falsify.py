@@ -148,13 +148,6 @@ VEHICLES = {
 }
 
 
-@pytest.fixture(scope="module", params=list(VEHICLES), ids=list(VEHICLES))
-def designed(request):
-    J, limit, angle, rate, loop = VEHICLES[request.param]
-    vd = design_for_real_loop(J, limit, math.radians(angle), rate, loop=loop, certify=False)
-    return request.param, vd
-
-
 def _square_waves(vd):
     g = vd.practical
     st = adversary_setting(vd, g.loop, horizon=g.checked["horizon"])
@@ -168,8 +161,13 @@ def _square_waves(vd):
 
 
 @pytest.mark.slow
-def test_printed_bounds_hold_against_another_adversary_and_are_not_vacuous(designed):
-    name, vd = designed
+@pytest.mark.parametrize("name", list(VEHICLES))
+def test_printed_bounds_hold_against_another_adversary_and_the_square_wave(name):
+    """Designed with the default adversary (seed 0); attacked by another (seed 7, 512 runs) and by
+    the slow square waves: no bound broken, each accuracy within 3x of the worst found (not
+    vacuous), and the design's adversary found the square wave itself within 10 %."""
+    J, limit, angle, rate, loop = VEHICLES[name]
+    vd = design_for_real_loop(J, limit, math.radians(angle), rate, loop=loop, certify=False)
     g = vd.practical
     assert g.checked["adversary"]["runs"] >= 900
     f = falsify_guarantee(vd, runs=512, seed=7)
@@ -179,12 +177,7 @@ def test_printed_bounds_hold_against_another_adversary_and_are_not_vacuous(desig
     # within 3x of the worst found: a bound padded until nothing breaks it is no answer
     assert f["ratios"]["attitude"] >= 1 / 3 and f["ratios"]["rate"] >= 1 / 3, (name, f["ratios"])
     assert g.checked["worst_rate_error"] * ACCURACY_MARGIN <= g.rate_accuracy * (1 + 1e-12)
-
-
-@pytest.mark.slow
-def test_the_slow_square_wave_stays_within_the_printed_bounds(designed):
-    name, vd = designed
-    g = vd.practical
+    # the slow square waves of noise that broke homatt 0.3's bounds
     st, cases = _square_waves(vd)
     m = evaluate_inputs(st, cases, levels=(g.attitude_accuracy, g.rate_accuracy))
     assert (m["status"] == 0).all()

@@ -190,6 +190,20 @@ def test_export_c_cli_and_make_test(tmp_path):
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "k2" in bad.stderr
 
 
+def test_exported_readme_names_the_designs_control_period(tmp_path):
+    """A 5 Hz design exported from its saved file: the README's example loop runs every 0.2 s (not
+    the 1 ms of the paper's loop); gains given alone: once per control period."""
+    from homatt.cli import main
+    vd = homatt.design_for_vehicle(np.diag([0.35, 0.42, 0.21]), 0.004, math.radians(120), 0.02, control_period=0.2,
+                                   certify=False)
+    vd.save(tmp_path / "d.json")
+    assert main(["export-c", "--design", str(tmp_path / "d.json"), "--out", str(tmp_path / "a")]) == 0
+    text = (tmp_path / "a" / "README.md").read_text()
+    assert "called every 0.2 s" in text and "5 Hz" in text and "1 ms" not in text and "1 kHz" not in text
+    assert main(["export-c", "--out", str(tmp_path / "b")]) == 0
+    assert "called once per control period" in (tmp_path / "b" / "README.md").read_text()
+
+
 def test_the_homogeneous_pid_in_c_equals_the_tracker_call_by_call(libs):
     """homatt_pi_torque against AttitudeTracker with u_hom_pi over a sequence of calls (the integral
     carried in both states), with the integral clamp and the conditional integration acting: the

@@ -222,3 +222,50 @@ def test_the_chain_certificate_and_a_saved_design_recheck(tmp_path, capsys):
         (tmp_path / "bad.json").write_text(json.dumps(bad))
         assert main(["certify", str(tmp_path / "bad.json")]) == 1
         assert f"FAIL  {failed}" in capsys.readouterr().out
+
+
+def test_a_saved_integral_design_flies_in_a_scenario_and_says_what_reads_it(tmp_path, capsys):
+    """homatt design --integral --save writes "kind": "u_hom_pi"; a scenario flies it by
+    [controller] design = "pi.json" (and homatt simulate --design), removing a constant torque's
+    steady error; VehicleDesign.load names what reads it instead of failing on a missing key; a
+    scenario at another control period is refused naming both."""
+    pytest.importorskip("cvxpy")
+    import json
+
+    from homatt.cli import main
+    from homatt.design.vehicle_design import VehicleDesign
+    from homatt.errors import FileFormatError
+    from homatt.scenario import run_scenario
+
+    path = tmp_path / "pi.json"
+    assert main(["design", "--integral", "--from-pid", "2.38,1.403,2.357", "--mu", "-1/3", "--control-period", "0.01",
+                 "--save", str(path)]) == 0
+    capsys.readouterr()
+    assert json.loads(path.read_text())["kind"] == "u_hom_pi"
+    with pytest.raises(FileFormatError, match="an integral design .* flies in a scenario"):
+        VehicleDesign.load(path)
+    scenario = f"""
+t_final = 25.0
+dt = 0.01
+control_period = 0.01
+seeds = [1]
+[plant]
+inertia = [[0.02, 0.0005, 0.0], [0.0005, 0.025, 0.0], [0.0, 0.0, 0.03]]
+[initial]
+rotation_vector = [0.3, -0.2, 0.1]
+[reference]
+type = "constant"
+[controller]
+design = "{path}"
+[disturbance]
+constant_torque = [2e-4, -1e-4, 5e-5]
+"""
+    (tmp_path / "s.toml").write_text(scenario)
+    run_scenario(tmp_path / "s.toml", out=tmp_path / "out")
+    res = homatt.SimulationResult.load(next((tmp_path / "out").rglob("*.npz")))
+    assert np.linalg.norm(res.theta_e[-1]) < 1e-6  # the constant torque cancelled: no steady error
+    (tmp_path / "slow.toml").write_text(scenario.replace("control_period = 0.01", "control_period = 0.02"))
+    with pytest.raises(ScenarioError, match="made for a control period of 0.01 s"):
+        load_scenario(tmp_path / "slow.toml")
+    assert main(["simulate", str(tmp_path / "s.toml"), "--design", str(path), "--out", str(tmp_path / "cli"),
+                 "--quiet"]) == 0

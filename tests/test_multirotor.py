@@ -94,6 +94,40 @@ def test_tilt_priority_keeps_the_thrust_axis_and_shares_the_yaw():
         tilt_priority_attitude(R[0], Rd[0], 1.5)
 
 
+def _segment_limits(B, lo, hi, T):
+    """An oracle without linear programming: with the collective and two moments fixed, four rotor
+    thrusts leave a segment f = f0 + s v (v spans the null space of those three rows); the moment
+    about the free axis is affine in s, so its extremes are at the segment's ends inside the box.
+    The limit in both signs is min(max M, -min M)."""
+    out = []
+    for axis in range(3):
+        rows = B[[0] + [1 + j for j in range(3) if j != axis]]
+        f0 = np.linalg.lstsq(rows, [T, 0.0, 0.0], rcond=None)[0]
+        v = np.linalg.svd(rows)[2][-1]
+        s_lo, s_hi = -np.inf, np.inf
+        for i in range(4):
+            if abs(v[i]) > 1e-15:
+                a, b = sorted(((lo[i] - f0[i]) / v[i], (hi[i] - f0[i]) / v[i]))
+                s_lo, s_hi = max(s_lo, a), min(s_hi, b)
+        m = [B[1 + axis] @ (f0 + s * v) for s in (s_lo, s_hi)]
+        out.append(min(max(m), -min(m)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("thrust_max", [[0.14375] * 4, [0.14375, 0.14375, 0.10, 0.14375], [0.12, 0.14375, 0.13, 0.09]])
+def test_moment_limits_of_unequal_rotors_against_the_segment_oracle(thrust_max):
+    """Rotors of unequal strength (a weaker one, the API accepts per-rotor limits): each axis's
+    limit is the weaker sign's -- a planted one-sign solve (the positive moment only) gives a roll
+    limit far above this oracle on the second case."""
+    d, k, T = 0.043, 0.0339, 0.2943
+    s = d / math.sqrt(2)
+    pos = np.array([[s, s, 0], [s, -s, 0], [-s, -s, 0], [-s, s, 0]])
+    B = allocation_matrix(pos, [1, -1, 1, -1], k)
+    hi = np.array(thrust_max)
+    expected = _segment_limits(B, np.zeros(4), hi, T)
+    assert np.allclose(moment_limits(B, hi, T), expected, rtol=1e-9, atol=1e-15)
+
+
 def test_moment_limits_of_a_symmetric_x_quadrotor():
     """Closed form for an X of arm d at hover thrust T, rotor thrust in [0, f]: rolling pairs give
     (d/sqrt 2) 2 (a - b) with a = min(f, T/2), b = T/2 - a; yaw pairs k 2 (a - b)."""

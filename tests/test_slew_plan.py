@@ -360,3 +360,27 @@ def test_the_12U_slew_as_flown_keeps_its_practical_completion_time(tmp_path, cap
     assert main(["verify", "--design", str(path), "--practical", "--adversary", "128", "--quiet",
                  "--out", str(tmp_path / "v")]) == 0
     assert "no bound broken" in capsys.readouterr().out
+
+
+def test_a_saved_plan_flies_its_profile_in_a_scenario(tmp_path, capsys):
+    """[controller] design = "slew.json" (and homatt simulate --design slew.json) flies the plan's
+    profile from the profile's start, not the tracking gains from the scenario's start: on target
+    at the end."""
+    from homatt.scenario import load_scenario, run_scenario
+    path = tmp_path / "slew.json"
+    assert main(["design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01", "--max-angle", "90",
+                 "--objective", "slew", "--slew-axis", "0,0,1", "--control-period", "0.01", "--save", str(path)]) == 0
+    capsys.readouterr()
+    toml = (f't_final = 8.0\ndt = 0.0025\ncontrol_period = 0.01\ntorque_limit = 0.01\n[plant]\n'
+            f'inertia = [0.02, 0.025, 0.03]\n[initial]\nrotation_vector = [1.0, 0.0, 0.0]\n[controller]\n'
+            f'design = "{path}"\n')
+    (tmp_path / "s.toml").write_text(toml)
+    scn = load_scenario(tmp_path / "s.toml")
+    assert isinstance(scn.reference, EigenaxisSlew)
+    assert np.allclose(scn.R0, exp(-math.radians(90) * np.array([0.0, 0.0, 1.0])), atol=1e-12)
+    run_scenario(tmp_path / "s.toml", out=tmp_path / "out")
+    import homatt
+    res = homatt.SimulationResult.load(next((tmp_path / "out").rglob("*.npz")))
+    assert np.degrees(np.linalg.norm(res.theta_e[-1])) < 0.01 and np.degrees(rotation_angle(log(res.R[-1]))) < 0.01
+    assert main(["simulate", str(tmp_path / "s.toml"), "--design", str(path), "--out", str(tmp_path / "cli"),
+                 "--quiet"]) == 0

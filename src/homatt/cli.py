@@ -420,12 +420,15 @@ def _cmd_export_c(args) -> int:
         print(f"homatt export-c: {'float' if args.float32 else 'double'} library for u_hom_pi (homatt_pi_torque, "
               f"control period {controller.control_period:g} s) -> {out} (make -C {out} test)")
         return 0
+    period = None
     if args.design is not None:
         vd = VehicleDesign.load(args.design)
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
+        period = vd.practical.loop.control_period if vd.practical is not None else vd.specs.control_period
     elif args.max_angle is not None:
         vd = _vehicle_design(args)
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
+        period = vd.specs.control_period
     else:
         K1 = _gain_from_text(args.k1)
         mu = "-1/3" if args.mu is None else args.mu
@@ -437,7 +440,8 @@ def _cmd_export_c(args) -> int:
             raise ValueError("--torque-limit takes one number or 3 (per body axis) [N m]")
         if limit is not None and len(limit) == 1:
             limit = limit[0]
-    out = export_c(design, args.out, np.asarray(inertia, float).reshape(3, 3), limit, single=args.float32)
+    out = export_c(design, args.out, np.asarray(inertia, float).reshape(3, 3), limit, single=args.float32,
+                   control_period=period)
     print(f"homatt export-c: {'float' if args.float32 else 'double'} library for "
           f"{'u_fxt' if hasattr(design, 'mu1') else 'u_hom'} -> {out} (make -C {out} test)")
     return 0
@@ -445,7 +449,7 @@ def _cmd_export_c(args) -> int:
 
 def _cmd_certify(args) -> int:
     data = read_json(args.design, "design file")
-    if isinstance(data, dict) and data.get("type") == "u_hom_pi":  # homatt design --integral --save
+    if isinstance(data, dict) and "u_hom_pi" in (data.get("kind"), data.get("type")):  # design --integral --save
         design = integral_design_from_dict(data.get("design") or {})
         cert = certify_integral_chain(design, rho_claimed=design.rho)
         if args.json:
@@ -525,7 +529,7 @@ def _cmd_design_integral(args) -> int:
     if args.save:
         saved = dict(design.summary(), rho=cert.rho["chain"] if cert is not None and cert.passed else design.rho)
         atomic_write_text(Path(args.save), strict_json({
-            "type": "u_hom_pi", "design": saved, "control_period": period,
+            "kind": "u_hom_pi", "type": "u_hom_pi", "design": saved, "control_period": period,
             "verified": None if vehicle is None else vehicle.summary(),
             "certificate": None if cert is None else cert.as_dict()}))
     if args.json:

@@ -118,6 +118,10 @@ def design_integral(mu=-0.2, ki: float = DEFAULT_PID[0], kp: float = DEFAULT_PID
                           float(integral_limit), float(windup_limit))
 
 
+#: what a saved integral design's ``"kind"`` says (``homatt design --integral --save``)
+INTEGRAL_KIND = "u_hom_pi"
+
+
 def integral_design_from_dict(d: dict) -> IntegralDesign:
     """The design a :meth:`IntegralDesign.summary` describes (a saved file), without solving the LMI
     again: its ``P`` and gains as written (``homatt certify`` then rechecks them); missing keys,

@@ -48,6 +48,7 @@ from ..errors import FileFormatError
 from ..files import atomic_write_text, read_json, strict_json
 from .._compat import moved_names
 from .certificate import STATED_ROUNDING, certify_design
+from .integral import INTEGRAL_KIND
 from .real_loop import PracticalGuarantee
 from .set_bounds import (
     SetGuarantee,
@@ -404,6 +405,10 @@ class VehicleDesign:
         """:meth:`load` from the parsed JSON (``path`` names it in errors)."""
         if not isinstance(data, dict):
             raise FileFormatError(f"{path}: not a homatt design (a JSON object expected)")
+        if INTEGRAL_KIND in (data.get("kind"), data.get("type")):
+            raise FileFormatError(f"{path}: an integral design ({INTEGRAL_KIND}, homatt design --integral --save): it "
+                                  f"flies in a scenario ([controller] design = \"{path}\" or homatt simulate --design) "
+                                  f"and homatt certify reads it; VehicleDesign.load reads u_hom and u_fxt designs")
         try:
             specs = VehicleSpecs.from_dict(data["specs"])
             kind = data["kind"]

@@ -16,11 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import build_controller
+from ..controllers.integral import HomogeneousIntegralController
+from ..design.integral import INTEGRAL_KIND, integral_design_from_dict
+from ..files import read_json
 from ..controllers.base import load_controller
 from ..design.vehicle_design import VehicleDesign, design_for_vehicle
 from ..loop.parts import SCENARIO_PARTS, scenario_sections
 from ..loop.plant import validate_inertia
-from ..loop.trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
+from ..loop.trajectories import ConstantAttitude, EigenaxisSlew, IntegratedReference, PolynomialRate
 from ..studies.real_loop import digital_controller
 from ..so3 import exp, quaternion_to_matrix, validate_rotation
 
@@ -166,11 +169,36 @@ def load_scenario(source, design=None) -> Scenario:
     reference = _reference(data, t_final)
     ctl = data.get("controller", {}) if design is None else {"design": str(Path(design).resolve())}
     controller, design = _controller(ctl, inertia, limit, period, reference, t_final, folder)
+    plan = _saved_slew(ctl, folder)
+    if plan is not None:  # a saved slew plan flies its own profile from the profile's start
+        reference, R0, omega0 = plan
     env = _environment(data)
     options = {"dt": dt, "control_period": period, "sampling": sampling, "disturbance": env["disturbance"],
                "torque_limit": None if limit is None else limit.tolist(), "noise": env["noise"], "delay": int(delay),
                "sensors": env["sensors"], "perturbation": env["perturbation"] or None}
     return Scenario(controller, design, inertia, reference, R0, omega0, t_final, options, seeds, data)
+
+
+def _saved_slew(ctl: dict, folder):
+    """``(reference, R0, omega0)`` of a saved slew plan (``homatt design --objective slew --save``)
+    named by ``[controller] design``: its eigenaxis profile and the profile's start (the
+    scenario's ``[reference]`` and ``[initial]`` then do not apply); None for any other design."""
+    name = ctl.get("design")
+    if not isinstance(name, str) or not name.endswith(".json"):
+        return None
+    path = Path(name)
+    if folder is not None and not path.is_absolute():
+        path = folder / path
+    data = read_json(path, "design file")
+    if not (isinstance(data, dict) and isinstance(data.get("slew"), dict)):
+        return None
+    p = data["slew"]
+    try:
+        ref = EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
+                            p["acceleration"], p["start_rate"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ScenarioError(f"scenario key controller.design: the slew plan in {path} is not readable ({exc})") from None
+    return ref, ref.R_start.copy(), ref.start_rate * ref.axis
 
 
 def _imports(data: dict, folder) -> None:
@@ -342,10 +370,19 @@ def _environment(data: dict) -> dict:
 
 def saved_design_controller(path, period: float):
     """The controller of a saved design (``homatt design --save``): its digital law when the design
-    carries a practical guarantee for this control period, else u_hom / u_fxt."""
+    carries a practical guarantee for this control period, else u_hom / u_fxt; for an integral
+    design (``homatt design --integral --save``) the homogeneous PID at its own control period
+    (which must be the scenario's), with no design to judge the run by."""
     try:
+        data = read_json(path, "design file")
+        if isinstance(data, dict) and INTEGRAL_KIND in (data.get("kind"), data.get("type")):
+            h = float(data.get("control_period"))
+            if abs(h - period) > 1e-9 * period:
+                raise ValueError(f"the integral design {path} was made for a control period of {h:g} s; the "
+                                 f"scenario's is {period:g} s (give timing.control_period = {h:g})")
+            return HomogeneousIntegralController(integral_design_from_dict(data.get("design") or {}), h), None
         vd = VehicleDesign.load(path)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, TypeError) as exc:
         raise ScenarioError(f"scenario key controller.design: {exc}") from None
     g = vd.practical
     if g is not None and abs(g.loop.control_period - period) <= 1e-9 * period:
