@@ -59,7 +59,8 @@ def test_strict_builds_no_libc_and_sanitized_comparison(tmp_path, libs):
         undefined = subprocess.run(["nm", "-u", str(lib)], capture_output=True, text=True).stdout
         names = {line.split()[-1].split("@")[0] for line in undefined.splitlines() if line.strip()}
         assert not names & {"malloc", "free", "calloc", "realloc", "printf", "fprintf", "puts"}, names
-        assert names <= {"atan2", "atan2f", "exp", "expf", "log", "logf", "sqrt", "sqrtf", "tan", "tanf", "__cxa_finalize",
+        assert names <= {"atan2", "atan2f", "exp", "expf", "log", "logf", "sqrt", "sqrtf", "tan", "tanf", "hypot", "hypotf",
+                         "__cxa_finalize",
                          "_ITM_deregisterTMCloneTable", "_ITM_registerTMCloneTable", "__gmon_start__"}, names
     export = export_c(DESIGN, tmp_path / "asan", C.INERTIA, 0.5, cases=2000)
     proc = subprocess.run(["make", "-s", "-C", str(export), "test",
@@ -71,12 +72,12 @@ def test_strict_builds_no_libc_and_sanitized_comparison(tmp_path, libs):
 
 
 def test_double_equals_the_tracker_on_1e5_states(libs):
-    """Random, near-pi and fast states: torques within 1e-12 relative (measured 6e-15).  Tiny and
-    antipodal ones (|xi| <= 1e-11, or exactly 0): the two error maps (a quaternion product in C, a
-    matrix product and Log in homatt) differ by rounding, ~1e-17 rad, and u_hom's Hoelder exponent
-    (1 + mu)/(1 - mu) = 1/2 at the origin turns that into ~1e-9 in u (measured up to 3e-6 relative
-    in the torque, whose feed-forward part is ~1e-4 N m there); so there the error maps are
-    compared (1e-15 absolute) and the laws at the same xi (1e-12 relative)."""
+    """Random, near-pi and fast states: torques within 1e-12 relative (measured 1.3e-14).  Tiny and
+    antipodal ones (|xi| <= 1e-11, or exactly 0): the two error maps (the same route, but homatt is
+    given scipy's matrices of the quaternions and C makes its own) differ by rounding, ~6e-16 rad,
+    and u_hom's Hoelder exponent (1 + mu)/(1 - mu) = 1/2 at the origin amplifies that (measured up
+    to 7e-8 relative in the torque, whose feed-forward part is ~1e-4 N m there); so there the
+    error maps are compared (1e-15 absolute) and the laws at the same xi (1e-12 relative)."""
     lib = CParams(libs["double"], DESIGN, C.INERTIA)
     ctrl = homatt.HomogeneousController(DESIGN)
     import ctypes
@@ -109,9 +110,9 @@ def test_double_equals_the_tracker_on_1e5_states(libs):
     print(f"double: worst relative torque difference {worst:.3g} (tiny/antipodal {worst_small:.3g}; their error "
           f"maps differ by {worst_xi:.3g}, the laws at the same xi by {worst_u:.3g}); Newton iterations max "
           f"{max(iterations)}, mean {np.mean(iterations):.2f}")
-    assert worst < 1e-12, worst  # measured 6e-15
+    assert worst < 1e-12, worst  # measured 1.3e-14
     assert worst_xi < 1e-15 and worst_u < 1e-12, (worst_xi, worst_u)
-    assert worst_small < 1e-4  # measured 3e-6: the law's square-root amplification of 1e-17
+    assert worst_small < 1e-4  # measured 7e-8: the law's square-root amplification of 6e-16
     assert max(iterations) <= 30
 
 

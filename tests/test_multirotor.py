@@ -222,3 +222,36 @@ def test_c_rate_setpoint_equals_homatt(tmp_path):
     assert c.rate_setpoint([2, 0, 0, 0], [1, 0, 0, 0.0], [0, 0, 0])[0] == -2
     c.params.mu = 0.5
     assert c.rate_setpoint([1, 0, 0, 0], [1, 0, 0, 0.0], [0, 0, 0])[0] == -3
+
+
+@pytest.mark.skipif(CC is None, reason="no C compiler")
+def test_c_and_python_turn_the_same_way_at_exactly_a_half_turn(tmp_path):
+    """R R_d^T a half turn (theta and -theta are one rotation): homatt_rate_setpoint and
+    homatt_torque take Log by the package's own route (the matrices of the quaternions, R R_d^T,
+    the largest-pivot quaternion), so they pick the same theta_e as HomogeneousRateLaw and
+    AttitudeTracker on 100 random half turns; by a quaternion product they disagreed on 14-20."""
+    import homatt
+    from homatt import so3
+    from homatt.experiments import constants as C
+    from homatt.integrations.c_export import CParams
+    lib = build_shared(tmp_path)
+    rng = np.random.default_rng(7)
+    q = Rotation.random(100, random_state=rng)
+    e = rng.normal(size=(100, 3))
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    qd = Rotation.from_rotvec(-math.pi * e) * q
+    Q, QD = q.as_quat(scalar_first=True), qd.as_quat(scalar_first=True)
+    R, Rd = so3.quaternion_to_matrix(Q, scalar_first=True), so3.quaternion_to_matrix(QD, scalar_first=True)
+    assert np.allclose(np.linalg.norm(so3.log(np.einsum("nij,nkj->nik", R, Rd)), axis=1), math.pi, atol=1e-7)
+    law = HomogeneousRateLaw(5.0, -0.2, 6.0)
+    expected = law.body_rate(R, tilt_priority_attitude(R, Rd, 1.0), np.zeros((100, 3)))
+    c = CRateLaw(lib, law, 1.0)
+    got = np.array([c.rate_setpoint(Q[i], QD[i], np.zeros(3))[1] for i in range(100)])
+    assert np.abs(got - expected).max() <= 1e-12 * (1 + np.abs(expected).max())
+    design = homatt.design_attitude(-1 / 3, 2.0 * np.eye(3), 3.0)
+    cp = CParams(lib, design, C.INERTIA)
+    for i in range(100):
+        tr = homatt.AttitudeTracker(homatt.HomogeneousController(design), C.INERTIA, homatt.ConstantAttitude(Rd[i]))
+        M = tr(0.0, R[i], np.zeros(3))
+        code, Mc = cp.torque(Q[i], np.zeros(3), QD[i], np.zeros(3), np.zeros(3))
+        assert code == 0 and np.abs(Mc - M).max() <= 1e-12 * (1 + np.abs(M).max()), i

@@ -207,7 +207,13 @@ def tilt_priority_into(R, Rd, weight, out, work):
     correction and the share ``weight`` of the yaw correction; ``work`` (4, 3).  The shortest arc
     from ``b3 = R e3`` to ``R_d e3`` is ``Exp(phi k)`` with ``k`` the unit of ``b3 x b3_d``, ``phi =
     atan2(|b3 x b3_d|, b3 . b3_d)``; for opposite axes (``|b3 x b3_d| = 0``, ``b3 . b3_d < 0``) it is
-    the half turn about the body's x axis."""
+    the half turn about the body's x axis.  ``weight = 1`` is ``R_d`` itself, exactly (as the C
+    port takes it: a product that rounds would move ``R R_d^T`` off a half turn)."""
+    if weight >= 1.0:
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = Rd[i, j]
+        return
     x0 = R[1, 2] * Rd[2, 2] - R[2, 2] * Rd[1, 2]
     x1 = R[2, 2] * Rd[0, 2] - R[0, 2] * Rd[2, 2]
     x2 = R[0, 2] * Rd[1, 2] - R[1, 2] * Rd[0, 2]

@@ -11,7 +11,10 @@
 #define HM_ATAN2 atan2f
 #define HM_FABS fabsf
 #define HM_TAN tanf
+#define HM_HYPOT hypotf
 #define HM_TOL 1e-6f
+#define HM_SQUARES_LO 1e-30f /* |v|^2 within these: sqrt, else hypot (so3.angle3) */
+#define HM_SQUARES_HI 1e30f
 #else
 #define HM_SQRT sqrt
 #define HM_EXP exp
@@ -19,7 +22,10 @@
 #define HM_ATAN2 atan2
 #define HM_FABS fabs
 #define HM_TAN tan
+#define HM_HYPOT hypot
 #define HM_TOL 1e-14
+#define HM_SQUARES_LO 1e-290
+#define HM_SQUARES_HI 1e290
 #endif
 #define HR(x) ((homatt_real)(x))
 
@@ -73,45 +79,64 @@ static int normalised(const homatt_real q[4], homatt_real out[4])
     return 1;
 }
 
-/* theta_e = Log(R R_d^T) from q_e = q * conj(q_d) (homatt.so3.log's branch rule at pi), and
- * omega_e = R_d (omega - omega_d) (homatt.tracking_error) */
+/* theta_e = Log(R R_d^T) and omega_e = R_d (omega - omega_d), by the package's own route
+ * (homatt.tracking_error): R from q as homatt.so3.quaternion_to_matrix, R_e = R R_d^T entry by
+ * entry, then Log by the largest-pivot quaternion of R_e (so3.matrix_to_quaternion_parts_unnormalised
+ * and so3.log_into).  The same operations in the same order give the same theta_e, bit for bit in
+ * double and with the same sign at exactly pi, where theta and -theta are one rotation and a
+ * quaternion product would decide the sign by its own rounding. */
 static void error_map(const homatt_real q[4], const homatt_real omega[3], const homatt_real qd[4],
                       const homatt_real omega_d[3], const homatt_real Rd[9], homatt_real xi[6])
 {
-    /* q * conj(qd), Hamilton product */
-    homatt_real w = q[0] * qd[0] + q[1] * qd[1] + q[2] * qd[2] + q[3] * qd[3];
-    homatt_real v[3];
-    homatt_real n, scale, dw[3];
-    int i, big;
-    v[0] = -q[0] * qd[1] + q[1] * qd[0] - q[2] * qd[3] + q[3] * qd[2];
-    v[1] = -q[0] * qd[2] + q[1] * qd[3] + q[2] * qd[0] - q[3] * qd[1];
-    v[2] = -q[0] * qd[3] - q[1] * qd[2] + q[2] * qd[1] + q[3] * qd[0];
-    if (w < HR(0.0)) {
-        w = -w;
-        v[0] = -v[0];
-        v[1] = -v[1];
-        v[2] = -v[2];
-    } else if (w == HR(0.0)) { /* exactly pi: the component of largest magnitude positive */
-        big = 0;
-        for (i = 1; i < 3; ++i) {
-            if (HM_FABS(v[i]) > HM_FABS(v[big])) {
-                big = i;
-            }
-        }
-        if (v[big] < HR(0.0)) {
-            v[0] = -v[0];
-            v[1] = -v[1];
-            v[2] = -v[2];
+    homatt_real R[9], Re[9], dw[3], f[4], qx, qy, qz, qw, best, nv, s, factor;
+    int a, b, k;
+    (void)qd;
+    quat_to_matrix(q, R);
+    for (a = 0; a < 3; ++a) {
+        for (b = 0; b < 3; ++b) {
+            Re[3 * a + b] = R[3 * a] * Rd[3 * b] + R[3 * a + 1] * Rd[3 * b + 1] + R[3 * a + 2] * Rd[3 * b + 2];
         }
     }
-    n = HM_SQRT(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    scale = n > HR(0.0) ? HR(2.0) * HM_ATAN2(n, w) / n : HR(2.0) / w;
-    for (i = 0; i < 3; ++i) {
-        xi[i] = scale * v[i];
-        dw[i] = omega[i] - omega_d[i];
+    f[0] = Re[0] + Re[4] + Re[8];
+    f[1] = HR(1.0) + HR(2.0) * Re[0] - f[0];
+    f[2] = HR(1.0) + HR(2.0) * Re[4] - f[0];
+    f[3] = HR(1.0) + HR(2.0) * Re[8] - f[0];
+    f[0] = HR(1.0) + f[0];
+    k = 0;
+    best = f[0];
+    for (a = 1; a < 4; ++a) {
+        if (f[a] > best) {
+            k = a;
+            best = f[a];
+        }
     }
-    for (i = 0; i < 3; ++i) {
-        xi[3 + i] = Rd[3 * i] * dw[0] + Rd[3 * i + 1] * dw[1] + Rd[3 * i + 2] * dw[2];
+    if (k == 0) {
+        qx = Re[7] - Re[5]; qy = Re[2] - Re[6]; qz = Re[3] - Re[1]; qw = best;
+    } else if (k == 1) {
+        qx = best; qy = Re[1] + Re[3]; qz = Re[2] + Re[6]; qw = Re[7] - Re[5];
+    } else if (k == 2) {
+        qx = Re[1] + Re[3]; qy = best; qz = Re[5] + Re[7]; qw = Re[2] - Re[6];
+    } else {
+        qx = Re[2] + Re[6]; qy = Re[5] + Re[7]; qz = best; qw = Re[3] - Re[1];
+    }
+    if (qw < HR(0.0)) {
+        qx = -qx; qy = -qy; qz = -qz; qw = -qw;
+    }
+    s = qx * qx + qy * qy + qz * qz;
+    nv = (s > HM_SQUARES_LO && s < HM_SQUARES_HI) ? HM_SQRT(s) : HM_HYPOT(HM_HYPOT(qx, qy), qz);
+    if (nv < HR(1e-8) * qw) { /* 2 atan2(|v|, w)/|v| = (2/w)(1 - |v|^2/(3 w^2)) */
+        factor = HR(2.0) / qw * (HR(1.0) - (nv / qw) * (nv / qw) / HR(3.0));
+    } else {
+        factor = HR(2.0) * HM_ATAN2(nv, qw) / nv;
+    }
+    xi[0] = qx * factor;
+    xi[1] = qy * factor;
+    xi[2] = qz * factor;
+    for (a = 0; a < 3; ++a) {
+        dw[a] = omega[a] - omega_d[a];
+    }
+    for (a = 0; a < 3; ++a) {
+        xi[3 + a] = Rd[3 * a] * dw[0] + Rd[3 * a + 1] * dw[1] + Rd[3 * a + 2] * dw[2];
     }
 }
 
