@@ -28,7 +28,9 @@ from .._jit import jit
 from .parts import DRAW_LAWS, SENSOR_LAWS, Sensor, register_scenario_part
 from ..so3 import exp_into, log_into
 
-__all__ = ["MeasurementNoise", "SensorBias", "NoiseSequence", "SequenceRecord", "next_row", "sequence_rows", "FeedbackNoise", "FeedbackRecord", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform", "draw_noise", "draw_direction",
+__all__ = ["MeasurementNoise", "SensorBias", "NoiseSequence", "SequenceRecord", "next_row", "sequence_rows",
+           "FeedbackNoise", "FeedbackRecord", "ComputationDelay", "pcg64_state", "pcg64_next", "next_uniform",
+           "draw_noise", "draw_direction",
            "measure", "NoiseRecord", "BiasRecord", "DelayRecord"]
 
 _M32 = np.uint64(0xFFFFFFFF)

@@ -48,11 +48,11 @@ from .chunked import cluster_arguments, read_chunks, run_chunks
 from .falsify import (DEFAULT_ADVERSARY_RUNS, FAMILIES, POPULATION, AdversaryResult, AdversarySetting, evaluate_inputs,
                       impulse_inputs, record_runs, search)
 
-__all__ = ["check_real_loop", "check_grid", "practical_guarantee", "adversary_setting", "adversary_steady", "adversary_transient",
-           "falsify_guarantee", "adversary_summary", "transient_worst", "DEFAULT_ADVERSARY_RUNS", "design_for_real_loop", "verify_guarantee", "judge_run",
-           "digital_controller", "run_columns", "summarise_runs", "practical_chunk", "practical_settings",
-           "run_practical_verification",
-           "DEFAULT_CHECK_RUNS", "LADDER"]
+__all__ = ["check_real_loop", "check_grid", "practical_guarantee", "design_for_real_loop", "verify_guarantee",
+           "judge_run", "digital_controller", "run_columns", "summarise_runs", "practical_chunk", "practical_settings",
+           "run_practical_verification", "adversary_setting", "adversary_steady", "adversary_transient",
+           "transient_worst", "adversary_summary", "falsify_guarantee",
+           "DEFAULT_CHECK_RUNS", "DEFAULT_ADVERSARY_RUNS", "LADDER"]
 
 #: slow-downs tried per degree: factors 2^(-k/2), k = 0 .. SLOWDOWNS - 1
 SLOWDOWNS = 7
@@ -461,7 +461,8 @@ def design_for_real_loop(inertia, torque_limit, max_angle, max_rate: float = 0.0
     ``search_runs`` runs; among those that reach ``pointing_accuracy`` (rad) and
     ``rate_stability`` (rad/s) the one reaching them soonest is rechecked on ``check_runs`` runs
     (another seed) and by an adversary of about ``adversary`` runs (:mod:`homatt.studies.falsify`),
-    and its guarantee returned (the next candidate if the adversary's worst misses the specs).  Without accuracy specs: the first (fastest)
+    and its guarantee returned (the next candidate if the adversary's worst misses the specs).
+    Without accuracy specs: the first (fastest)
     candidate of the default degree whose loop settles, searched directly on ``check_runs`` runs
     (its check is the guarantee's).  ``start``: the default degree's design
     if already made (its specs must be these).  At a period where every candidate diverges or does

@@ -123,8 +123,8 @@ def plan_conditions(data: dict, certificate) -> list:
     T = certificate.settling_time_bound
     need = max(float(plan["duration"]), T if T is not None else math.inf)
     return [{"name": "slew_profile", "statement": "the plan's profile (axis, angle, acceleration, start rate, switch, "
-             "duration) is the one its design was certified for, and its axis and angle are those of R_start^T R_target "
-             "(to 1e-9)", "interval": [angle, angle], "bound": float(plan["angle"]), "passed": same},
+             "duration) is the one its design was certified for, and its axis and angle are those of "
+             "R_start^T R_target (to 1e-9)", "interval": [angle, angle], "bound": float(plan["angle"]), "passed": same},
             {"name": "completion_bound", "statement": f"on target by {completion:.10g} s >= max(profile duration, "
              "certified settling bound)", "interval": [need, need], "bound": completion,
              "passed": bool(need <= completion)}]
@@ -193,8 +193,9 @@ def plan_slew(inertia, torque_limit, R_start, R_target, *, start_rate: float = 0
         if sampled_check:
             T = math.ceil(1.5 * max(reference.duration, vd.guarantee.settling_time_bound) / control_period) * \
                 control_period
+            # unsaturated: the torque the law demands
             res = simulate(vd.controller(), J, reference, R_start, reference.start_rate * reference.axis, T,
-                           dt=control_period / 4.0, control_period=control_period, monitor=None)  # unsaturated: the demand
+                           dt=control_period / 4.0, control_period=control_period, monitor=None)
             peak = np.abs(res.torque).max(axis=0)
             if (peak > limit).any():
                 reasons.append(f"share {share:g}: the sampled loop at h = {control_period:g} s commands "
