@@ -338,8 +338,10 @@ def record_runs(result: AdversaryResult, measured: dict, inputs: list, family: s
 
 def _seeds(family: str, setting: AdversarySetting, with_start: bool, bounds: list, rng) -> np.ndarray:
     """The principled part of the first population: square waves of half-periods spread over
-    the range (log-uniform), aligned and opposed corners, the plant at the interval's lower end;
-    for the transient searches, starts at the set's largest angle."""
+    the range (log-uniform), aligned and opposed corners (for ``feedback``: the sign of the error,
+    of its rate and their opposites, without and with a dither), the disturbance along (1, 1, 1),
+    the plant at the interval's lower end; for the transient searches, starts at the set's
+    largest angle."""
     n = POPULATION // 2
     d = len(bounds)
     lo = np.array([b[0] for b in bounds], dtype=float)
@@ -416,7 +418,7 @@ def impulse_inputs(setting: AdversarySetting, seed: int = 0) -> list:
     maximises it at the run's end for the loop linearised along its noise floor: the sign of the
     time-reversed impulse response from each noise channel, at the box's bound (the peak-to-peak
     gain's worst input).  The response is measured by finite differences: a run at the constant
-    corner of the box, and six runs with one channel of one period raised by half the bound."""
+    corner of the box, and six runs with one channel of one period moved by half the bound."""
     lp = setting.loop
     h, K = lp.control_period, setting.periods
     box = np.array([lp.attitude_noise] * 3 + [lp.rate_noise] * 3)
