@@ -31,7 +31,7 @@ VEHICLES = {
 
 
 def main():
-    print("| vehicle | design search | check (runs) | both (issue 32's target: < 30 s) | steps | check rate | per run |")
+    print("| vehicle | design search | check (runs) | both (target: < 30 s) | steps | check rate | per run |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, (J, limit, angle, rate, loop) in VEHICLES.items():
         t0 = time.perf_counter()

@@ -18,7 +18,7 @@ Figures (the targets of the issues in brackets):
   verify      `homatt verify` per 10^4 samples on 2 workers beyond a 2-sample run's fixed cost,
               extrapolated to 10^6 [<= 5 min]
 
-The text output ends with issue 32's targets, each figure beside its target and whether this run
+The text output ends with the engine's speed targets, each figure beside its target and whether this run
 met it (`homatt design`'s with its default check is `python bench/design.py`'s).
 """
 

@@ -39,7 +39,7 @@ from homatt.studies.real_loop import design_for_real_loop, verify_guarantee  # n
 #: disturbance torque [N m]
 VEHICLES = {
     "3U cubesat (README)": ([0.02, 0.025, 0.03], 0.01, 90.0, 0.05, (5e-5, 1e-5), 0.1, 1e-6),
-    "6U cubesat (issue 29)": ([[0.12, 0.002, -0.001], [0.002, 0.14, 0.003], [-0.001, 0.003, 0.06]], 0.003, 120.0,
+    "6U cubesat": ([[0.12, 0.002, -0.001], [0.002, 0.14, 0.003], [-0.001, 0.003, 0.06]], 0.003, 120.0,
                               0.02, (5e-5, 1e-5), 0.1, 1e-6),
     "paper's body": (np.diag([0.01, 0.0082, 0.0148]), 0.5, 90.0, 1.0, (1e-3, 1e-3), 0.1, 1e-3),
 }
