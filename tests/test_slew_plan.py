@@ -384,3 +384,10 @@ def test_a_saved_plan_flies_its_profile_in_a_scenario(tmp_path, capsys):
     assert np.degrees(np.linalg.norm(res.theta_e[-1])) < 0.01 and np.degrees(rotation_angle(log(res.R[-1]))) < 0.01
     assert main(["simulate", str(tmp_path / "s.toml"), "--design", str(path), "--out", str(tmp_path / "cli"),
                  "--quiet"]) == 0
+
+
+def test_objective_slew_refuses_the_auto_digital_law_in_one_line(capsys):
+    assert main(["design", "--inertia", "0.02,0.025,0.03", "--torque-limit", "0.01", "--max-angle", "90",
+                 "--objective", "slew", "--digital-law", "auto"]) == 2
+    err = capsys.readouterr().err
+    assert "--digital-law auto" in err and len(err.strip().splitlines()) == 1

@@ -308,6 +308,9 @@ def _cmd_design_slew(args) -> int:
     practical = None
     if flown:
         loop = _loop_specs(args)
+        if loop.digital_law == "auto":
+            raise ValueError("--digital-law auto chooses within the pointing design's search; with --objective slew "
+                             "give zoh, semi-implicit or implicit")
         runs = 64 if args.check is None else int(_one_number(args.check, "--check"))
         if runs < 1:
             raise ValueError(f"--check takes a whole number of runs >= 1 for a slew, got {args.check!r}")
@@ -706,8 +709,11 @@ def _cmd_verify_practical(args) -> int:
     bad = 0
     if isinstance(data, dict) and "slew" in data:
         p = data["slew"]
-        reference = EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
-                                  p["acceleration"], p["start_rate"])
+        try:
+            reference = EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
+                                      p["acceleration"], p["start_rate"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{args.design}: its slew plan is not readable ({exc!r})") from None
         out = args.out or default_folder("verify-practical", {"design": data, "seed": args.seed + 1})
         output_dir(out, "verify output folder")
         print(f"homatt verify: the practical guarantee of the slew plan {args.design} ({g.method} on "
