@@ -269,3 +269,12 @@ constant_torque = [2e-4, -1e-4, 5e-5]
         load_scenario(tmp_path / "slow.toml")
     assert main(["simulate", str(tmp_path / "s.toml"), "--design", str(path), "--out", str(tmp_path / "cli"),
                  "--quiet"]) == 0
+    # and into C from the same file: its cases replayed by make test, its period in the README
+    import shutil
+    import subprocess
+    assert main(["export-c", "--design", str(path), "--inertia", "0.02,0.025,0.03", "--out", str(tmp_path / "c")]) == 0
+    assert "called every 0.01 s" in (tmp_path / "c" / "README.md").read_text()
+    if shutil.which("make") and (shutil.which("cc") or shutil.which("gcc")):
+        made = subprocess.run(["make", "-s", "-C", str(tmp_path / "c"), "test"], capture_output=True, text=True,
+                              timeout=300)
+        assert made.returncode == 0 and " 0 failed" in made.stdout, made.stdout + made.stderr

@@ -20,7 +20,7 @@ import numpy as np
 from . import __version__
 from .controllers.integral import HomogeneousIntegralController
 from .design.certificate import certify_integral_chain
-from .design.integral import DEFAULT_PID, design_integral, integral_design_from_dict
+from .design.integral import DEFAULT_PID, INTEGRAL_KIND, design_integral, integral_design_from_dict
 from .studies.integral_design import design_integral_for_vehicle
 from .design.theorem3 import design_attitude, design_fixed_time, parse_number
 from .design.real_loop import LoopSpecs
@@ -412,6 +412,23 @@ def _vehicle_design(args):
 
 
 def _cmd_export_c(args) -> int:
+    saved = read_json(args.design, "design file") if args.design is not None else None
+    if isinstance(saved, dict) and INTEGRAL_KIND in (saved.get("kind"), saved.get("type")):
+        # a saved homogeneous PID (homatt design --integral --save): its gains, period and limits
+        if args.integral or args.max_angle is not None:
+            raise ValueError(f"--design {args.design} is an integral design: it takes no --integral or --max-angle")
+        try:
+            controller = HomogeneousIntegralController(integral_design_from_dict(saved.get("design") or {}),
+                                                       saved.get("control_period"))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{args.design}: not a readable integral design ({exc})") from None
+        J = INERTIA if args.inertia is None else _inertia_text(args.inertia)
+        limit = None if args.torque_limit is None else np.broadcast_to(
+            np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,))
+        out = export_c(controller, args.out, np.asarray(J, float).reshape(3, 3), limit, single=args.float32)
+        print(f"homatt export-c: {'float' if args.float32 else 'double'} library for u_hom_pi of {args.design} "
+              f"(homatt_pi_torque, control period {controller.control_period:g} s) -> {out} (make -C {out} test)")
+        return 0
     if args.integral:
         others = [o for o, v in (("--design", args.design), ("--max-angle", args.max_angle), ("--fixed-time", args.fixed_time))
                   if v]
@@ -452,7 +469,7 @@ def _cmd_export_c(args) -> int:
 
 def _cmd_certify(args) -> int:
     data = read_json(args.design, "design file")
-    if isinstance(data, dict) and "u_hom_pi" in (data.get("kind"), data.get("type")):  # design --integral --save
+    if isinstance(data, dict) and INTEGRAL_KIND in (data.get("kind"), data.get("type")):  # design --integral --save
         design = integral_design_from_dict(data.get("design") or {})
         cert = certify_integral_chain(design, rho_claimed=design.rho)
         if args.json:
