@@ -352,3 +352,24 @@ def test_bad_specs_are_named():
         VehicleSpecs(SAT_J, 0.01, 0.0, 0.0)
     with pytest.raises(ValueError, match="mu"):
         design_for_vehicle(SAT_J, 0.01, 1.0, mu=0.2)
+
+
+@pytest.mark.parametrize("inertia, limit", [
+    ([0.00365, 0.00368, 0.00703], [0.589621, 0.589621, 0.119763]),  # RotorPy's Hummingbird at hover
+    ([[0.05, 0.002, 0.0], [0.002, 0.07, 0.001], [0.0, 0.001, 0.09]], [0.02, 0.02, 0.01]),
+])
+def test_the_settling_bound_an_infeasible_target_suggests_is_accepted(inertia, limit):
+    """A target below what the limit allows is refused naming the bound it allows; that bound (and
+    anything above it) is then accepted -- the suggestion is one the search can meet."""
+    J = np.array(inertia, dtype=float)
+    J = np.diag(J) if J.ndim == 1 else J
+    angle, rate = math.pi / 3, 2.0 if J[0, 0] < 0.01 else 0.05
+    fastest = homatt.design_for_vehicle(J, limit, angle, rate, control_period=1 / 500, certify=False)
+    T_fast = fastest.guarantee.settling_time_bound
+    with pytest.raises(homatt.DesignInfeasibleError, match="allows a certified settling-time bound of") as info:
+        homatt.design_for_vehicle(J, limit, angle, rate, settling_time=0.9 * T_fast, control_period=1 / 500,
+                                  certify=False)
+    suggested = float(str(info.value).split("bound of ")[1].split(" s")[0])
+    for T in (suggested * (1 + 1e-3), 1.05 * suggested):
+        vd = homatt.design_for_vehicle(J, limit, angle, rate, settling_time=T, control_period=1 / 500, certify=False)
+        assert vd.guarantee.settling_time_bound <= T * (1 + 1e-6) and vd.guarantee.within_limit

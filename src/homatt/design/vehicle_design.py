@@ -570,12 +570,20 @@ def design_for_vehicle(inertia, torque_limit, max_angle, max_rate: float = 0.0, 
                math.isfinite(specs.horizon) else "")
             + "); raise the limit, shrink the set or give the reference itself instead of its bounds")
     if best is None:
+        # the grid's shapes miss the target; the fastest refined shape may still reach it (the bound
+        # the message below names must be one the search accepts)
         quickest = _refine(specs, fastest[0])
         fam = _ScaledFamily(quickest, specs)
-        raise DesignInfeasibleError(
-            f"settling_time: {settling_time:g} s is not achievable within torque_limit "
-            f"{_fmt(specs.torque_limit)} N m over this initial set; the limit allows a certified "
-            f"settling-time bound of {fam.settling(fam.fastest()):.4g} s (mu = {quickest.mu:.4g})")
+        T_quick = fam.settling(fam.fastest())
+        if T_quick <= settling_time:
+            lam_T = fam.least_torque_meeting(settling_time)
+            if fam.torque_ratio(lam_T) <= 1.0:
+                best = (quickest, lam_T, fam.settling(lam_T), fam.torque_ratio(lam_T))
+        if best is None:
+            raise DesignInfeasibleError(
+                f"settling_time: {settling_time:g} s is not achievable within torque_limit "
+                f"{_fmt(specs.torque_limit)} N m over this initial set; the limit allows a certified "
+                f"settling-time bound of {T_quick:.4g} s (mu = {quickest.mu:.4g})")
     shape, lam = best[0], best[1]
     if settling_time is None:
         shape = _refine(specs, shape)
