@@ -120,6 +120,24 @@ def test_from_specs_is_certified_within_the_rotors_limits_and_flies():
     assert f.tilt_settled(5.0) <= 2.0
 
 
+def test_from_specs_on_the_hummingbird_defaults_to_the_fastest_certified_design():
+    """RotorPy's Hummingbird: 12 tau_m = 0.06 s is below what its moment limits allow, so the
+    default falls back to the fastest certified design and says so; "fastest" asks for it; a
+    target at that bound is accepted; a word other than "fastest" is refused naming the argument."""
+    from rotorpy.vehicles.hummingbird_params import quad_params as hb
+    c = HomogeneousControl.from_specs(hb, certify=False)
+    T = c.design.guarantee.settling_time_bound
+    assert "fastest certified design" in c.design.notes["settling_time_default"]
+    assert HomogeneousControl.from_specs(hb, settling_time="fastest", certify=False).design.guarantee.\
+        settling_time_bound == pytest.approx(T, rel=1e-12)
+    assert HomogeneousControl.from_specs(hb, settling_time=1.001 * T, certify=False).design.guarantee.within_limit
+    from homatt import DesignInfeasibleError
+    with pytest.raises(DesignInfeasibleError, match="below"):
+        HomogeneousControl.from_specs(hb, settling_time=0.06, certify=False)
+    with pytest.raises(ValueError, match="settling_time must be a number of seconds, 'fastest' or None"):
+        HomogeneousControl.from_specs(hb, settling_time="slow")
+
+
 def test_tilt_before_yaw_on_a_large_yaw_error():
     """A 150 degree yaw error with a 1 m step (cmd_ctbm): with yaw_weight 0.3 the motors saturate on
     fewer steps and the position error after 2 s is smaller than with the full attitude error

@@ -35,7 +35,7 @@ from ..controllers.base import Controller
 from ..controllers.homogeneous import HomogeneousController
 from ..controllers.rate_setpoint import HomogeneousRateLaw, body_rate_setpoint_into
 from ..design.theorem3 import design_attitude
-from ..design.vehicle_design import design_for_vehicle
+from ..design.vehicle_design import DesignInfeasibleError, design_for_vehicle
 from ..loop.tracker import AttitudeTracker
 from ..loop.trajectories import ConstantAttitude
 from ..multirotor import allocation_matrix, moment_limits, thrust_attitude_into, tilt_priority_into
@@ -181,7 +181,9 @@ class HomogeneousControl:
         limits at hover (:func:`vehicle_moment_limits`), the initial set ``|theta_e| <= max_angle``,
         ``|omega_e| <= max_rate`` and the settling target; the design is in ``self.design``,
         certified in interval arithmetic (python-flint, ``homatt[certify]``) unless
-        ``certify=False`` (``self.design.certified`` says which).
+        ``certify=False`` (``self.design.certified`` says which).  ``settling_time``: a target (s),
+        ``"fastest"`` (the fastest certified design), or None (the default ``12 tau_m`` below, or the
+        fastest certified design where the limits cannot reach that; ``self.design.notes`` says so).
 
         The certificate is for the attitude loop with the moment applied at once; RotorPy's motors
         follow their command with the time constant ``tau_m`` (72 ms on the Crazyflie), which it does
@@ -191,10 +193,24 @@ class HomogeneousControl:
         for the position loop to recover a 60 degree upset within 4 s (``python bench/multirotor.py
         --from-specs``, ``docs/multirotor.md``)."""
         p = _check_params(quad_params)
-        if settling_time is None:
+        default = settling_time is None
+        if isinstance(settling_time, str):
+            if settling_time != "fastest":
+                raise ValueError(f"settling_time must be a number of seconds, 'fastest' or None, got {settling_time!r}")
+            settling_time = None
+        elif default:
             settling_time = 12.0 * float(p.get("tau_m", 0.0)) or None
-        vd = design_for_vehicle(vehicle_inertia(p), vehicle_moment_limits(p), max_angle, max_rate,
-                                settling_time=settling_time, control_period=control_period, certify=certify)
+        args = (vehicle_inertia(p), vehicle_moment_limits(p), max_angle, max_rate)
+        try:
+            vd = design_for_vehicle(*args, settling_time=settling_time, control_period=control_period,
+                                    certify=certify)
+        except DesignInfeasibleError:
+            if not (default and settling_time is not None):
+                raise
+            # the default target is below what these limits allow: the fastest certified design
+            vd = design_for_vehicle(*args, settling_time=None, control_period=control_period, certify=certify)
+            vd.notes["settling_time_default"] = (f"12 tau_m = {settling_time:g} s is below what the moment limits "
+                                                 "allow: the fastest certified design")
         out = cls(p, abstraction, controller=vd.controller(), **options)
         out.design = vd
         return out
