@@ -32,10 +32,9 @@ from .files import atomic_write_text, output_dir, read_json, strict_json
 from .integrations.c_export import export_c
 from .loop.results import stays_below_from
 from .loop.simulate import simulate as homatt_simulate
-from .loop.trajectories import EigenaxisSlew
 from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 from .studies.chunked import default_folder
-from .studies.slew_plan import plan_conditions, plan_slew, plan_slew_for_loop
+from .studies.slew_plan import plan_conditions, plan_reference, plan_slew, plan_slew_for_loop
 from .studies.slews import compare_slews, slew_axes, table_lines
 from .studies.real_loop import (DEFAULT_ADVERSARY_RUNS, DEFAULT_CHECK_RUNS, design_for_real_loop, falsify_guarantee,
                                 practical_guarantee, practical_settings, run_practical_verification)
@@ -722,15 +721,9 @@ def _cmd_verify_practical(args) -> int:
         raise ValueError(f"{args.design} has no practical guarantee (design it with the loop's specs: homatt design "
                          "... --control-period H --attitude-noise ... --save FILE)")
     g = vd.practical
-    reference = None
+    reference = plan_reference(data, args.design)
     bad = 0
-    if isinstance(data, dict) and "slew" in data:
-        p = data["slew"]
-        try:
-            reference = EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
-                                      p["acceleration"], p["start_rate"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{args.design}: its slew plan is not readable ({exc!r})") from None
+    if reference is not None:
         out = args.out or default_folder("verify-practical", {"design": data, "seed": args.seed + 1})
         output_dir(out, "verify output folder")
         print(f"homatt verify: the practical guarantee of the slew plan {args.design} ({g.method} on "

@@ -23,8 +23,9 @@ from ..controllers.base import load_controller
 from ..design.vehicle_design import VehicleDesign, design_for_vehicle
 from ..loop.parts import SCENARIO_PARTS, scenario_sections
 from ..loop.plant import validate_inertia
-from ..loop.trajectories import ConstantAttitude, EigenaxisSlew, IntegratedReference, PolynomialRate
+from ..loop.trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
 from ..studies.real_loop import digital_controller
+from ..studies.slew_plan import plan_reference
 from ..so3 import exp, quaternion_to_matrix, validate_rotation
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "saved_design_controller"]
@@ -189,15 +190,12 @@ def _saved_slew(ctl: dict, folder):
     path = Path(name)
     if folder is not None and not path.is_absolute():
         path = folder / path
-    data = read_json(path, "design file")
-    if not (isinstance(data, dict) and isinstance(data.get("slew"), dict)):
-        return None
-    p = data["slew"]
     try:
-        ref = EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
-                            p["acceleration"], p["start_rate"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ScenarioError(f"scenario key controller.design: the slew plan in {path} is not readable ({exc})") from None
+        ref = plan_reference(read_json(path, "design file"), str(path))
+    except ValueError as exc:
+        raise ScenarioError(f"scenario key controller.design: {exc}") from None
+    if ref is None:
+        return None
     return ref, ref.R_start.copy(), ref.start_rate * ref.axis
 
 

@@ -46,7 +46,7 @@ from .falsify import DEFAULT_ADVERSARY_RUNS, evaluate_inputs
 from .real_loop import SUBSTEPS, adversary_setting, adversary_steady, adversary_summary, transient_worst
 from .slews import bang_bang_time, eigenaxis_acceleration
 
-__all__ = ["PlannedSlew", "plan_slew", "plan_conditions", "slew_guarantee", "plan_slew_for_loop", "SHARES"]
+__all__ = ["PlannedSlew", "plan_slew", "plan_conditions", "plan_reference", "slew_guarantee", "plan_slew_for_loop", "SHARES"]
 
 #: the profile's shares of the eigenaxis acceleration tried, largest first
 SHARES = (0.9, 0.85, 0.8, 0.75, 0.7, 0.6, 0.5, 0.4, 0.3)
@@ -96,6 +96,20 @@ class PlannedSlew:
         del plan["design"]
         out["slew"] = plan
         return out
+
+
+def plan_reference(data, where: str = "design file"):
+    """The profile (:class:`~homatt.loop.trajectories.EigenaxisSlew`) of a saved plan's JSON
+    (:meth:`PlannedSlew.file_dict`); None when ``data`` holds no plan; a ValueError naming
+    ``where`` when its plan is not readable."""
+    if not (isinstance(data, dict) and isinstance(data.get("slew"), dict)):
+        return None
+    p = data["slew"]
+    try:
+        return EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
+                             p["acceleration"], p["start_rate"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: its slew plan is not readable ({exc!r})") from None
 
 
 def plan_conditions(data: dict, certificate) -> list:
