@@ -372,8 +372,7 @@ def test_a_saved_plan_flies_its_profile_in_a_scenario(tmp_path, capsys):
                  "--objective", "slew", "--slew-axis", "0,0,1", "--control-period", "0.01", "--save", str(path)]) == 0
     capsys.readouterr()
     toml = (f't_final = 8.0\ndt = 0.0025\ncontrol_period = 0.01\ntorque_limit = 0.01\n[plant]\n'
-            f'inertia = [0.02, 0.025, 0.03]\n[initial]\nrotation_vector = [1.0, 0.0, 0.0]\n[controller]\n'
-            f'design = "{path}"\n')
+            f'inertia = [0.02, 0.025, 0.03]\n[controller]\ndesign = "{path}"\n')
     (tmp_path / "s.toml").write_text(toml)
     scn = load_scenario(tmp_path / "s.toml")
     assert isinstance(scn.reference, EigenaxisSlew)

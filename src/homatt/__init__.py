@@ -48,6 +48,7 @@ for _info in _pkgutil.iter_modules(_loop.__path__):
         _importlib.import_module(f"{_loop.__name__}.{_info.name}")
 from .experiments.constants import paper_reference
 from .studies.real_loop import design_for_real_loop
+from .studies.saved_designs import load_design
 
 _compat.install()
 
@@ -75,6 +76,7 @@ __all__ = [
     "LoopSpecs",
     "PracticalGuarantee",
     "design_for_real_loop",
+    "load_design",
     # controllers and tracker
     "Controller",
     "HomogeneousController",

@@ -20,8 +20,9 @@ import numpy as np
 from . import __version__
 from .controllers.integral import HomogeneousIntegralController
 from .design.certificate import certify_integral_chain
-from .design.integral import DEFAULT_PID, INTEGRAL_KIND, design_integral, integral_design_from_dict
+from .design.integral import DEFAULT_PID, design_integral
 from .studies.integral_design import design_integral_for_vehicle
+from .studies.saved_designs import SavedIntegralDesign, design_from_file_data, load_design
 from .design.theorem3 import design_attitude, design_fixed_time, parse_number
 from .design.real_loop import LoopSpecs
 from .design.vehicle_design import VehicleDesign, design_for_vehicle, design_from_pd
@@ -34,7 +35,7 @@ from .loop.results import stays_below_from
 from .loop.simulate import simulate as homatt_simulate
 from .scenario import TEMPLATE, run_scenario, scenario_summary_lines
 from .studies.chunked import default_folder
-from .studies.slew_plan import plan_conditions, plan_reference, plan_slew, plan_slew_for_loop
+from .studies.slew_plan import PlannedSlew, plan_conditions, plan_reference, plan_slew, plan_slew_for_loop
 from .studies.slews import compare_slews, slew_axes, table_lines
 from .studies.real_loop import (DEFAULT_ADVERSARY_RUNS, DEFAULT_CHECK_RUNS, design_for_real_loop, falsify_guarantee,
                                 practical_guarantee, practical_settings, run_practical_verification)
@@ -411,19 +412,16 @@ def _vehicle_design(args):
 
 
 def _cmd_export_c(args) -> int:
-    saved = read_json(args.design, "design file") if args.design is not None else None
-    if isinstance(saved, dict) and INTEGRAL_KIND in (saved.get("kind"), saved.get("type")):
+    saved = load_design(args.design) if args.design is not None else None
+    if isinstance(saved, SavedIntegralDesign):
         # a saved homogeneous PID (homatt design --integral --save): its gains, period and limits
         if args.integral or args.max_angle is not None:
             raise ValueError(f"--design {args.design} is an integral design: it takes no --integral or --max-angle")
-        try:
-            controller = HomogeneousIntegralController(integral_design_from_dict(saved.get("design") or {}),
-                                                       saved.get("control_period"))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{args.design}: not a readable integral design ({exc})") from None
-        J = INERTIA if args.inertia is None else _inertia_text(args.inertia)
-        limit = None if args.torque_limit is None else np.broadcast_to(
-            np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,))
+        controller = saved.controller()
+        J = _inertia_text(args.inertia) if args.inertia is not None else (
+            saved.inertia if saved.inertia is not None else INERTIA)
+        limit = np.broadcast_to(np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,)) \
+            if args.torque_limit is not None else saved.torque_limit
         out = export_c(controller, args.out, np.asarray(J, float).reshape(3, 3), limit, single=args.float32)
         print(f"homatt export-c: {'float' if args.float32 else 'double'} library for u_hom_pi of {args.design} "
               f"(homatt_pi_torque, control period {controller.control_period:g} s) -> {out} (make -C {out} test)")
@@ -441,7 +439,11 @@ def _cmd_export_c(args) -> int:
         return 0
     period = None
     if args.design is not None:
-        vd = VehicleDesign.load(args.design)
+        if isinstance(saved, PlannedSlew):
+            raise ValueError(f"--design {args.design} is a planned slew: the C library has no profile generator; "
+                             f"export its tracking gains from a design file (homatt design --save) and feed the "
+                             f"profile's R_d, omega_d, domega_d to homatt_torque_ref")
+        vd = saved
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
         period = vd.practical.loop.control_period if vd.practical is not None else vd.specs.control_period
     elif args.max_angle is not None:
@@ -468,8 +470,9 @@ def _cmd_export_c(args) -> int:
 
 def _cmd_certify(args) -> int:
     data = read_json(args.design, "design file")
-    if isinstance(data, dict) and INTEGRAL_KIND in (data.get("kind"), data.get("type")):  # design --integral --save
-        design = integral_design_from_dict(data.get("design") or {})
+    saved = design_from_file_data(data, args.design)
+    if isinstance(saved, SavedIntegralDesign):  # design --integral --save
+        design = saved.design
         cert = certify_integral_chain(design, rho_claimed=design.rho)
         if args.json:
             print(strict_json(cert.as_dict()))
@@ -546,11 +549,16 @@ def _cmd_design_integral(args) -> int:
     except ImportError:
         cert = None
     if args.save:
-        saved = dict(design.summary(), rho=cert.rho["chain"] if cert is not None and cert.passed else design.rho)
-        atomic_write_text(Path(args.save), strict_json({
-            "kind": "u_hom_pi", "type": "u_hom_pi", "design": saved, "control_period": period,
-            "verified": None if vehicle is None else vehicle.summary(),
-            "certificate": None if cert is None else cert.as_dict()}))
+        saved = replace(design, rho=cert.rho["chain"]) if cert is not None and cert.passed else design
+        J_saved = vehicle.base.specs.inertia if vehicle is not None else (
+            None if args.inertia is None else _inertia_text(args.inertia))
+        limit_saved = vehicle.base.specs.torque_limit if vehicle is not None else (
+            None if args.torque_limit is None else np.broadcast_to(
+                np.asarray(_numbers(args.torque_limit, "--torque-limit"), float), (3,)))
+        SavedIntegralDesign(saved, period, None if J_saved is None else np.asarray(J_saved, float).reshape(3, 3),
+                            None if limit_saved is None else np.array(limit_saved, float),
+                            None if vehicle is None else vehicle.summary(),
+                            None if cert is None else cert.as_dict()).save(Path(args.save))
     if args.json:
         extra = {} if vehicle is None else {"verified": vehicle.summary()}
         print(strict_json(dict(design.summary(), control_period=period, scenario="\n".join(table),

@@ -430,6 +430,11 @@ class VehicleDesign:
                 (saved_M < g.torque_bound * (1 - 1e-9)).any():
             raise FileFormatError(f"{path}: the saved bounds (settling {saved_T}, torque {saved_M.tolist()}) are "
                                   f"below the recomputed ones ({g.settling_time_bound}, {g.torque_bound.tolist()})")
+        # the stated bounds are the saved ones (they cover the recomputed ones): saved again, the
+        # file is the same
+        saved_M.setflags(write=False)
+        g = replace(g, settling_time_bound=float(saved_T), torque_bound=saved_M,
+                    within_limit=bool(g.within_limit and (saved_M <= specs.torque_limit).all()))
         cert = None
         if certify:
             cert = certify_design(design, specs, settling_time_bound=saved_T, torque_bound=saved_M)

@@ -16,16 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import build_controller
-from ..controllers.integral import HomogeneousIntegralController
-from ..design.integral import INTEGRAL_KIND, integral_design_from_dict
 from ..files import read_json
 from ..controllers.base import load_controller
-from ..design.vehicle_design import VehicleDesign, design_for_vehicle
+from ..design.vehicle_design import design_for_vehicle
 from ..loop.parts import SCENARIO_PARTS, scenario_sections
 from ..loop.plant import validate_inertia
 from ..loop.trajectories import ConstantAttitude, IntegratedReference, PolynomialRate
-from ..studies.real_loop import digital_controller
-from ..studies.slew_plan import plan_reference
+from ..studies.saved_designs import SavedIntegralDesign, flown_controller, load_design
+from ..studies.slew_plan import PlannedSlew, plan_reference
 from ..so3 import exp, quaternion_to_matrix, validate_rotation
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "saved_design_controller"]
@@ -170,7 +168,7 @@ def load_scenario(source, design=None) -> Scenario:
     reference = _reference(data, t_final)
     ctl = data.get("controller", {}) if design is None else {"design": str(Path(design).resolve())}
     controller, design = _controller(ctl, inertia, limit, period, reference, t_final, folder)
-    plan = _saved_slew(ctl, folder)
+    plan = _saved_slew(ctl, folder, data)
     if plan is not None:  # a saved slew plan flies its own profile from the profile's start
         reference, R0, omega0 = plan
     env = _environment(data)
@@ -180,10 +178,11 @@ def load_scenario(source, design=None) -> Scenario:
     return Scenario(controller, design, inertia, reference, R0, omega0, t_final, options, seeds, data)
 
 
-def _saved_slew(ctl: dict, folder):
+def _saved_slew(ctl: dict, folder, data: dict):
     """``(reference, R0, omega0)`` of a saved slew plan (``homatt design --objective slew --save``)
-    named by ``[controller] design``: its eigenaxis profile and the profile's start (the
-    scenario's ``[reference]`` and ``[initial]`` then do not apply); None for any other design."""
+    named by ``[controller] design``: its eigenaxis profile from the profile's start.  A scenario's
+    own ``[reference]`` or ``[initial]`` that disagrees with the plan (another target, start or
+    start rate) is a ScenarioError; None for any other design."""
     name = ctl.get("design")
     if not isinstance(name, str) or not name.endswith(".json"):
         return None
@@ -196,7 +195,22 @@ def _saved_slew(ctl: dict, folder):
         raise ScenarioError(f"scenario key controller.design: {exc}") from None
     if ref is None:
         return None
-    return ref, ref.R_start.copy(), ref.start_rate * ref.axis
+    R0, omega0 = ref.R_start.copy(), ref.start_rate * ref.axis
+    if "initial" in data:
+        R_given, w_given = _initial(data)
+        if np.abs(R_given - R0).max() > 1e-9 or np.abs(w_given - omega0).max() > 1e-9:
+            raise ScenarioError(f"scenario section [initial]: the slew plan {path} starts at its own R_start with "
+                                f"omega = {omega0.tolist()} rad/s; remove [initial] (or give the plan's start) to fly it")
+    if "reference" in data:
+        given = _reference(data, ref.duration)
+        ok = isinstance(given, ConstantAttitude)
+        if ok:
+            Rd = given.evaluate(np.asarray(0.0))[0]
+            ok = float(np.abs(Rd - ref.R_target).max()) <= 1e-9
+        if not ok:
+            raise ScenarioError(f"scenario section [reference]: the slew plan {path} flies its own profile to its "
+                                f"R_target; remove [reference] (or hold the plan's target) to fly it")
+    return ref, R0, omega0
 
 
 def _imports(data: dict, folder) -> None:
@@ -367,25 +381,19 @@ def _environment(data: dict) -> dict:
 
 
 def saved_design_controller(path, period: float):
-    """The controller of a saved design (``homatt design --save``): its digital law when the design
-    carries a practical guarantee for this control period, else u_hom / u_fxt; for an integral
-    design (``homatt design --integral --save``) the homogeneous PID at its own control period
-    (which must be the scenario's), with no design to judge the run by."""
+    """``(controller, design)`` of a saved design (:func:`homatt.studies.saved_designs.load_design`):
+    the controller its guarantee is for at this control period (the practical guarantee's digital
+    law when the period is its own, else u_hom / u_fxt; a plan's tracking design), judged by its
+    design; an integral design (``homatt design --integral --save``) flies the homogeneous PID at its
+    own control period (which must be the scenario's), with no design to judge the run by."""
     try:
-        data = read_json(path, "design file")
-        if isinstance(data, dict) and INTEGRAL_KIND in (data.get("kind"), data.get("type")):
-            h = float(data.get("control_period"))
-            if abs(h - period) > 1e-9 * period:
-                raise ValueError(f"the integral design {path} was made for a control period of {h:g} s; the "
-                                 f"scenario's is {period:g} s (give timing.control_period = {h:g})")
-            return HomogeneousIntegralController(integral_design_from_dict(data.get("design") or {}), h), None
-        vd = VehicleDesign.load(path)
+        saved = load_design(path)
+        controller = flown_controller(saved, period)
     except (OSError, ValueError, TypeError) as exc:
         raise ScenarioError(f"scenario key controller.design: {exc}") from None
-    g = vd.practical
-    if g is not None and abs(g.loop.control_period - period) <= 1e-9 * period:
-        return digital_controller(vd, g.loop), vd
-    return vd.controller(), vd
+    if isinstance(saved, SavedIntegralDesign):
+        return controller, None
+    return controller, saved.design if isinstance(saved, PlannedSlew) else saved
 
 
 def _specs_controller(ctl: dict, ctype, inertia, limit, period, reference, t_final, folder=None):

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._checks import number_in, positive_integer, positive_number
 from ..design.set_bounds import VehicleSpecs
+from ..files import atomic_write_text, strict_json
 from ..design.vehicle_design import DesignInfeasibleError, VehicleDesign, design_for_vehicle, set_samples
 from ..loop.trajectories import EigenaxisSlew
 from ..design.real_loop import (ACCURACY_MARGIN, TIME_MARGIN, TORQUE_MARGIN, LoopSpecs, PracticalGuarantee,
@@ -87,6 +88,37 @@ class PlannedSlew:
                 "R_target": self.reference.R_target.tolist(),
                 "sampled_peak": None if self.sampled_peak is None else list(self.sampled_peak),
                 "design": self.design.as_dict()}
+
+    @classmethod
+    def from_file_dict(cls, data: dict, design: VehicleDesign | None = None, where: str = "design file") -> "PlannedSlew":
+        """The plan a :meth:`file_dict` describes (``design``: its tracking design, already read by
+        :meth:`VehicleDesign.from_dict`; read here when None).  The profile is rebuilt from its
+        start, target, acceleration and start rate, and must agree with the saved angle, axis,
+        duration and switch (a ValueError naming ``where`` otherwise)."""
+        design = VehicleDesign.from_dict(data, where) if design is None else design
+        reference = plan_reference(data, where)
+        if reference is None:
+            raise ValueError(f"{where}: holds no slew plan (no 'slew' section)")
+        p = data["slew"]
+        try:
+            saved = {k: float(p[k]) for k in ("angle", "duration", "switch", "share", "eigenaxis_acceleration",
+                                              "bang_bang_time")}
+            axis = np.asarray(p["axis"], dtype=float).reshape(3)
+            peak = p.get("sampled_peak")
+            peak = None if peak is None else tuple(float(x) for x in peak)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: its slew plan is not readable ({exc!r})") from None
+        for name, value in (("angle", reference.angle), ("duration", reference.duration), ("switch", reference.switch)):
+            if abs(value - saved[name]) > 1e-9 * max(1.0, abs(value)):
+                raise ValueError(f"{where}: the plan's {name} {saved[name]!r} is not its profile's {value!r} "
+                                 f"(recomputed from R_start, R_target, acceleration and start_rate)")
+        if float(np.abs(axis - reference.axis).max()) > 1e-9:
+            raise ValueError(f"{where}: the plan's axis {axis.tolist()} is not its profile's {reference.axis.tolist()}")
+        return cls(reference, design, saved["share"], saved["eigenaxis_acceleration"], saved["bang_bang_time"], peak)
+
+    def save(self, path) -> None:
+        """Write :meth:`file_dict` (``homatt design --objective slew --save`` writes the same)."""
+        atomic_write_text(path, strict_json(self.file_dict()) + "\n")
 
     def file_dict(self) -> dict:
         """What ``homatt design --objective slew --save`` writes: the tracking design (a saved

@@ -32,7 +32,7 @@ from .._checks import nonnegative_integer, number_in, positive_integer, positive
 from .._jit import set_num_threads
 from ..controllers import CONTROLLER_KINDS, build_controller
 from ..controllers.base import load_controller
-from ..design.vehicle_design import VehicleDesign, set_samples
+from ..design.vehicle_design import set_samples
 from ..experiments import constants as C
 from ..experiments.constants import paper_reference
 from ..experiments.paper import paper_parameters
@@ -41,6 +41,8 @@ from ..loop.simulate import SaveAt, simulate, simulate_batch
 from ..loop.trajectories import ConstantAttitude
 from ..so3 import exp
 from .chunked import cluster_arguments, default_folder, read_chunks, run_chunks
+from .saved_designs import SavedIntegralDesign, design_from_file_data
+from .slew_plan import PlannedSlew
 
 __all__ = ["run_verification", "verify_chunk", "sample_initial_errors", "replay_sample", "VerificationSettings"]
 
@@ -75,13 +77,22 @@ class _Setup(tuple):
 
 def _setup(controller: str, design: dict | None = None):
     if design is not None:
-        vd = VehicleDesign.from_dict(design, "--design")
+        saved = design_from_file_data(design, "--design")
+        if isinstance(saved, SavedIntegralDesign):
+            raise ValueError("--design: an integral design (u_hom_pi) has no settling bound to verify over a set; its "
+                             "verified time comes from its own check (homatt design --integral --max-angle ... --check N), "
+                             "and homatt simulate --design flies it")
+        vd = saved.design if isinstance(saved, PlannedSlew) else saved
         d = vd.design
         norm = d.lyapunov_function if vd.fixed_time else d.norm
         T = vd.guarantee.settling_time_bound
-        moving = vd.notes.get("reference") == "paper"
+        if isinstance(saved, PlannedSlew):  # the tracking set around the plan's profile
+            profile = saved.reference
+            reference_of = lambda horizon: profile  # noqa: E731
+        else:
+            reference_of = _reference if vd.notes.get("reference") == "paper" else _pointing
         return _Setup((vd.controller(), norm, (lambda xi0: np.full(len(xi0), T)), vd.specs.inertia,
-                       _reference if moving else _pointing, vd))
+                       reference_of, vd))
     if isinstance(controller, str) and controller in CONTROLLER_KINDS:
         # a registered kind with the paper's parameters; its guarantee (Theorem 3's bound and norm for
         # u_hom, Corollary 2's for u_fxt) where it has one, else (Lee's, u_1, u_2, the digital laws)

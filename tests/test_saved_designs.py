@@ -1,0 +1,157 @@
+"""One reader of saved designs (homatt.load_design): every kind round-trips, flies through the
+doors with the controller its guarantee is for, and files of 0.3.0 still load."""
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import homatt
+from homatt.cli import main
+from homatt.controllers import FixedTimeController, HomogeneousController
+from homatt.controllers.integral import HomogeneousIntegralController
+from homatt.errors import FileFormatError
+from homatt.loop.trajectories import ConstantAttitude, EigenaxisSlew
+from homatt.scenario import ScenarioError, load_scenario, run_scenario
+from homatt.so3 import exp, log, rotation_angle
+from homatt.studies.saved_designs import SavedIntegralDesign, flown_controller, load_design, saved_tracker
+from homatt.studies.slew_plan import PlannedSlew
+
+#: a body with products of inertia (kg m^2), 9 numbers as the CLI takes them
+J9 = "0.05,0.002,0,0.002,0.07,0.001,0,0.001,0.09"
+J = np.array([[0.05, 0.002, 0.0], [0.002, 0.07, 0.001], [0.0, 0.001, 0.09]])
+
+
+def _state(seed=3):
+    rng = np.random.default_rng(seed)
+    return exp(rng.normal(size=3) * 0.4), rng.normal(size=3) * 0.05
+
+
+def _same_torque(tracker, controller, inertia, limit, reference):
+    R, w = _state()
+    direct = homatt.AttitudeTracker(controller, inertia, reference, limit)
+    np.testing.assert_array_equal(tracker(0.3, R, w), direct(0.3, R, w))
+
+
+@pytest.mark.parametrize("fixed_time", [False, True])
+def test_a_vehicle_design_round_trips_and_flies_as_saved(tmp_path, capsys, fixed_time):
+    path = tmp_path / "d.json"
+    assert main(["design", "--inertia", J9, "--torque-limit", "0.02", "--max-angle", "60", "--save", str(path)]
+                + (["--fixed-time"] if fixed_time else [])) == 0
+    capsys.readouterr()
+    saved = load_design(path, certify=True)  # the certificate recomputed: the same file again
+    assert isinstance(saved, homatt.VehicleDesign) and saved.fixed_time == fixed_time and saved.certified
+    np.testing.assert_array_equal(saved.specs.inertia, J)
+    again = tmp_path / "again.json"
+    saved.save(again)
+    assert json.loads(again.read_text()) == json.loads(path.read_text())
+    ctl = flown_controller(saved)
+    assert isinstance(ctl, FixedTimeController if fixed_time else HomogeneousController)
+    _same_torque(saved_tracker(saved), ctl, J, saved.specs.torque_limit, ConstantAttitude())
+
+
+def test_a_planned_slew_round_trips_and_flies_its_profile_to_the_target(tmp_path, capsys):
+    path = tmp_path / "slew.json"
+    assert main(["design", "--inertia", J9, "--torque-limit", "0.02", "--max-angle", "60", "--objective", "slew",
+                 "--slew-axis", "1,2,3", "--control-period", "0.01", "--save", str(path)]) == 0
+    capsys.readouterr()
+    plan = load_design(path, certify=True)
+    assert isinstance(plan, PlannedSlew) and isinstance(plan.reference, EigenaxisSlew)
+    assert plan.reference.angle == pytest.approx(math.radians(60), rel=1e-12)
+    again = tmp_path / "again.json"
+    plan.save(again)
+    assert json.loads(again.read_text()) == json.loads(path.read_text())
+    tracker = saved_tracker(plan)
+    assert tracker.reference is plan.reference
+    with pytest.raises(ValueError, match="flies its own profile"):
+        saved_tracker(plan, reference=ConstantAttitude())
+    # a tampered profile (another angle than its start and target give) is refused
+    data = json.loads(path.read_text())
+    data["slew"]["angle"] *= 1.01
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="angle"):
+        load_design(tmp_path / "bad.json")
+    # the scenario door: the plan from its own start, on the target within 0.01 deg at the end
+    toml = (f't_final = {math.ceil(plan.completion_bound * 2)}\ndt = 0.0025\ncontrol_period = 0.01\n'
+            f'torque_limit = 0.02\n[plant]\ninertia = {J.tolist()}\n[controller]\ndesign = "{path}"\n')
+    (tmp_path / "s.toml").write_text(toml)
+    run_scenario(tmp_path / "s.toml", out=tmp_path / "out")
+    res = homatt.SimulationResult.load(next((tmp_path / "out").rglob("*.npz")))
+    assert np.degrees(np.linalg.norm(res.theta_e[-1])) < 0.01
+    assert np.degrees(float(rotation_angle(log(res.R[-1] @ plan.reference.R_target.T)))) < 0.01
+    # a scenario whose start or target disagrees with the plan is told so
+    (tmp_path / "start.toml").write_text(toml + "[initial]\nrotation_vector = [1.0, 0.0, 0.0]\n")
+    with pytest.raises(ScenarioError, match=r"\[initial\]: the slew plan"):
+        load_scenario(tmp_path / "start.toml")
+    (tmp_path / "target.toml").write_text(toml + "[reference]\nrotation_vector = [0.0, 0.5, 0.0]\n")
+    with pytest.raises(ScenarioError, match=r"\[reference\]: the slew plan"):
+        load_scenario(tmp_path / "target.toml")
+    # verify --design samples the tracking set around the profile and checks the tracking bound
+    assert main(["verify", "--design", str(path), "--samples", "16", "--chunk-size", "16", "--workers", "1",
+                 "--quiet", "--out", str(tmp_path / "v")]) == 0
+    # the C library has no profile generator: export-c says so in one line
+    assert main(["export-c", "--design", str(path), "--out", str(tmp_path / "c")]) == 2
+    assert "planned slew" in capsys.readouterr().err
+
+
+def test_an_integral_design_round_trips_with_its_vehicle_and_flies_at_its_period(tmp_path, capsys):
+    pytest.importorskip("cvxpy")
+    path = tmp_path / "pi.json"
+    assert main(["design", "--integral", "--from-pid", "2.38,1.403,2.357", "--mu", "-1/3", "--control-period", "0.01",
+                 "--inertia", J9, "--torque-limit", "0.02", "--save", str(path)]) == 0
+    capsys.readouterr()
+    saved = load_design(path)
+    assert isinstance(saved, SavedIntegralDesign) and saved.control_period == 0.01
+    np.testing.assert_array_equal(saved.inertia, J)
+    np.testing.assert_array_equal(saved.torque_limit, [0.02] * 3)
+    again = tmp_path / "again.json"
+    saved.save(again)
+    assert load_design(again).file_dict() == saved.file_dict()
+    ctl = flown_controller(saved)
+    assert isinstance(ctl, HomogeneousIntegralController) and ctl.control_period == 0.01
+    with pytest.raises(ValueError, match="control period of 0.01 s, not 0.02 s"):
+        flown_controller(saved, 0.02)
+    _same_torque(saved_tracker(saved), ctl, J, saved.torque_limit, ConstantAttitude())
+    # the C library from the same file takes the vehicle from it
+    assert main(["export-c", "--design", str(path), "--out", str(tmp_path / "c")]) == 0
+    params = (tmp_path / "c" / "homatt_params.h").read_text()
+    assert "0.002" in params and "0.07" in params
+    # verify --design has no bound to check for it, and says what checks it
+    assert main(["verify", "--design", str(path), "--samples", "4", "--quiet", "--out", str(tmp_path / "v")]) == 2
+    assert "no settling bound" in capsys.readouterr().err
+
+
+def test_an_integral_file_of_0_3_0_loads_with_a_future_warning(tmp_path):
+    """0.3.0 wrote ``"type": "u_hom_pi"`` and no ``"kind"``, no vehicle."""
+    pytest.importorskip("cvxpy")
+    design = homatt.design.integral.design_integral(-1 / 3, 1.403, 2.38, 2.357)
+    old = {"type": "u_hom_pi", "design": design.summary(), "control_period": 0.01, "verified": None,
+           "certificate": None}
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(old))
+    with pytest.warns(FutureWarning, match="0.3.0"):
+        saved = load_design(path)
+    assert isinstance(saved, SavedIntegralDesign) and saved.inertia is None
+    with pytest.raises(ValueError, match="give the vehicle's inertia"):
+        saved_tracker(saved)
+    saved_tracker(saved, inertia=J)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        saved.save(tmp_path / "new.json")
+        load_design(tmp_path / "new.json")
+
+
+@pytest.mark.parametrize("content, message", [
+    ("[1, 2]", "a JSON object expected"),
+    ('{"kind": "u_2"}', "its 'kind' must be"),
+    ('{"kind": "u_hom_pi", "design": {}, "control_period": 0.01}', "missing mu"),
+    ('{"kind": "u_hom"}', "not a homatt design"),
+])
+def test_a_file_that_is_no_design_is_a_file_format_error_naming_it(tmp_path, content, message):
+    path = tmp_path / "x.json"
+    path.write_text(content)
+    with pytest.raises(FileFormatError, match=message) as info:
+        load_design(path)
+    assert "x.json" in str(info.value)
