@@ -76,12 +76,14 @@ def _build():
             bad(f"so3.{fn_name}({label})", lambda fn=fn, value=value: fn(value), kw)
     for fn_name in ("log", "matrix_to_quaternion", "validate_rotation", "to_scipy"):
         fn = getattr(so3, fn_name)
+        if fn_name == "matrix_to_quaternion":
+            fn = lambda R, fn=fn: fn(R, order="xyzw")  # noqa: E731
         for label, value, kw in bad_matrices:
             bad(f"so3.{fn_name}({label})", lambda fn=fn, value=value: fn(value), kw)
     bad("so3.vee(shape)", lambda: so3.vee(np.zeros(3)), "shape")
-    bad("so3.quaternion_to_matrix(zero)", lambda: so3.quaternion_to_matrix(np.zeros(4)), "zero")
-    bad("so3.quaternion_to_matrix(nan)", lambda: so3.quaternion_to_matrix([np.nan, 0, 0, 1]), "NaN")
-    bad("so3.quaternion_to_matrix(shape3)", lambda: so3.quaternion_to_matrix(np.zeros(3)), "shape")
+    bad("so3.quaternion_to_matrix(zero)", lambda: so3.quaternion_to_matrix(np.zeros(4), order="xyzw"), "zero")
+    bad("so3.quaternion_to_matrix(nan)", lambda: so3.quaternion_to_matrix([np.nan, 0, 0, 1], order="xyzw"), "NaN")
+    bad("so3.quaternion_to_matrix(shape3)", lambda: so3.quaternion_to_matrix(np.zeros(3), order="xyzw"), "shape")
     bad("so3.from_scipy(array)", lambda: so3.from_scipy(np.eye(3)), "Rotation")
     bad("so3.right_jacobian_inv(2pi)", lambda: so3.right_jacobian_inv([2 * np.pi, 0, 0]), "singular")
     bad("so3.right_jacobian_inv(7)", lambda: so3.right_jacobian_inv([7.0, 0, 0]), "singular")
@@ -95,7 +97,7 @@ def _build():
     edge("so3.right_jacobian_inv(6.28)", lambda: so3.right_jacobian_inv([6.28, 0, 0]))
     edge("so3.validate_rotation(float32)", lambda: so3.validate_rotation(np.eye(3, dtype=np.float32)), lambda R: R.dtype == np.float64)
     edge("so3.validate_rotation(list)", lambda: so3.validate_rotation(np.eye(3).tolist()))
-    edge("so3.quaternion_to_matrix(unnormalised)", lambda: so3.quaternion_to_matrix([0, 0, 0, 2.0]), lambda R: np.allclose(R, np.eye(3)))
+    edge("so3.quaternion_to_matrix(unnormalised)", lambda: so3.quaternion_to_matrix([0, 0, 0, 2.0], order="xyzw"), lambda R: np.allclose(R, np.eye(3)))
 
     # ---- homogeneous
     G = np.diag([4 / 3] * 3 + [1.0] * 3)

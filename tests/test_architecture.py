@@ -19,7 +19,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 #: the numbered layers of docs/architecture.md ("Layers"); controllers/* are layer 5, anything
 #: not listed (vehicle_design, experiments, studies, hosts, cli, warmup, the package) is layer 8
 LAYERS = {
-    "_checks": 0, "errors": 0, "files": 0, "progress": 0, "_compat": 0, "loop": 0,
+    "_checks": 0, "errors": 0, "files": 0, "progress": 0, "_compat": 0, "loop": 0, "vehicles": 0,
     "_jit": 1, "_jit.options": 1, "_jit.registry": 1, "_jit.cache": 1, "_jit.decorator": 1, "_jit.callbacks": 1,
     "_jit.threads": 1, "_jit.native": 1, "loop.parts": 1,
     "so3": 2,
@@ -78,7 +78,7 @@ GRAPH = {module_of(p): imports(p) for p in sorted(SRC.rglob("*.py"))}
 #: namespace, imported first) is no layer
 PACKAGES = {"math": 0, "design": 1, "controllers": 2, "loop": 3, "studies": 4, "experiments": 4,
             "integrations": 4, "plotting": 4, "commands": 5}
-_MATH = {"so3", "homogeneous", "multirotor", "_checks", "_jit", "errors", "files", "progress", "_compat"}
+_MATH = {"so3", "homogeneous", "multirotor", "_checks", "_jit", "errors", "files", "progress", "_compat", "vehicles"}
 
 
 def package_of(module: str) -> str | None:

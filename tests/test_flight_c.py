@@ -251,3 +251,32 @@ def test_export_c_of_the_homogeneous_pid_and_make_test(tmp_path):
     assert "#define HOMATT_PI 1" in header and "homatt_pi_params HOMATT_PI_PARAMS" in header
     made = subprocess.run(["make", "-s", "-C", str(out), "test"], capture_output=True, text=True, timeout=300)
     assert made.returncode == 0 and "69 passed, 0 failed" in made.stdout, made.stdout + made.stderr
+
+
+def test_the_tracker_takes_quaternions_in_an_explicit_order_as_the_c_library_does(libs):
+    """AttitudeTracker(quaternion_order="wxyz") gives the C library's torque for the same (w, x, y, z)
+    inputs, "xyzw" the same for scipy's order; both refuse a quaternion off unit norm beyond 1e-3
+    (the C code with HOMATT_ERR_QUATERNION, the tracker with a ValueError naming it), and the
+    tracker refuses a matrix where it takes a quaternion."""
+    J = np.array([[0.05, 0.002, 0.0], [0.002, 0.07, 0.001], [0.0, 0.001, 0.09]])
+    c = CParams(libs["double"], DESIGN, J, 0.02)
+    ctl = homatt.HomogeneousController(DESIGN)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        q, qd = Rotation.random(random_state=rng), Rotation.random(random_state=rng)
+        w, wd, dwd = rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.1, rng.normal(size=3) * 0.05
+        code, M_c = c.torque(q.as_quat(scalar_first=True), w, qd.as_quat(scalar_first=True), wd, dwd)
+        assert code == 0
+        for order, first in (("wxyz", True), ("xyzw", False)):
+            t = homatt.AttitudeTracker(ctl, J, homatt.ConstantAttitude(), 0.02, quaternion_order=order)
+            M = t.step_with_reference(q.as_quat(scalar_first=first), w, qd.as_quat(scalar_first=first), wd, dwd).torque
+            np.testing.assert_allclose(M, M_c, rtol=1e-12, atol=1e-15)
+    scaled = 1.01 * np.array([1.0, 0.0, 0.0, 0.0])
+    assert c.torque(scaled, np.zeros(3), [1.0, 0, 0, 0], np.zeros(3), np.zeros(3))[0] == -2
+    t = homatt.AttitudeTracker(ctl, J, homatt.ConstantAttitude(), quaternion_order="wxyz")
+    with pytest.raises(ValueError, match=r"q must be a unit quaternion \(wxyz.*got \|q\| = 1.01"):
+        t(0.0, scaled, np.zeros(3))
+    with pytest.raises(ValueError, match="q"):
+        t(0.0, np.eye(3), np.zeros(3))
+    with pytest.raises(ValueError, match="quaternion_order must be"):
+        homatt.AttitudeTracker(ctl, J, homatt.ConstantAttitude(), quaternion_order="scalar_first")

@@ -162,7 +162,7 @@ def test_vector_functions_reject_garbage(value):
     lambda R: np.abs(R.T @ R - np.eye(3)).max() > 1e-3), bad_arrays))
 @FAST
 def test_rotation_functions_reject_non_rotations(R):
-    for fn in (so3.log, so3.matrix_to_quaternion, so3.validate_rotation):
+    for fn in (so3.log, lambda R: so3.matrix_to_quaternion(R, order="xyzw"), so3.validate_rotation):
         _clear_error(fn, R)
 
 

@@ -55,3 +55,5 @@ def test_every_block_runs_alone_on_the_quick_start_install():
     energy, jumps = printed[2].split(" ", 1)
     assert energy == "0.1444"
     assert json.loads(jumps) == [0.043]
+    # the saved design's tracker, fed a (w, x, y, z) quaternion, prints the README's torque
+    assert printed[3].split() == ["[-0.00196", "0.", "0.", "]"] or printed[3].split() == ["[-0.00196", "0.", "0.]"]

@@ -319,15 +319,24 @@ def test_a_tampered_plan_is_refused_unless_its_own_profile_keeps_the_bounds(save
 
 @pytest.mark.slow
 def test_the_12U_plan_at_5_Hz_keeps_the_sampled_peak_within_the_limit(capsys):
-    """At h = 0.2 s the shares 0.9 and 0.85 command more than the limit in the sampled loop (their
-    nominal slews are refused); the plan printed flies within it."""
+    """At h = 0.2 s the share 0.9's tracking design commands more than the limit in the sampled loop;
+    the plan slows the tracking gains (time scaling, certificate kept) rather than the profile, and
+    the plan printed flies within the limit."""
     assert main(["design", "--inertia", ",".join(str(x) for x in CUBESAT_12U.ravel()), "--torque-limit", "0.004",
                  "--max-angle", "120", "--objective", "slew", "--control-period", "0.2"]) == 0
     out = capsys.readouterr().out
     share = float(out.split(" x the eigenaxis limit")[0].split("= ")[-1])
-    assert share < 0.9
     of_limit = float(out.split(" of the limit; measured")[0].split("(")[-1])
     assert of_limit <= 1.0
+    k2 = float(out.split("k2 = ")[1].split(",")[0])
+    from homatt.studies.slews import slew_axes
+    axis = slew_axes(CUBESAT_12U, np.full(3, 0.004), math.radians(120))["worst"]
+    fast = plan_slew(CUBESAT_12U, 0.004, exp(-math.radians(120) * axis), np.eye(3), control_period=0.2,
+                     tracking_angle=math.radians(0.0573), shares=[share], sampled_check=False, certify=False)
+    res = simulate(fast.controller(), CUBESAT_12U, fast.reference, fast.reference.R_start, np.zeros(3),
+                   math.ceil(7.5 * fast.completion_bound) * 0.2, dt=0.05, control_period=0.2, monitor=None)
+    assert (np.abs(res.torque).max(axis=0) > 0.004).any()  # the full-speed tracking gains exceed the limit
+    assert k2 < fast.design.design.k2 * 0.99  # and were slowed
 
 
 @pytest.mark.slow

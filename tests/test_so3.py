@@ -156,14 +156,31 @@ def test_quaternion_and_scipy_conversions():
     x = random_vectors(100, seed=9)
     rot = Rotation.from_rotvec(x)
     R = so3.from_scipy(rot)
-    np.testing.assert_allclose(so3.quaternion_to_matrix(rot.as_quat()), R, atol=1e-15)
-    q = so3.matrix_to_quaternion(R)
+    np.testing.assert_allclose(so3.quaternion_to_matrix(rot.as_quat(), order="xyzw"), R, atol=1e-15)
+    q = so3.matrix_to_quaternion(R, order="xyzw")
     ref = rot.as_quat()
     ref = np.where(ref[:, 3:] < 0, -ref, ref)
     np.testing.assert_allclose(q, ref, atol=1e-15)
-    wxyz = so3.matrix_to_quaternion(R, scalar_first=True)
-    np.testing.assert_allclose(so3.quaternion_to_matrix(wxyz, scalar_first=True), R, atol=1e-15)
+    wxyz = so3.matrix_to_quaternion(R, order="wxyz")
+    np.testing.assert_array_equal(wxyz, so3.matrix_to_quaternion(R, scalar_first=True))
+    np.testing.assert_allclose(wxyz, np.roll(ref, 1, axis=-1), atol=1e-15)
+    np.testing.assert_allclose(so3.quaternion_to_matrix(wxyz, order="wxyz"), R, atol=1e-15)
     np.testing.assert_allclose(so3.to_scipy(R).as_matrix(), R, atol=1e-15)
+
+
+def test_the_quaternion_order_is_explicit():
+    """Without an order: scipy's (x, y, z, w) with a FutureWarning; a wrong or contradicting order
+    is refused naming both."""
+    R = so3.exp(np.array([0.3, -0.2, 0.1]))
+    with pytest.warns(FutureWarning, match="give the quaternion order"):
+        q = so3.matrix_to_quaternion(R)
+    np.testing.assert_array_equal(q, so3.matrix_to_quaternion(R, order="xyzw"))
+    with pytest.warns(FutureWarning, match="give the quaternion order"):
+        so3.quaternion_to_matrix(q)
+    with pytest.raises(ValueError, match="order must be 'wxyz'"):
+        so3.matrix_to_quaternion(R, order="wxzy")
+    with pytest.raises(ValueError, match="disagree"):
+        so3.quaternion_to_matrix(q, order="xyzw", scalar_first=True)
 
 
 def test_validation_errors():
@@ -178,7 +195,7 @@ def test_validation_errors():
     with pytest.raises(TypeError):
         so3.log("eye")
     with pytest.raises(ValueError, match="zero quaternion"):
-        so3.quaternion_to_matrix(np.zeros(4))
+        so3.quaternion_to_matrix(np.zeros(4), order="wxyz")
     with pytest.raises(TypeError):
         so3.from_scipy(np.eye(3))
 

@@ -103,7 +103,13 @@ def _one_number(text, name: str) -> float:
 
 
 def _inertia_text(text: str) -> np.ndarray:
-    """``--inertia``: 3 principal moments or 9 numbers (row-major), as the (3, 3) matrix every mode uses."""
+    """``--inertia``: 3 principal moments or 9 numbers (row-major; brackets allowed, as a 3x3 list
+    ``[[a, b, c], [d, e, f], [g, h, i]]``), as the (3, 3) matrix every mode uses."""
+    if text.strip().startswith("["):
+        rows = text.strip()
+        if rows.startswith("[[") and (rows.count("[") != 4 or rows.count("]") != 4):
+            raise ValueError(f"--inertia as a list takes [[a, b, c], [d, e, f], [g, h, i]], got {text!r}")
+        text = rows.replace("[", " ").replace("]", " ")
     vals = _numbers(text, "--inertia")
     if len(vals) not in (3, 9):
         raise ValueError(f"--inertia takes 3 principal moments or 9 numbers (a 3x3, row-major), got {len(vals)}")
@@ -345,8 +351,10 @@ def _cmd_design_slew(args) -> int:
           f"tracking settled by {g.settling_time_bound:.6g} s)")
     print(f"  torque bound          {_fmt_list(g.torque_bound)} N m (limit {_fmt_list(limit)}; {status}, "
           f"feed-forward included)")
-    print(f"  simulated, ZOH {h:g} s  |theta_e| < 0.01 deg for good after {settled:.4g} s "
-          f"({settled / plan.bang_bang_time:.3f} x bang-bang), peak torque {_fmt_list(peak)} N m "
+    when = (f"for good after {settled:.4g} s ({settled / plan.bang_bang_time:.3f} x bang-bang)" if math.isfinite(settled)
+            else f"not reached by {T:.4g} s (the period is long for this slew; a lower --tracking-angle is no help, a "
+                 f"shorter control period is)")
+    print(f"  simulated, ZOH {h:g} s  |theta_e| < 0.01 deg {when}, peak torque {_fmt_list(peak)} N m "
           f"({(peak / limit).max():.2f} of the limit; measured, one nominal run)")
     over = peak / np.asarray(g.torque_bound)
     if (over > 1.0).any():
@@ -923,7 +931,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu1", default=None, help="Corollary 2 outer degree in (0, 1) (default -mu2)")
     p.add_argument("--json", action="store_true", help="print JSON (strict: no NaN or Infinity)")
     g = p.add_argument_group("design from a vehicle's specs (certified in interval arithmetic)")
-    g.add_argument("--inertia", default=None, help="3 principal moments or 9 numbers (3x3, row-major) [kg m^2]")
+    g.add_argument("--inertia", default=None, help="3 principal moments, 9 numbers (3x3, row-major) or a 3x3 list "
+                   "'[[a,b,c],[d,e,f],[g,h,i]]' [kg m^2]")
     g.add_argument("--torque-limit", default=None, help="per-axis torque limit: one number or 3 [N m]")
     g.add_argument("--max-angle", default=None, help="initial set: largest |theta_e(0)| [deg], at most 180")
     g.add_argument("--max-rate", default=None, help="(default 0) initial set: largest |omega_e(0)| [rad/s]")

@@ -11,8 +11,9 @@ Conventions (used throughout homatt)
   hat(J_r(x) dx/dt)``.  The paper's appendix calls it the "left" Jacobian; its formula and the
   kinematics ``d theta_e/dt = J_r^{-1}(theta_e) omega_e`` are those of the right Jacobian
   (``docs/interpretation.md``, "Conventions").
-* Quaternions are ``(x, y, z, w)`` (scipy's order) unless ``scalar_first`` (MuJoCo's
-  ``(w, x, y, z)``).
+* Quaternions: every public entry takes the order explicitly, ``order="wxyz"`` (scalar first:
+  homatt's C library and scenario files, MuJoCo, Basilisk's Euler parameters, PX4) or
+  ``order="xyzw"`` (scipy, RotorPy); without it ``(x, y, z, w)`` with a FutureWarning.
 * Modified Rodrigues parameters (Basilisk's attitude states): Basilisk's ``sigma_BN`` describes
   the direction cosine matrix ``[BN]`` (inertial components to body components), so homatt's
   ``R = [NB] = [BN]^T``.  With ``R = Exp(phi e)``, ``sigma = e tan(phi/4)`` (Schaub & Junkins,
@@ -49,6 +50,7 @@ with its Taylor series below a threshold where the truncation error is below 1e-
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -69,6 +71,8 @@ __all__ = [
     "rotation_angle",
     "quaternion_to_matrix",
     "matrix_to_quaternion",
+    "quaternion_order",
+    "QUATERNION_ORDERS",
     "from_scipy",
     "to_scipy",
     "mrp_to_matrix",
@@ -576,24 +580,52 @@ def right_jacobian_inv(x) -> np.ndarray:
     return _jacobian(x, True)
 
 
-def matrix_to_quaternion(R, *, scalar_first: bool = False) -> np.ndarray:
+#: the quaternion orders a public entry takes: scalar first (the C library's, TOML's, MuJoCo's,
+#: Basilisk's Euler parameters, PX4's) or last (scipy's, RotorPy's)
+QUATERNION_ORDERS = ("wxyz", "xyzw")
+
+
+def quaternion_order(order=None, scalar_first=None, where: str = "quaternion") -> bool:
+    """True for ``(w, x, y, z)``: the order given as ``order`` (``"wxyz"`` / ``"xyzw"``) or as
+    ``scalar_first``; neither is today's ``(x, y, z, w)`` with a FutureWarning (from 0.4 the order
+    is required, since homatt's C library and scenario files are scalar first)."""
+    if order is not None:
+        if order not in QUATERNION_ORDERS:
+            raise ValueError(f"{where}: order must be 'wxyz' (scalar first) or 'xyzw' (scalar last), got {order!r}")
+        first = order == "wxyz"
+        if scalar_first is not None and bool(scalar_first) != first:
+            raise ValueError(f"{where}: order={order!r} and scalar_first={scalar_first!r} disagree")
+        return first
+    if scalar_first is None:
+        warnings.warn(f"{where}: give the quaternion order (order='xyzw', today's default and scipy's, or "
+                      f"order='wxyz', the C library's and the scenario files'); from homatt 0.4 it is required",
+                      FutureWarning, stacklevel=3)
+        return False
+    return bool(scalar_first)
+
+
+def matrix_to_quaternion(R, *, order: str | None = None, scalar_first: bool | None = None) -> np.ndarray:
     """Unit quaternion ``(..., 4)`` of rotation matrices (validated), with ``w >= 0``.
 
-    Order ``(x, y, z, w)`` (scipy's) or ``(w, x, y, z)`` if ``scalar_first`` (MuJoCo's).
+    ``order``: ``"wxyz"`` (scalar first: homatt's C library, scenario files, MuJoCo, Basilisk's
+    Euler parameters, PX4) or ``"xyzw"`` (scalar last: scipy, RotorPy); ``scalar_first=True`` is
+    ``"wxyz"``.  Give one: without, ``"xyzw"`` with a FutureWarning (required from 0.4).
     """
+    first = quaternion_order(order, scalar_first, "matrix_to_quaternion")
     R = validate_rotation(R)
     flat = np.ascontiguousarray(R.reshape(-1, 3, 3))
-    return _rows(_quaternion_rows, flat, (len(flat), 4), scalar_first).reshape(R.shape[:-2] + (4,))
+    return _rows(_quaternion_rows, flat, (len(flat), 4), first).reshape(R.shape[:-2] + (4,))
 
 
-def quaternion_to_matrix(q, *, scalar_first: bool = False) -> np.ndarray:
-    """Rotation matrices of quaternions ``(..., 4)`` (normalised here; order as in scipy unless
-    ``scalar_first``)."""
+def quaternion_to_matrix(q, *, order: str | None = None, scalar_first: bool | None = None) -> np.ndarray:
+    """Rotation matrices of quaternions ``(..., 4)`` (normalised here), ``order`` as for
+    :func:`matrix_to_quaternion`."""
+    first = quaternion_order(order, scalar_first, "quaternion_to_matrix")
     q = validate_vectors(q, "q", size=4)
     flat = np.ascontiguousarray(q.reshape(-1, 4))
     if (np.abs(flat).max(axis=-1, initial=0.0) == 0.0).any():
         raise ValueError("q contains a zero quaternion, which is no rotation")
-    return _rows(_matrix_rows, flat, (len(flat), 3, 3), scalar_first).reshape(q.shape[:-1] + (3, 3))
+    return _rows(_matrix_rows, flat, (len(flat), 3, 3), first).reshape(q.shape[:-1] + (3, 3))
 
 
 def mrp_to_matrix(sigma) -> np.ndarray:

@@ -90,7 +90,7 @@ def _trackers() -> None:
     x = np.ones((2, 6))
     d.norm(x), d.norm.project(x), fx.lyapunov_function(x)
     v = np.full((2, 3), 0.3)
-    so3.log(so3.exp(v)), so3.right_jacobian(v), so3.matrix_to_quaternion(so3.exp(v))
+    so3.log(so3.exp(v)), so3.right_jacobian(v), so3.matrix_to_quaternion(so3.exp(v), order="xyzw")
     simulate(ctrls["u_hom"], C.INERTIA, ref, C.R0, C.OMEGA0, 0.004, sampling="stage")
     # the engine of the kinds the paper's batch does not run (the digital laws) here rather than in
     # "simulations": it balances the two processes

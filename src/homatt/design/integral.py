@@ -31,7 +31,7 @@ finite time) and its region is not certified.  homatt states this design's guara
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -104,7 +104,15 @@ def design_integral(mu=-0.2, ki: float = DEFAULT_PID[0], kp: float = DEFAULT_PID
     A, B = integral_chain()
     I = np.eye(3)
     K_pid = np.hstack([-ki * I, -kp * I, -kd * I])
-    hpc = lpc2hpc(A, B, K_pid, mu)
+    # the LMI is solved for the PID time-scaled to ki = 1 (c = ki^(1/3)): a slow vehicle's gains
+    # (ki ~ 1e-8) are below the solver's tolerances.  The chain's solutions scale as
+    # (z, theta, omega)(t) = (z0 / c, theta0, c omega0)(c t), i.e. eta = S eta0 with
+    # S = diag(I / c, I, c I), which commutes with G: P = S^-1 P0 S^-1 keeps the dilation monotone
+    # and the norm decreasing (at c times the rate, recomputed below for P itself)
+    c = ki ** (1.0 / 3.0)
+    hpc = lpc2hpc(A, B, np.hstack([-(ki / c ** 3) * I, -(kp / c ** 2) * I, -(kd / c) * I]), mu)
+    S_inv = np.diag(np.repeat([c, 1.0, 1.0 / c], 3))
+    hpc = replace(hpc, P=S_inv @ hpc.P @ S_inv)
     if np.abs(hpc.K0).max() > 1e-9:  # the chain needs no linear part (G0 B = 0, A G0 - G0 A = A)
         raise ValueError(f"unexpected linear part K0 of the chain's homogeneous design: {hpc.K0}")
     # the generator exactly (lpc2hpc's comes from a least-squares solve, equal to it to rounding,

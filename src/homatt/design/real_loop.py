@@ -123,6 +123,13 @@ class LoopSpecs:
         return (self.delay == 0 and self.attitude_noise == 0.0 and self.rate_noise == 0.0
                 and self.inertia_uncertainty == 0.0 and self.disturbance_torque == 0.0)
 
+    @property
+    def has_inputs(self) -> bool:
+        """True when an adversary has inputs to choose besides the start: noise, a disturbance or
+        an inertia error (a delay alone is deterministic)."""
+        return bool(self.attitude_noise > 0.0 or self.rate_noise > 0.0 or self.disturbance_torque > 0.0
+                    or self.inertia_uncertainty > 0.0)
+
     def as_dict(self) -> dict:
         """The specs as JSON-ready data."""
         return {"control_period": self.control_period, "delay": self.delay, "digital_law": self.digital_law,
@@ -216,9 +223,11 @@ class PracticalGuarantee:
         c = self.checked
         n = c["runs"]
         adv = c.get("adversary")
+        over = ("square-wave, sinusoidal, switched, state-dependent and impulse-response noise, switching disturbances, "
+                "inertias and starts") if self.loop.has_inputs else \
+            "starts in the set; no noise, disturbance or inertia error to choose"
         searched = (f"{n} simulated runs of the sampled loop and an adversary's {adv['runs']} (differential evolution "
-                    f"over square-wave, sinusoidal, switched, state-dependent and impulse-response noise, switching disturbances, "
-                    f"inertias and starts; seed {adv['seed']})") if adv else \
+                    f"over {over}; seed {adv['seed']})") if adv else \
             f"{n} simulated runs of the sampled loop (no adversary searched the inputs)"
         return [
             f"  practical guarantee   verified (not certified) on {searched}, up to t = {c['horizon']:.6g} s",

@@ -47,7 +47,7 @@ class _Timed:
 def hover_start(quad_params, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), R=None) -> dict:
     """RotorPy's initial state: at ``position`` with ``velocity``, attitude ``R`` (default level),
     rotors at hover speed."""
-    q = np.array([0.0, 0.0, 0.0, 1.0]) if R is None else matrix_to_quaternion(R)
+    q = np.array([0.0, 0.0, 0.0, 1.0]) if R is None else matrix_to_quaternion(R, order="xyzw")
     hover = math.sqrt(quad_params["mass"] * GRAVITY / (quad_params["num_rotors"] * quad_params["k_eta"]))
     return {"x": np.array(position, dtype=float), "v": np.array(velocity, dtype=float), "q": q,
             "w": np.zeros(3), "wind": np.zeros(3), "rotor_speeds": np.full(quad_params["num_rotors"], hover)}
@@ -124,10 +124,10 @@ def fly(controller, abstraction: str, quad_params, trajectory, t_final: float, *
                               sim_rate=sim_rate)
     r = env.run(t_final=t_final, use_mocap=False, terminate=False, plot=False)
     st, ctl = r["state"], r["control"]
-    R = quaternion_to_matrix(st["q"])
+    R = quaternion_to_matrix(st["q"], order="xyzw")
     cmd_q = np.asarray(ctl["cmd_q"], dtype=float)
     ok = np.linalg.norm(cmd_q, axis=1) > 0.5
-    R_cmd = np.where(ok[:, None, None], quaternion_to_matrix(np.where(ok[:, None], cmd_q, [0, 0, 0, 1.0])), R)
+    R_cmd = np.where(ok[:, None, None], quaternion_to_matrix(np.where(ok[:, None], cmd_q, [0, 0, 0, 1.0]), order="xyzw"), R)
     return Flight(np.asarray(r["time"]), np.asarray(st["x"]), np.asarray(r["flat"]["x"]), R, R_cmd,
                   np.asarray(ctl["cmd_motor_speeds"], dtype=float),
                   (float(quad_params["rotor_speed_min"]), float(quad_params["rotor_speed_max"])),

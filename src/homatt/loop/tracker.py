@@ -19,12 +19,13 @@ from .._checks import as_float_array
 from .._jit import jit
 from ..controllers.base import MEMORY, Controller, control_law, is_torque_law, torque_law_of
 from .plant import validate_inertia
-from ..so3 import EXACT_ROTATION_DEFECT, ROTATION_TOLERANCE, rotation_defect, validate_rotation, validate_vectors
+from ..so3 import (EXACT_ROTATION_DEFECT, QUATERNION_ORDERS, ROTATION_TOLERANCE, quaternion_to_matrix, rotation_defect,
+                   validate_rotation, validate_vectors)
 from .tracking_error import tracking_error_into
 from .trajectories import Reference, reference_at, sample_reference
 
 __all__ = ["torque_law", "torque_law_into", "tracker_step", "control_torque", "AttitudeTracker", "TrackerOutput",
-           "validate_torque_limit", "add_wheel_momentum"]
+           "validate_torque_limit", "add_wheel_momentum", "attitude_from_quaternion", "QUATERNION_TOLERANCE"]
 
 
 @jit(hot=True)
@@ -182,6 +183,23 @@ def _torque_rows(u, Rd, w, wd, dwd, J, limit, M):
         torque_law_into(u[k], Rd[k], w[k], wd[k], dwd[k], J, limit, M[k])
 
 
+#: largest accepted ``| |q| - 1 |`` of an attitude quaternion (the C library's HOMATT_QUAT_TOL)
+QUATERNION_TOLERANCE = 1e-3
+
+
+def attitude_from_quaternion(q, order: str, name: str = "q") -> np.ndarray:
+    """Rotation matrices of unit quaternions ``q (..., 4)`` in ``order`` ("wxyz" / "xyzw"); a norm
+    further than :data:`QUATERNION_TOLERANCE` from 1 is a ValueError naming ``name`` (a matrix, a
+    3-vector or a scaled quaternion passed by mistake is not taken for an attitude)."""
+    q = validate_vectors(q, name, size=4)
+    n = np.linalg.norm(q, axis=-1)
+    if not (np.abs(n - 1.0) <= QUATERNION_TOLERANCE).all():
+        bad = float(np.asarray(n).ravel()[np.argmax(np.abs(np.asarray(n).ravel() - 1.0))])
+        raise ValueError(f"{name} must be a unit quaternion ({order}; | |q| - 1 | <= {QUATERNION_TOLERANCE:g}), "
+                         f"got |q| = {bad:.6g}")
+    return quaternion_to_matrix(q, order=order)
+
+
 def validate_torque_limit(limit) -> np.ndarray:
     """Per-axis saturation as a (3,) array (inf: none); a positive number or 3 positive numbers."""
     if limit is None:
@@ -215,6 +233,12 @@ class AttitudeTracker:
     torque_limit : float or (3,) array, optional
         Per-axis saturation ``|M_i| <= limit_i`` applied to the returned torque.
 
+    quaternion_order : "wxyz" or "xyzw", optional
+        Take the attitude as a unit quaternion ``q (..., 4)`` of R in this order (scalar first, as
+        homatt's C library and PX4, or last, as scipy and RotorPy) wherever a rotation matrix is
+        taken otherwise (``R`` of :meth:`step`, ``R`` and ``R_d`` of :meth:`step_with_reference`);
+        ``| |q| - 1 | > QUATERNION_TOLERANCE`` is refused, as the C library refuses it.
+
     Notes
     -----
     ``R`` maps body to inertial frame (validated as a rotation), ``omega`` is the body rate.  A
@@ -223,7 +247,11 @@ class AttitudeTracker:
     calls, so one tracker instance serves one loop (it is not meant to be shared by threads).
     """
 
-    def __init__(self, controller: Controller, inertia, reference, torque_limit=None):
+    def __init__(self, controller: Controller, inertia, reference, torque_limit=None, *, quaternion_order=None):
+        if quaternion_order is not None and quaternion_order not in QUATERNION_ORDERS:
+            raise ValueError(f"quaternion_order must be 'wxyz' (scalar first), 'xyzw' (scalar last) or None (rotation "
+                             f"matrices), got {quaternion_order!r}")
+        self.quaternion_order = quaternion_order
         if not isinstance(controller, Controller):
             raise TypeError("controller must be a homatt Controller (u_hom, u_fxt, u_1, u_2, ...)")
         if not hasattr(reference, "evaluate"):
@@ -271,9 +299,16 @@ class AttitudeTracker:
             return self._single(t, validate_rotation(R, "R"), omega, h)
         return self._output(status, t, R, xi)
 
+    def _attitude(self, q, name: str):
+        """A quaternion argument (``quaternion_order``) as its rotation matrix."""
+        return attitude_from_quaternion(q, self.quaternion_order, name)
+
     def step_with_reference(self, R, omega, R_d, omega_d, domega_d, wheel_momentum=None) -> TrackerOutput:
         """One control period for a reference sample the host already has (e.g. tabulated);
-        one compiled call, with the same checks as :meth:`step` (``wheel_momentum`` as there)."""
+        one compiled call, with the same checks as :meth:`step` (``wheel_momentum`` as there).
+        With ``quaternion_order``, ``R`` and ``R_d`` are quaternions."""
+        if self.quaternion_order is not None:
+            R, R_d = self._attitude(R, "q"), self._attitude(R_d, "q_d")
         R = np.ascontiguousarray(R, dtype=np.float64)
         omega = np.ascontiguousarray(omega, dtype=np.float64)
         if R.shape != (3, 3) or omega.shape != (3,):
@@ -309,7 +344,10 @@ class AttitudeTracker:
 
         ``wheel_momentum``: the reaction wheels' total angular momentum ``h_w`` in body axes
         (N m s; (3,) or matching the batch), whose gyroscopic term ``omega x h_w`` joins eq. (23)
-        before the saturation (:func:`add_wheel_momentum`), as Basilisk's wheel messages give it."""
+        before the saturation (:func:`add_wheel_momentum`), as Basilisk's wheel messages give it.
+        With ``quaternion_order``, ``R`` is the attitude's quaternion ``(..., 4)``."""
+        if self.quaternion_order is not None:
+            R = self._attitude(R, "q")
         if wheel_momentum is not None:
             h = validate_vectors(wheel_momentum, "wheel_momentum")
             R = validate_rotation(R, "R")

@@ -352,9 +352,13 @@ def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None =
     check_b = float(c["steady_rate"].max())
     adv = setting = None
     worst_a, worst_b = check_a, check_b
+    # with no noise, disturbance or inertia error there is nothing for the steady search to
+    # choose (every candidate is the same run from rest on target): only the starts are searched
+    steady_budget = (2 * adversary) // 3
     if adversary:
         setting = adversary_setting(vd, loop, threads, horizon=c["horizon"])
-        adv = adversary_steady(setting, (2 * adversary) // 3, seed, (check_a, check_b))
+        adv = adversary_steady(setting, steady_budget, seed, (check_a, check_b)) if loop.has_inputs else \
+            AdversaryResult(seed=seed, budget=adversary)
         if adv.diverged:
             raise DesignInfeasibleError(f"control_period: the adversary drives the loop to diverge in {adv.diverged} "
                                         f"of its {adv.runs} runs at h = {h:g} s")
@@ -388,7 +392,7 @@ def practical_guarantee(vd: VehicleDesign, loop: LoopSpecs, check: dict | None =
     peak = np.asarray(c["peak_torque"], dtype=float)
     check_t, check_peak = t_exit, peak.copy()
     if adv is not None:
-        t_exit, peak = transient_worst(setting, adv, adversary - (2 * adversary) // 3, seed, (a, b), t_exit, peak)
+        t_exit, peak = transient_worst(setting, adv, adversary - steady_budget, seed, (a, b), t_exit, peak)
         if not t_exit < c["steady_from"]:
             raise DesignInfeasibleError(
                 f"the adversary keeps the loop outside {math.degrees(a):.4g} deg and {b:.4g} rad/s until t = "

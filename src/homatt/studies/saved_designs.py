@@ -159,11 +159,13 @@ def flown_controller(saved, control_period: float | None = None):
     return vd.controller()
 
 
-def saved_tracker(saved, reference=None, inertia=None, torque_limit=None) -> AttitudeTracker:
+def saved_tracker(saved, reference=None, inertia=None, torque_limit=None, *,
+                  quaternion_order: str | None = None) -> AttitudeTracker:
     """An :class:`~homatt.loop.tracker.AttitudeTracker` flying ``saved`` (what :func:`load_design`
     returns): its controller (:func:`flown_controller`), the design's inertia and torque limit
     (``inertia`` / ``torque_limit`` for an integral design made from a PID alone), and the reference
-    (a plan's profile; otherwise ``reference``, default the identity held)."""
+    (a plan's profile; otherwise ``reference``, default the identity held); ``quaternion_order``
+    as for the tracker (the attitude given as a quaternion in that order)."""
     if isinstance(saved, PlannedSlew):
         if reference is not None:
             raise ValueError("a planned slew flies its own profile: give no reference")
@@ -179,4 +181,4 @@ def saved_tracker(saved, reference=None, inertia=None, torque_limit=None) -> Att
         specs = (saved.design if isinstance(saved, PlannedSlew) else saved).specs
         J = specs.inertia if inertia is None else inertia
         limit = specs.torque_limit if torque_limit is None else torque_limit
-    return AttitudeTracker(flown_controller(saved), J, reference, limit)
+    return AttitudeTracker(flown_controller(saved), J, reference, limit, quaternion_order=quaternion_order)

@@ -20,8 +20,10 @@ feed-forward maxima enclosed from its angle, acceleration and start rate
 (``VehicleSpecs.reference_profile``); the reference is at rest on the target from ``duration``
 on, so the attitude is on the target, at rest, by ``completion_bound = max(duration, settling
 bound)``.  The sampled loop is simulated, not certified: each share's nominal slew is flown at the
-control period and a share whose sampled peak exceeds the limit is refused (the next one is
-tried), so the printed simulated peak never exceeds the limit.  The saved plan
+control period; while its sampled peak exceeds the limit, or it is not back within the tracking set
+by 1.5 times its completion bound, the tracking gains are slowed (time scaling keeps the certificate),
+then the share is refused (the next one is tried), so the printed simulated peak never exceeds the
+limit.  The saved plan
 (:meth:`PlannedSlew.file_dict`) holds the tracking design, the profile and the completion bound;
 ``homatt certify`` recomputes the feed-forward from the profile and refuses a file whose windows,
 reference bounds or completion bound disagree with it (:func:`plan_conditions`).
@@ -41,6 +43,7 @@ from ..design.vehicle_design import DesignInfeasibleError, VehicleDesign, design
 from ..loop.trajectories import EigenaxisSlew
 from ..design.real_loop import (ACCURACY_MARGIN, TIME_MARGIN, TORQUE_MARGIN, LoopSpecs, PracticalGuarantee,
                                 inertia_vertices)
+from ..loop.results import stays_below_from
 from ..loop.simulate import simulate
 from ..so3 import log, validate_rotation
 from .falsify import DEFAULT_ADVERSARY_RUNS, evaluate_inputs
@@ -51,6 +54,8 @@ __all__ = ["PlannedSlew", "plan_slew", "plan_conditions", "plan_reference", "sle
 
 #: the profile's shares of the eigenaxis acceleration tried, largest first
 SHARES = (0.9, 0.85, 0.8, 0.75, 0.7, 0.6, 0.5, 0.4, 0.3)
+#: time scalings 2^(-k/2), k < SLOWDOWNS, of a tracking design tried before a share is lowered
+SLOWDOWNS = 6
 
 
 @dataclass(frozen=True)
@@ -200,7 +205,8 @@ def plan_slew(inertia, torque_limit, R_start, R_target, *, start_rate: float = 0
         Prove the chosen design's bounds in interval arithmetic.
     sampled_check : bool
         Fly each share's nominal slew at ``control_period`` (zero-order hold, 4 integrator steps per
-        period) and refuse a share whose peak torque exceeds the limit on some axis.
+        period); while its peak torque exceeds the limit on some axis, slow the tracking design by
+        ``2^(-k/2)``, ``k < SLOWDOWNS`` (time scaling keeps its certificate), then refuse the share.
 
     Raises
     ------
@@ -237,17 +243,27 @@ def plan_slew(inertia, torque_limit, R_start, R_target, *, start_rate: float = 0
             continue
         peak = None
         if sampled_check:
-            T = math.ceil(1.5 * max(reference.duration, vd.guarantee.settling_time_bound) / control_period) * \
-                control_period
-            # unsaturated: the torque the law demands
-            res = simulate(vd.controller(), J, reference, R_start, reference.start_rate * reference.axis, T,
-                           dt=control_period / 4.0, control_period=control_period, monitor=None)
-            peak = np.abs(res.torque).max(axis=0)
-            if (peak > limit).any():
-                reasons.append(f"share {share:g}: the sampled loop at h = {control_period:g} s commands "
-                               f"{(peak / limit).max():.3f} of the limit")
+            # a tracking design fast for the period (a small tracking set gives fast gains) is slowed
+            # by 2^(-k/2) before the share is lowered: time scaling keeps its certificate
+            for k in range(SLOWDOWNS):
+                candidate = vd if k == 0 else vd.time_scaled(2.0 ** (-k / 2.0), certify=certify)
+                done = max(reference.duration, candidate.guarantee.settling_time_bound)
+                T = math.ceil(1.5 * done / control_period) * control_period
+                # unsaturated: the torque the law demands
+                res = simulate(candidate.controller(), J, reference, R_start, reference.start_rate * reference.axis,
+                               T, dt=control_period / 4.0, control_period=control_period, monitor=None)
+                peak = np.abs(res.torque).max(axis=0)
+                # the sampled loop on the profile again (within the tracking set) by 1.5x the completion bound
+                settled = stays_below_from(res.time, np.linalg.norm(res.theta_e, axis=-1), tracking_angle) <= T
+                if not (peak > limit).any() and settled:
+                    break
+            if (peak > limit).any() or not settled:
+                what = (f"commands {(peak / limit).max():.3f} of the limit" if (peak > limit).any() else
+                        f"is not back within the tracking set by {T:.4g} s")
+                reasons.append(f"share {share:g}: the sampled loop at h = {control_period:g} s {what}, tracking gains "
+                               f"slowed down to {2.0 ** (-(SLOWDOWNS - 1) / 2.0):.3g}x included")
                 continue
-            peak = tuple(float(x) for x in peak)
+            vd, peak = candidate, tuple(float(x) for x in peak)
         return PlannedSlew(reference, vd, share, alpha_e, bang_bang_time(probe.angle, alpha_e, -reference.start_rate),
                            peak)
     raise DesignInfeasibleError("torque_limit: no profile share leaves room for a certified tracking design ("
