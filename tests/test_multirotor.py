@@ -255,3 +255,60 @@ def test_c_and_python_turn_the_same_way_at_exactly_a_half_turn(tmp_path):
         M = tr(0.0, R[i], np.zeros(3))
         code, Mc = cp.torque(Q[i], np.zeros(3), QD[i], np.zeros(3), np.zeros(3))
         assert code == 0 and np.abs(Mc - M).max() <= 1e-12 * (1 + np.abs(M).max()), i
+
+
+def test_attitude_first_mixing_against_a_linear_program():
+    """mix_attitude_first on a quad with a weaker rotor and an x500-like one: the result is always
+    realisable (every rotor thrust in range); it keeps the whole moment exactly when a linear
+    program over the rotor thrusts finds some collective that gives it; otherwise the LP confirms
+    the full yaw does not fit and the roll and pitch are kept whole whenever they fit with yaw 0;
+    the collective is the one asked for when that fits, else the nearest that does."""
+    import scipy.optimize
+    from homatt.multirotor import allocation_matrix, mix_attitude_first
+
+    r = 0.174
+    B = allocation_matrix([[r, -r, 0], [-r, r, 0], [r, r, 0], [-r, -r, 0]], [1, 1, -1, -1], 0.016)
+    rng = np.random.default_rng(5)
+    for hi in (np.full(4, 8.55), np.array([8.55, 8.55, 6.0, 8.55])):
+        for _ in range(200):
+            M = rng.normal(size=3) * np.array([1.5, 1.5, 0.15])
+            T = rng.uniform(-5.0, 40.0)
+            T_out, *M_out = mix_attitude_first(B, hi, T, M)
+            f = np.linalg.solve(B, np.concatenate([[T_out], M_out]))
+            assert (f >= -1e-9).all() and (f <= hi + 1e-9).all()
+
+            def fits(moment):
+                res = scipy.optimize.linprog(np.zeros(4), A_eq=B[1:], b_eq=moment, bounds=list(zip(np.zeros(4), hi)),
+                                             method="highs")
+                return res.status == 0
+            if fits(M):
+                np.testing.assert_allclose(M_out, M, rtol=1e-12, atol=1e-12)
+                # the collective asked for, or the nearest one that gives the moment
+                lo_T = scipy.optimize.linprog(B[0], A_eq=B[1:], b_eq=M, bounds=list(zip(np.zeros(4), hi)), method="highs")
+                hi_T = scipy.optimize.linprog(-B[0], A_eq=B[1:], b_eq=M, bounds=list(zip(np.zeros(4), hi)), method="highs")
+                assert T_out == pytest.approx(min(max(T, lo_T.fun), -hi_T.fun), abs=1e-7)
+            else:
+                assert abs(M_out[2]) < abs(M[2])
+                if fits(np.array([M[0], M[1], 0.0])):
+                    np.testing.assert_allclose(M_out[:2], M[:2], rtol=1e-12, atol=1e-12)
+                    assert fits(np.array(M_out))
+
+
+@pytest.mark.skipif(CC is None or shutil.which("make") is None, reason="no C compiler or make")
+def test_export_c_rate_law_writes_its_params_and_make_test_passes(tmp_path, capsys):
+    """homatt export-c --rate-law GAIN,MU,LIMIT [--yaw-weight W]: homatt_params.h holds
+    HOMATT_RATE_PARAMS with those numbers, make test replays homatt's setpoints (double and float),
+    and a torque-law option beside it is one line, exit 2."""
+    import subprocess
+    from homatt.cli import main
+    for extra, name in (([], "d"), (["--float32"], "f")):
+        out = tmp_path / name
+        assert main(["export-c", "--rate-law", "5,-0.2,6", "--yaw-weight", "0.4", "--out", str(out)] + extra) == 0
+        params = (out / "homatt_params.h").read_text()
+        assert "#define HOMATT_RATE 1" in params and "HOMATT_RATE_PARAMS" in params and "0.4" in params
+        proc = subprocess.run(["make", "-C", str(out), "test"], capture_output=True, text=True)
+        assert proc.returncode == 0 and " 0 failed" in proc.stdout, proc.stdout + proc.stderr
+        assert "homatt_rate_setpoint" in (out / "README.md").read_text()
+    capsys.readouterr()
+    assert main(["export-c", "--rate-law", "5,-0.2", "--inertia", "1,2,3", "--out", str(tmp_path / "x")]) == 2
+    assert "takes no --inertia" in capsys.readouterr().err

@@ -17,6 +17,7 @@ from rotorpy.vehicles.crazyflie_params import quad_params  # noqa: E402
 
 from homatt.integrations.rotorpy import HomogeneousControl, vehicle_inertia, vehicle_moment_limits  # noqa: E402
 from homatt.integrations.rotorpy_runs import fly, hover_start, upset_start  # noqa: E402
+from homatt.controllers.rate_setpoint import HomogeneousRateLaw  # noqa: E402
 from homatt.so3 import exp  # noqa: E402
 
 
@@ -139,15 +140,63 @@ def test_from_specs_on_the_hummingbird_defaults_to_the_fastest_certified_design(
 
 
 def test_tilt_before_yaw_on_a_large_yaw_error():
-    """A 150 degree yaw error with a 1 m step (cmd_ctbm): with yaw_weight 0.3 the motors saturate on
-    fewer steps and the position error after 2 s is smaller than with the full attitude error
-    (measured 1.0 % against 3.5 %, 0.0006 against 0.0015 m), and the yaw still converges."""
+    """A 150 degree yaw error with a 1 m step (cmd_ctbm): the moment is mixed before the collective,
+    so no motor command leaves the motors' range with either weight; with yaw_weight 0.3 the
+    position error after 2 s is smaller than with the full attitude error, and the yaw still
+    converges."""
     start = hover_start(quad_params, R=exp(np.array([0.0, 0.0, math.radians(150.0)])))
     flights = {w: fly(HomogeneousControl(quad_params, "cmd_ctbm", yaw_weight=w), "cmd_ctbm", quad_params,
                       HoverTraj(x0=np.array([1.0, 0.0, 0.0])), 5.0, initial_state=dict(start)) for w in (1.0, 0.3)}
     full, tilt_first = flights[1.0], flights[0.3]
-    assert tilt_first.motor_saturation_share() < 0.5 * full.motor_saturation_share()
+    assert tilt_first.motor_saturation_share() == 0.0 and full.motor_saturation_share() == 0.0
     assert tilt_first.position_rms(2.0) < full.position_rms(2.0)
     for f in flights.values():
         yaw = math.atan2(f.R[-1, 1, 0], f.R[-1, 0, 0])
         assert abs(yaw) < math.radians(1.0)
+
+
+ZOO = ("crazyflie", "hummingbird", "x500")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ZOO)
+@pytest.mark.parametrize("abstraction", ["cmd_ctbm", "cmd_ctbr"])
+def test_the_zoo_multirotors_fly_the_circle_and_recover_a_150_degree_roll(name, abstraction):
+    """Each zoo multirotor, both abstractions, the defaults sized from its quad_params: the circle
+    within 0.03 m RMS after 2 s (measured 0.001-0.005 m over 10 s; SE3Control 0.012-0.056 m), and a
+    150 degree roll at hover recovered (tilt below 5 degrees for good) within 3.5 s (measured
+    0.77-3.0 s; SE3Control crashes the Crazyflie and the x500 and takes 2.47 s on the Hummingbird)
+    without leaving the hover point by more than 2.5 m."""
+    from homatt.vehicles import multirotor
+    p = multirotor(name).quad_params
+    f = fly(HomogeneousControl(p, abstraction), abstraction, p, circle(), 4.0)
+    assert f.position_rms(2.0) < 0.03
+    up = fly(HomogeneousControl(p, abstraction), abstraction, p, HoverTraj(x0=np.zeros(3)), 4.0,
+             initial_state=upset_start(p, 150.0))
+    assert up.tilt_settled(5.0) <= 3.5
+    assert np.linalg.norm(up.position, axis=1).max() < 2.5
+
+
+def test_the_rate_law_is_sized_to_the_vehicles_rate_loop():
+    """cmd_ctbr reads k_w and tau_m: the Crazyflie (200 1/s, 72 ms: bandwidth 13.9 rad/s) keeps the
+    kinematic law of gain 4; the Hummingbird (k_w = 1) gets the inverted rate loop, and a kinematic
+    law there is refused naming k_w; without k_w the inverse is refused too."""
+    from homatt.vehicles import multirotor
+    cf, hb = multirotor("crazyflie").quad_params, multirotor("hummingbird").quad_params
+    c = HomogeneousControl(cf, "cmd_ctbr")
+    assert c.rate_mode == "kinematic" and c.rate_law.gain == 4.0
+    assert c.rate_bandwidth == pytest.approx(1 / 0.072)
+    h = HomogeneousControl(hb, "cmd_ctbr")
+    assert h.rate_mode == "inverse"
+    with pytest.raises(ValueError, match=r"k_w = 1 1/s, tau_m = 0.005 s"):
+        HomogeneousControl(hb, "cmd_ctbr", rate_law=HomogeneousRateLaw(4.0, -0.2, 10.0))
+    with pytest.raises(ValueError, match="no k_w"):
+        HomogeneousControl({k: v for k, v in hb.items() if k != "k_w"}, "cmd_ctbr", rate_mode="inverse")
+    # inverted: RotorPy's rate loop J k_w (omega_sp - omega) gives back the torque law's moment
+    R = Rotation.from_rotvec([0.3, -0.2, 0.1])
+    state = {"x": np.zeros(3), "v": np.zeros(3), "q": R.as_quat(), "w": np.array([0.2, -0.1, 0.05])}
+    flat = {"x": np.zeros(3), "x_dot": np.zeros(3), "x_ddot": np.zeros(3), "yaw": 0.0}
+    out = h.update(0.0, state, flat)
+    m = HomogeneousControl(hb, "cmd_ctbm").update(0.0, state, flat)
+    np.testing.assert_allclose(vehicle_inertia(hb) @ (hb["k_w"] * (out["cmd_w"] - state["w"])), m["cmd_moment"],
+                               rtol=1e-10, atol=1e-12)

@@ -38,8 +38,8 @@ def _same_torque(tracker, controller, inertia, limit, reference):
 @pytest.mark.parametrize("fixed_time", [False, True])
 def test_a_vehicle_design_round_trips_and_flies_as_saved(tmp_path, capsys, fixed_time):
     path = tmp_path / "d.json"
-    assert main(["design", "--inertia", J9, "--torque-limit", "0.02", "--max-angle", "60", "--save", str(path)]
-                + (["--fixed-time"] if fixed_time else [])) == 0
+    assert main(["design", "--inertia", J9, "--torque-limit", "0.02", "--max-angle", "60", "--save", str(path),
+                 "--check", "8", "--adversary", "0"] + (["--fixed-time"] if fixed_time else [])) == 0
     capsys.readouterr()
     saved = load_design(path, certify=True)  # the certificate recomputed: the same file again
     assert isinstance(saved, homatt.VehicleDesign) and saved.fixed_time == fixed_time and saved.certified

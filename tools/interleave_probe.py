@@ -1,4 +1,4 @@
-"""Does interleaving trajectories pay?  A measurement for issue 32's item 2, not part of homatt.
+"""Does interleaving trajectories pay?  A measurement of the interleaving idea, not part of homatt.
 
     python tools/interleave_probe.py [NOISE]
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import __version__
 from .controllers.integral import HomogeneousIntegralController
+from .controllers.rate_setpoint import HomogeneousRateLaw
 from .design.certificate import certify_integral_chain
 from .design.integral import DEFAULT_PID, design_integral
 from .studies.integral_design import design_integral_for_vehicle
@@ -420,6 +421,25 @@ def _vehicle_design(args):
 
 
 def _cmd_export_c(args) -> int:
+    if args.rate_law is not None:
+        others = [o for o, v in (("--design", args.design), ("--max-angle", args.max_angle), ("--integral", args.integral),
+                                 ("--fixed-time", args.fixed_time), ("--inertia", args.inertia),
+                                 ("--torque-limit", args.torque_limit)) if v]
+        if others:
+            raise ValueError(f"--rate-law exports the cascade's rate-setpoint law alone; it takes no {', '.join(others)}")
+        values = _numbers(args.rate_law, "--rate-law")
+        if len(values) not in (2, 3):
+            raise ValueError(f"--rate-law takes GAIN,MU[,RATE_LIMIT] (rad/s per rad^(1+mu), degree in [-1, 0], rad/s), "
+                             f"got {args.rate_law!r}")
+        law = HomogeneousRateLaw(*values)
+        weight = _one_number(args.yaw_weight or "1", "--yaw-weight")
+        out = export_c(law, args.out, single=args.float32, yaw_weight=weight)
+        print(f"homatt export-c: {'float' if args.float32 else 'double'} library for the rate-setpoint law "
+              f"(homatt_rate_setpoint, gain {law.gain:g}, mu {law.mu:g}, rate limit {law.rate_limit:g} rad/s, yaw weight "
+              f"{weight:g}) -> {out} (make -C {out} test)")
+        return 0
+    if args.yaw_weight is not None:
+        raise ValueError("--yaw-weight belongs to --rate-law")
     saved = load_design(args.design) if args.design is not None else None
     if isinstance(saved, SavedIntegralDesign):
         # a saved homogeneous PID (homatt design --integral --save): its gains, period and limits
@@ -990,6 +1010,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder (created; files in it are replaced)")
     p.add_argument("--design", default=None, help="a saved design (homatt design --save): its gains, inertia, limit")
     p.add_argument("--float32", action="store_true", help="float instead of double (most microcontrollers)")
+    p.add_argument("--rate-law", default=None, help="GAIN,MU[,RATE_LIMIT]: export the cascade's rate-setpoint law "
+                   "(homatt_rate_setpoint, docs/multirotor.md) instead of a torque law")
+    p.add_argument("--yaw-weight", default=None, help="with --rate-law: (default 1) share of the yaw error corrected "
+                   "with the tilt")
     p.add_argument("--mu", default=None, help="gains: homogeneity degree (default -1/3; from specs: searched)")
     p.add_argument("--k1", default="12", help="gains: K1 (k, 'a,b,c' or 9 numbers)")
     p.add_argument("--k2", default="6", help="gains: k2")

@@ -24,6 +24,14 @@ axis ``b3 = R e3`` to the desired one ``R_d e3`` by the shortest arc gives the a
 the remaining yaw error, and ``R_w = R_red Rz(w alpha)`` the reference with only the share ``w``
 of it.  ``w = 1`` is ``R_d`` itself; with ``w < 1`` the reference depends on the state, so
 Theorem 3's guarantee does not cover the loop (``docs/multirotor.md`` says what is measured).
+
+**Attitude before thrust** (PX4's "airmode" idea): rotor thrusts ``f = B^+ [T; M]`` for a
+collective ``T`` and moment ``M`` must lie in ``[f_min, f_max]``.  With ``u = B^+ e_1`` (the
+thrusts of a unit collective, positive) and ``f_M = B^+ [0; M]``, every collective in
+``[max_i (f_min - f_M)_i / u_i, min_i (f_max - f_M)_i / u_i]`` fits the moment; the collective
+asked for is moved into that interval.  Where the interval is empty the yaw moment is scaled down
+first, then roll and pitch (by bisection on the share kept), so the thrust axis turns before the
+heading and the collective gives way to both (:func:`mix_attitude_first_into`).
 """
 
 from __future__ import annotations
@@ -38,7 +46,8 @@ from ._jit import jit, run_chunked
 from .so3 import exp_into, validate_rotation, validate_vectors
 
 __all__ = ["thrust_attitude", "tilt_priority_attitude", "moment_limits", "allocation_matrix",
-           "thrust_attitude_into", "tilt_priority_into", "MIN_THRUST_ACCELERATION"]
+           "thrust_attitude_into", "tilt_priority_into", "MIN_THRUST_ACCELERATION", "mix_attitude_first",
+           "mix_attitude_first_into"]
 
 #: below this ``|a|`` (m/s^2) the thrust vector names no direction: the thrust attitude is undefined
 MIN_THRUST_ACCELERATION = 1e-6
@@ -311,4 +320,82 @@ def moment_limits(allocation, thrust_max, collective: float, thrust_min=0.0) -> 
                                  f"[{lo.min():g}, {hi.max():g}] N ({res.message})")
             best = min(best, sign * float(B[1 + axis] @ res.x))
         out[axis] = best
+    return out
+
+
+@jit(hot=True)
+def _collective_interval(Binv, lo, hi, m0, m1, m2):
+    """``(T_lo, T_hi)``: the collectives whose thrusts fit ``[lo, hi]`` with the moment ``m``."""
+    t_lo, t_hi = -math.inf, math.inf
+    for i in range(Binv.shape[0]):
+        fm = Binv[i, 1] * m0 + Binv[i, 2] * m1 + Binv[i, 3] * m2
+        u = Binv[i, 0]
+        a, b = (lo[i] - fm) / u, (hi[i] - fm) / u
+        if a > t_lo:
+            t_lo = a
+        if b < t_hi:
+            t_hi = b
+    return t_lo, t_hi
+
+
+@jit(hot=True)
+def mix_attitude_first_into(Binv, lo, hi, thrust, moment, out):
+    """``out <- (T, M_x, M_y, M_z)`` realisable by rotors of thrusts ``[lo, hi]`` (module doc,
+    "Attitude before thrust"): ``Binv`` is the allocation's pseudo-inverse ``(n, 4)`` whose first
+    column is positive; the collective ``thrust`` is moved into the interval that fits the
+    moment, the yaw moment (then roll and pitch) scaled down where no collective fits it."""
+    m0, m1, m2 = moment[0], moment[1], moment[2]
+    t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, m2)
+    if not t_lo <= t_hi:
+        a, b = 0.0, 1.0  # the yaw share kept: 0 fits if roll and pitch fit
+        t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, 0.0)
+        if t_lo <= t_hi:
+            for _ in range(40):
+                c = 0.5 * (a + b)
+                t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, c * m2)
+                if t_lo <= t_hi:
+                    a = c
+                else:
+                    b = c
+            m2 = a * m2
+        else:
+            m2 = 0.0
+            a, b = 0.0, 1.0  # the roll and pitch share kept: 0 fits (hover is feasible)
+            for _ in range(40):
+                c = 0.5 * (a + b)
+                t_lo, t_hi = _collective_interval(Binv, lo, hi, c * m0, c * m1, 0.0)
+                if t_lo <= t_hi:
+                    a = c
+                else:
+                    b = c
+            m0, m1 = a * m0, a * m1
+        t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, m2)
+    T = thrust
+    if T < t_lo:
+        T = t_lo
+    if T > t_hi:
+        T = t_hi
+    out[0], out[1], out[2], out[3] = T, m0, m1, m2
+
+
+def mix_attitude_first(allocation, thrust_max, thrust, moment, thrust_min=0.0) -> np.ndarray:
+    """``(T, M)`` (4,) the rotors of ``allocation`` (4, n) give within ``[thrust_min, thrust_max]``
+    (N) for the collective ``thrust`` (N) and body ``moment`` (3,) asked for: the moment kept
+    before the collective, yaw given up before roll and pitch (module doc)."""
+    B = as_float_array(allocation, "allocation")
+    if B.ndim != 2 or B.shape[0] != 4 or not np.isfinite(B).all():
+        raise ValueError(f"allocation must be a finite (4, n) matrix, got shape {B.shape}")
+    n = B.shape[1]
+    hi = np.ascontiguousarray(np.broadcast_to(as_float_array(thrust_max, "thrust_max"), (n,)), dtype=float)
+    lo = np.ascontiguousarray(np.broadcast_to(as_float_array(thrust_min, "thrust_min"), (n,)), dtype=float)
+    if not (np.isfinite(hi).all() and np.isfinite(lo).all() and (lo >= 0).all() and (hi > lo).all()):
+        raise ValueError(f"thrust_min and thrust_max must be finite with 0 <= min < max, got {lo.tolist()}, {hi.tolist()}")
+    Binv = np.ascontiguousarray(np.linalg.pinv(B))
+    if not (Binv[:, 0] > 0).all():
+        raise ValueError("allocation: a unit collective must load every rotor (the pseudo-inverse's first column > 0)")
+    M = validate_vectors(moment, "moment")
+    if M.shape != (3,):
+        raise ValueError(f"moment must be 3 numbers (N m), got shape {M.shape}")
+    out = np.empty(4)
+    mix_attitude_first_into(Binv, lo, hi, float(thrust), np.ascontiguousarray(M, dtype=float), out)
     return out

@@ -153,7 +153,9 @@ def _x500() -> dict:
     """PX4's Gazebo x500 (PX4-gazebo-models, x500_base and x500 model.sdf): mass 2.0 kg, inertia
     diag(0.02167, 0.02167, 0.04), rotors at (+-0.174, +-0.174) m, motorConstant 8.54858e-6 N/(rad/s)^2,
     momentConstant 0.016 m, maxRotVelocity 1000 rad/s, timeConstantUp 0.0125 s / Down 0.025 s (the
-    slower taken).  ``k_w`` (RotorPy's cmd_ctbr rate gain) is chosen here: 20 1/s."""
+    slower taken).  Chosen here: ``k_w`` (RotorPy's cmd_ctbr rate gain) 20 1/s, and the attitude PD
+    ``kp_att = 100``, ``kd_att = 20`` (10 rad/s, critically damped: a quarter of the motors'
+    1 / tau_m)."""
     d = 0.174
     return {"mass": 2.0, "Ixx": 0.02166666666666667, "Iyy": 0.02166666666666667, "Izz": 0.04000000000000001,
             "Ixy": 0.0, "Iyz": 0.0, "Ixz": 0.0, "num_rotors": 4, "rotor_radius": 0.127,
@@ -163,7 +165,7 @@ def _x500() -> dict:
             "c_Dx": 0.0, "c_Dy": 0.0, "c_Dz": 0.0, "k_eta": 8.54858e-06, "k_m": 8.54858e-06 * 0.016,
             "k_d": 0.0, "k_z": 0.0, "k_h": 0.0, "k_flap": 0.0, "tau_m": 0.025,
             "rotor_speed_min": 0, "rotor_speed_max": 1000, "motor_noise_std": 0.0,
-            "k_w": 20, "k_v": 10, "kp_att": 300, "kd_att": 40.0}
+            "k_w": 20, "k_v": 10, "kp_att": 100, "kd_att": 20.0}
 
 
 def _rotorpy(name: str) -> dict:

@@ -18,9 +18,16 @@ static int check(int ok, const char *what, int *passed, int *failed)
     return ok;
 }
 
-/* the exported law: u_hom / u_fxt (each case from a fresh state), or the homatt PID (HOMATT_PI:
- * the cases are one sequence of calls, the integral carried from each to the next) */
-#ifdef HOMATT_PI
+/* the exported law: u_hom / u_fxt (each case from a fresh state), the homatt PID (HOMATT_PI:
+ * the cases are one sequence of calls, the integral carried from each to the next), or the
+ * rate-setpoint law (HOMATT_RATE) */
+#if defined(HOMATT_RATE)
+/* the rate-setpoint law: each case's "torque" is the body-rate setpoint homatt gave for q, q_d, omega_d */
+typedef int law_state;
+#define LAW_INIT(s) (*(s) = 0)
+#define LAW_TORQUE(s, q, w, qd, wd, dwd, M) homatt_rate_setpoint(&HOMATT_RATE_PARAMS, q, qd, wd, M)
+#define FRESH_STATE_PER_CASE 1
+#elif defined(HOMATT_PI)
 typedef homatt_pi_state law_state;
 #define LAW_INIT(s) homatt_pi_init(s)
 #define LAW_TORQUE(s, q, w, qd, wd, dwd, M) homatt_pi_torque(&HOMATT_PI_PARAMS, s, q, w, qd, wd, dwd, M)
@@ -70,7 +77,7 @@ int main(void)
               == HOMATT_ERR_QUATERNION, "zero quaternion", &passed, &failed);
         check(LAW_TORQUE(&st, far_q, c->omega, c->q_d, c->omega_d, c->domega_d, M)
               == HOMATT_ERR_QUATERNION, "non-unit quaternion", &passed, &failed);
-        check(LAW_TORQUE(&st, c->q, nan_w, c->q_d, c->omega_d, c->domega_d, M)
+        check(LAW_TORQUE(&st, c->q, nan_w, c->q_d, nan_w, c->domega_d, M)
               == HOMATT_ERR_NONFINITE, "NaN rate", &passed, &failed);
         check(M[0] == 0 && M[1] == 0 && M[2] == 0, "torque zeroed on error", &passed, &failed);
         check(LAW_TORQUE(&st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) == HOMATT_OK,

@@ -11,11 +11,22 @@
   from the same map driven by the reference's jerk and snap;
 * **attitude loop**, ``"cmd_ctbm"``: a homatt controller (default: u_hom of Theorem 3 with the
   vehicle's own ``kp_att``, ``kd_att`` as its unit-sphere PD, degree ``mu``) through eq. (23),
-  ``M = J [R_d^T u - omega_d x omega + domega_d] + omega x J omega``, saturated at the moments the
-  rotors can give at hover (:func:`homatt.multirotor.moment_limits` of the vehicle's rotor
-  geometry and thrust range);
-* ``"cmd_ctbr"``: the rate setpoint of :class:`homatt.controllers.rate_setpoint.HomogeneousRateLaw`
-  for RotorPy's own rate loop (``k_w``);
+  ``M = J [R_d^T u - omega_d x omega + domega_d] + omega x J omega``, saturated per axis at the
+  largest moments the rotors give (:func:`homatt.multirotor.moment_limits` of the vehicle's rotor
+  geometry and thrust range at the mid-range collective) and mixed at the commanded collective
+  (below);
+* ``"cmd_ctbr"``, sized to the vehicle's rate loop ``d omega/dt = k_w (omega_sp - omega)`` (RotorPy's
+  ``k_w``) and motors (``tau_m``), whose bandwidth is ``b = min(k_w, 1/tau_m)``: where
+  ``b / 3`` leaves room for it, the kinematic rate setpoint of
+  :class:`homatt.controllers.rate_setpoint.HomogeneousRateLaw` (PX4's cascade; default gain
+  ``min(4, b / 3)``); where the rate loop is slower than that (the Hummingbird's ``k_w = 1``), the
+  rate loop inverted: ``omega_sp = omega + J^-1 M / k_w`` makes RotorPy's rate loop give the
+  torque law's moment ``M`` (``rate_mode``);
+* the collective: at least ``thrust_floor`` times the weight (an inverted body's position loop asks
+  for a negative thrust, which leaves the rotors no moment), then attitude before thrust
+  (:func:`homatt.multirotor.mix_attitude_first_into`, PX4's airmode idea): the collective moves into
+  the range where the rotors give the moment at that collective, the yaw moment (then roll and
+  pitch) given up only where no collective fits it;
 * ``yaw_weight < 1``: tilt before yaw (:func:`homatt.multirotor.tilt_priority_attitude`).
 
 Conventions: RotorPy's state has ``q = [i, j, k, w]`` (scalar last, scipy's order) of the body to
@@ -38,7 +49,8 @@ from ..design.theorem3 import design_attitude
 from ..design.vehicle_design import DesignInfeasibleError, design_for_vehicle
 from ..loop.tracker import AttitudeTracker
 from ..loop.trajectories import ConstantAttitude
-from ..multirotor import allocation_matrix, moment_limits, thrust_attitude_into, tilt_priority_into
+from ..multirotor import (allocation_matrix, mix_attitude_first_into, moment_limits, thrust_attitude_into,
+                          tilt_priority_into)
 from ..so3 import matrix_to_quaternion_parts, quaternion_to_matrix_into
 
 __all__ = ["HomogeneousControl", "vehicle_inertia", "vehicle_moment_limits", "ABSTRACTIONS", "GRAVITY"]
@@ -106,8 +118,19 @@ class HomogeneousControl:
     mu : float
         The default controller's degree in [-1, 0] (0: the PD itself).
     rate_law : HomogeneousRateLaw, optional
-        The ``cmd_ctbr`` law; default ``HomogeneousRateLaw(gain=4, mu=-0.2, rate_limit=10)`` (tuned on the
-        Crazyflie with RotorPy's rate loop, ``k_w = 200``: ``docs/multirotor.md``).
+        The ``cmd_ctbr`` kinematic law; default ``HomogeneousRateLaw(min(4, b/3), mu=-0.2, rate_limit=10)``
+        with ``b = min(k_w, 1/tau_m)`` (gain 4 tuned on the Crazyflie, ``k_w = 200``:
+        ``docs/multirotor.md``).  A law whose gain exceeds ``b / 3`` is refused, naming ``k_w`` and
+        ``tau_m``.
+    rate_mode : "auto", "kinematic" or "inverse"
+        ``cmd_ctbr``: the kinematic rate law, the inverted rate loop (``omega + J^-1 M / k_w``, the
+        torque law's moment through RotorPy's rate loop), or ``"auto"``: kinematic where
+        ``b / 3 >= 4`` rad/s (or a ``rate_law`` is given), inverse otherwise.
+    thrust_floor : float
+        The least collective thrust commanded, as a share of the weight (>= 0).
+    attitude_first : bool
+        Mix the moment before the collective (module docstring); False: the collective as the
+        position loop asks, the rotors clipped by the vehicle.
     yaw_weight : float
         In [0, 1]: the share of the yaw error corrected together with the tilt (1: the full
         attitude error, Theorem 3's setting).
@@ -116,8 +139,8 @@ class HomogeneousControl:
     ki_pos : (3,)
         Integral gain of the position loop (1/s^3; 0: none, SE3Control's loop), for a steady wind.
     moment_limit : "rotors", None or (3,)
-        The per-axis saturation of the commanded moment: the rotors' limits at hover
-        (:func:`vehicle_moment_limits`), none, or given (N m).
+        The per-axis saturation of the commanded moment: the rotors' largest (at the mid-range
+        collective, :func:`vehicle_moment_limits`), none, or given (N m).
     drag_compensation : bool
         Add the vehicle's own drag model at the reference velocity to the thrust vector (RotorPy's
         rotor drag ``-sum_i speed_i diag(k_d, k_d, k_z) v_b`` and parasitic drag
@@ -128,7 +151,8 @@ class HomogeneousControl:
     def __init__(self, quad_params, abstraction: str = "cmd_ctbm", *, controller: Controller | None = None,
                  mu: float = -0.2, rate_law: HomogeneousRateLaw | None = None, yaw_weight: float = 1.0,
                  kp_pos=(6.5, 6.5, 15.0), kd_pos=(4.0, 4.0, 9.0), ki_pos=0.0, moment_limit="rotors",
-                 drag_compensation: bool = True):
+                 drag_compensation: bool = True, rate_mode: str = "auto", thrust_floor: float = 0.2,
+                 attitude_first: bool = True):
         p = _check_params(quad_params)
         if abstraction not in ABSTRACTIONS:
             raise ValueError(f"abstraction must be one of {', '.join(ABSTRACTIONS)}, got {abstraction!r}")
@@ -146,10 +170,22 @@ class HomogeneousControl:
         self._integral = np.zeros(3)
         self._t_prev = None
         self.yaw_weight = number_in(yaw_weight, "yaw_weight", 0.0, 1.0)
+        lo, hi = p["k_eta"] * p["rotor_speed_min"] ** 2, p["k_eta"] * p["rotor_speed_max"] ** 2
         if isinstance(moment_limit, str):
             if moment_limit != "rotors":
                 raise ValueError(f"moment_limit must be 'rotors', None or 3 numbers, got {moment_limit!r}")
-            moment_limit = vehicle_moment_limits(p)
+            moment_limit = vehicle_moment_limits(p, collective=0.5 * self.rotors * (lo + hi))
+        self.thrust_floor = number_in(thrust_floor, "thrust_floor", 0.0, 1.0) * self.mass * GRAVITY
+        self.attitude_first = bool(attitude_first)
+        self._Binv = np.ascontiguousarray(np.linalg.pinv(_allocation(p)))
+        self._lo, self._hi = np.full(self.rotors, float(lo)), np.full(self.rotors, float(hi))
+        self._mixed = np.empty(4)
+        self.rate_loop_gain = float(p.get("k_w", math.nan))
+        self.motor_time_constant = float(p.get("tau_m", 0.0))
+        tau = self.motor_time_constant
+        self.rate_bandwidth = min(self.rate_loop_gain if self.rate_loop_gain > 0 else math.inf,
+                                  1.0 / tau if tau > 0 else math.inf)
+        self.rate_mode = self._rate_mode(abstraction, rate_mode, rate_law)
         self.moment_limit = None if moment_limit is None else self._gains(moment_limit, "moment_limit")
         if controller is None:
             mu = number_in(mu, "mu", -1.0, 0.0)
@@ -159,10 +195,10 @@ class HomogeneousControl:
             raise TypeError(f"controller must be a homatt Controller, got {type(controller).__name__}")
         self.controller = controller
         self.design = None  # the VehicleDesign when built by from_specs
-        self.rate_law = HomogeneousRateLaw(4.0, -0.2, 10.0) if rate_law is None else rate_law
-        if not isinstance(self.rate_law, HomogeneousRateLaw):
-            raise TypeError(f"rate_law must be a HomogeneousRateLaw, got {type(self.rate_law).__name__}")
+        self.rate_law = HomogeneousRateLaw(min(4.0, self.rate_bandwidth / 3.0), -0.2, 10.0) if rate_law is None \
+            else rate_law
         self.tracker = AttitudeTracker(controller, self.inertia, ConstantAttitude(), torque_limit=self.moment_limit)
+        self._J_inv = np.linalg.inv(self.inertia)
         self._thrust_to_rotors = np.linalg.inv(_allocation(p)) if p["num_rotors"] == 4 else np.linalg.pinv(_allocation(p))
         self._R, self._Rd, self._Rw = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
         self._wd, self._dwd, self._wsp = np.empty(3), np.empty(3), np.empty(3)
@@ -214,6 +250,31 @@ class HomogeneousControl:
         out = cls(p, abstraction, controller=vd.controller(), **options)
         out.design = vd
         return out
+
+    def _rate_mode(self, abstraction, rate_mode, rate_law) -> str:
+        """The ``cmd_ctbr`` law for this vehicle's rate loop (class docstring), or a ValueError
+        naming ``k_w`` and ``tau_m`` when the one asked for cannot work on it."""
+        if rate_mode not in ("auto", "kinematic", "inverse"):
+            raise ValueError(f"rate_mode must be 'auto', 'kinematic' or 'inverse', got {rate_mode!r}")
+        if rate_law is not None and not isinstance(rate_law, HomogeneousRateLaw):
+            raise TypeError(f"rate_law must be a HomogeneousRateLaw, got {type(rate_law).__name__}")
+        if abstraction != "cmd_ctbr":
+            return "none"
+        b = self.rate_bandwidth
+        where = f"k_w = {self.rate_loop_gain:g} 1/s, tau_m = {self.motor_time_constant:g} s: bandwidth {b:.4g} rad/s"
+        if rate_law is not None:
+            if rate_mode == "inverse":
+                raise ValueError("rate_law is the kinematic law: give rate_mode='kinematic' or 'auto' with it")
+            if rate_law.gain > b / 3.0:
+                raise ValueError(f"rate_law: its gain {rate_law.gain:g} exceeds a third of this vehicle's rate loop "
+                                 f"({where}): the cascade would oscillate; use rate_mode='inverse' or a gain <= "
+                                 f"{b / 3.0:.4g}")
+            return "kinematic"
+        if rate_mode == "auto":
+            rate_mode = "kinematic" if b / 3.0 >= 4.0 else "inverse"
+        if rate_mode == "inverse" and not self.rate_loop_gain > 0:
+            raise ValueError("cmd_ctbr with rate_mode 'inverse' needs the rate loop's gain: quad_params has no k_w > 0")
+        return rate_mode
 
     @staticmethod
     def _gains(value, name, zero: bool = False) -> np.ndarray:
@@ -270,15 +331,27 @@ class HomogeneousControl:
         if self.yaw_weight < 1.0:
             tilt_priority_into(R, self._Rd, self.yaw_weight, self._Rw, self._tilt_work)
             Rd = self._Rw
-        thrust = self.mass * float(acc @ R[:, 2])
-        if self.abstraction == "cmd_ctbm":
-            moment = self.tracker.step_with_reference(R, w, Rd, self._wd, self._dwd).torque
-            rate = np.asarray(w, dtype=float).copy()
-        else:
+        thrust = max(self.mass * float(acc @ R[:, 2]), self.thrust_floor)
+        if self.rate_mode == "kinematic":
             law = self.rate_law
             body_rate_setpoint_into(law.gain, law.mu, law.rate_limit, R, Rd, self._wd, self._wsp, self._rate_work)
             rate = self._wsp.copy()
             moment = np.zeros(3)
+            if self.attitude_first and self.rate_loop_gain > 0:
+                # the moment RotorPy's rate loop will ask for, J k_w (omega_sp - omega), mixed first:
+                # the collective makes room for it, and a rate step the rotors cannot give is shortened
+                ask = self.inertia @ (self.rate_loop_gain * (rate - w))
+                mix_attitude_first_into(self._Binv, self._lo, self._hi, thrust, ask, self._mixed)
+                thrust = float(self._mixed[0])
+                rate = w + (self._J_inv @ self._mixed[1:]) / self.rate_loop_gain
+        else:
+            moment = self.tracker.step_with_reference(R, w, Rd, self._wd, self._dwd).torque
+            if self.attitude_first:
+                mix_attitude_first_into(self._Binv, self._lo, self._hi, thrust, moment, self._mixed)
+                thrust, moment = float(self._mixed[0]), self._mixed[1:].copy()
+            # cmd_ctbr, inverted: RotorPy's rate loop J k_w (omega_sp - omega) gives this moment
+            rate = np.asarray(w, dtype=float) + (self._J_inv @ moment) / self.rate_loop_gain \
+                if self.rate_mode == "inverse" else np.asarray(w, dtype=float).copy()
         rotor = self._thrust_to_rotors @ np.concatenate([[thrust], moment])
         speeds = np.sign(rotor) * np.sqrt(np.abs(rotor) / self.k_eta)
         qd = _quaternion_of(Rd)
