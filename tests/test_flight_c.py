@@ -60,6 +60,7 @@ def test_strict_builds_no_libc_and_sanitized_comparison(tmp_path, libs):
         names = {line.split()[-1].split("@")[0] for line in undefined.splitlines() if line.strip()}
         assert not names & {"malloc", "free", "calloc", "realloc", "printf", "fprintf", "puts"}, names
         assert names <= {"atan2", "atan2f", "exp", "expf", "log", "logf", "sqrt", "sqrtf", "tan", "tanf", "hypot", "hypotf",
+                         "cos", "cosf", "sin", "sinf", "sincos", "sincosf",
                          "__cxa_finalize",
                          "_ITM_deregisterTMCloneTable", "_ITM_registerTMCloneTable", "__gmon_start__"}, names
     export = export_c(DESIGN, tmp_path / "asan", C.INERTIA, 0.5, cases=2000)

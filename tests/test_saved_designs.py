@@ -91,9 +91,26 @@ def test_a_planned_slew_round_trips_and_flies_its_profile_to_the_target(tmp_path
     # verify --design samples the tracking set around the profile and checks the tracking bound
     assert main(["verify", "--design", str(path), "--samples", "16", "--chunk-size", "16", "--workers", "1",
                  "--quiet", "--out", str(tmp_path / "v")]) == 0
-    # the C library has no profile generator: export-c says so in one line
-    assert main(["export-c", "--design", str(path), "--out", str(tmp_path / "c")]) == 2
-    assert "planned slew" in capsys.readouterr().err
+    # the C library flies the plan too: its profile (homatt_slew_reference) and the tracking torque,
+    # checked by make test against homatt's along the slew; a plan from a start rate as well
+    import shutil
+    import subprocess
+    plans = [path]
+    assert main(["design", "--inertia", J9, "--torque-limit", "0.02", "--max-angle", "60", "--objective", "slew",
+                 "--slew-axis", "0,1,0", "--start-rate", "-0.05", "--control-period", "0.01",
+                 "--save", str(tmp_path / "turning.json")]) == 0
+    plans.append(tmp_path / "turning.json")
+    for k, plan_path in enumerate(plans):
+        out = tmp_path / f"c{k}"
+        assert main(["export-c", "--design", str(plan_path), "--out", str(out)]) == 0
+        assert "HOMATT_SLEW_PLAN" in (out / "homatt_params.h").read_text()
+        assert "homatt_slew_reference" in (out / "README.md").read_text()
+        if shutil.which("make") and shutil.which("cc"):
+            proc = subprocess.run(["make", "-C", str(out), "test"], capture_output=True, text=True)
+            assert proc.returncode == 0 and " 0 failed" in proc.stdout, proc.stdout + proc.stderr
+    capsys.readouterr()
+    assert main(["export-c", "--design", str(path), "--inertia", "1,2,3", "--out", str(tmp_path / "x")]) == 2
+    assert "planned slew with its own body" in capsys.readouterr().err
 
 
 def test_an_integral_design_round_trips_with_its_vehicle_and_flies_at_its_period(tmp_path, capsys):

@@ -467,10 +467,17 @@ def _cmd_export_c(args) -> int:
         return 0
     period = None
     if args.design is not None:
-        if isinstance(saved, PlannedSlew):
-            raise ValueError(f"--design {args.design} is a planned slew: the C library has no profile generator; "
-                             f"export its tracking gains from a design file (homatt design --save) and feed the "
-                             f"profile's R_d, omega_d, domega_d to homatt_torque_ref")
+        if isinstance(saved, PlannedSlew):  # the tracking design and its profile (homatt_slew_reference)
+            others = [o for o, v in (("--inertia", args.inertia), ("--torque-limit", args.torque_limit),
+                                     ("--max-angle", args.max_angle), ("--fixed-time", args.fixed_time)) if v]
+            if others:
+                raise ValueError(f"--design {args.design} is a planned slew with its own body and limit; it takes no "
+                                 f"{', '.join(others)}")
+            out = export_c(saved, args.out, single=args.float32)
+            print(f"homatt export-c: {'float' if args.float32 else 'double'} library for the planned slew of "
+                  f"{args.design} (homatt_slew_reference + homatt_torque, {math.degrees(saved.reference.angle):.6g} deg in "
+                  f"{saved.reference.duration:.6g} s) -> {out} (make -C {out} test)")
+            return 0
         vd = saved
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
         period = vd.practical.loop.control_period if vd.practical is not None else vd.specs.control_period

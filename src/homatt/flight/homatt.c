@@ -12,6 +12,8 @@
 #define HM_FABS fabsf
 #define HM_TAN tanf
 #define HM_HYPOT hypotf
+#define HM_COS cosf
+#define HM_SIN sinf
 #define HM_TOL 1e-6f
 #define HM_SQUARES_LO 1e-30f /* |v|^2 within these: sqrt, else hypot (so3.angle3) */
 #define HM_SQUARES_HI 1e30f
@@ -23,6 +25,8 @@
 #define HM_FABS fabs
 #define HM_TAN tan
 #define HM_HYPOT hypot
+#define HM_COS cos
+#define HM_SIN sin
 #define HM_TOL 1e-14
 #define HM_SQUARES_LO 1e-290
 #define HM_SQUARES_HI 1e290
@@ -540,5 +544,65 @@ int homatt_rate_setpoint(const homatt_rate_params *p, const homatt_real q[4], co
     for (i = 0; i < 3; ++i) { /* omega_d + R_w^T v */
         omega_sp[i] = omega_d[i] + Rw[i] * v[0] + Rw[3 + i] * v[1] + Rw[6 + i] * v[2];
     }
+    return HOMATT_OK;
+}
+
+
+/* ------------------------------------------------------------------- a planned slew's reference */
+int homatt_slew_reference(const homatt_slew *s, homatt_real t, homatt_real q_d[4], homatt_real omega_d[3],
+                          homatt_real domega_d[3])
+{
+    homatt_real a = s->acceleration, v0 = s->start_rate, angle = s->angle, vp, ts, T, phi, dphi, ddphi, r, c, sn;
+    homatt_real e[3], step[4], numbers[4];
+    int i;
+    for (i = 0; i < 4; ++i) {
+        q_d[i] = s->q_start[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        omega_d[i] = domega_d[i] = HR(0.0);
+    }
+    numbers[0] = t;
+    numbers[1] = angle;
+    numbers[2] = a;
+    numbers[3] = v0;
+    if (!finite_all(s->q_start, 4) || !finite_all(s->axis, 3) || !finite_all(numbers, 4)) {
+        return HOMATT_ERR_NONFINITE;
+    }
+    if (!(a > HR(0.0)) || !(angle > HR(0.0)) || !(v0 * v0 <= HR(2.0) * a * angle)) {
+        return HOMATT_ERR_PARAMS;
+    }
+    vp = HM_SQRT(a * angle + HR(0.5) * v0 * v0);
+    ts = (vp - v0) / a;
+    T = ts + vp / a;
+    if (t <= HR(0.0)) {
+        phi = HR(0.0);
+        dphi = v0;
+        ddphi = a;
+    } else if (t < ts) {
+        phi = v0 * t + HR(0.5) * a * t * t;
+        dphi = v0 + a * t;
+        ddphi = a;
+    } else if (t < T) {
+        r = T - t;
+        phi = angle - HR(0.5) * a * r * r;
+        dphi = a * r;
+        ddphi = -a;
+    } else {
+        phi = angle;
+        dphi = HR(0.0);
+        ddphi = HR(0.0);
+    }
+    c = HM_COS(HR(0.5) * phi);
+    sn = HM_SIN(HR(0.5) * phi);
+    for (i = 0; i < 3; ++i) {
+        e[i] = s->axis[i];
+        omega_d[i] = dphi * e[i];
+        domega_d[i] = ddphi * e[i];
+    }
+    step[0] = c;
+    step[1] = sn * e[0];
+    step[2] = sn * e[1];
+    step[3] = sn * e[2];
+    quat_multiply(s->q_start, step, q_d);
     return HOMATT_OK;
 }

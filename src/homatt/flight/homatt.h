@@ -140,6 +140,24 @@ typedef struct {
 int homatt_rate_setpoint(const homatt_rate_params *p, const homatt_real q[4], const homatt_real q_d[4],
                          const homatt_real omega_d[3], homatt_real omega_sp[3]);
 
+/* A planned slew's reference (homatt.loop.trajectories.EigenaxisSlew, homatt design --objective
+ * slew): R_d(t) = R_start Exp(phi(t) e), omega_d = phi' e, domega_d = phi'' e (body frame), phi the
+ * bang-bang profile from phi = 0, phi' = start_rate to rest at angle with |phi''| = acceleration:
+ * + until the switch (v_p - start_rate)/a, - until switch + v_p/a, then at rest at R_target, with
+ * v_p = sqrt(a angle + start_rate^2/2). */
+typedef struct {
+    homatt_real q_start[4];      /* (w, x, y, z) of R_start, body to inertial */
+    homatt_real axis[3];         /* unit e, body frame of R_start */
+    homatt_real angle;           /* in (0, pi] [rad] */
+    homatt_real acceleration;    /* a > 0 [rad/s^2] */
+    homatt_real start_rate;      /* phi'(0) [rad/s], at most sqrt(2 a angle) */
+} homatt_slew;
+
+/* The reference at time t [s from the slew's start]: q_d (w, x, y, z), omega_d, domega_d.
+ * Returns HOMATT_OK, or HOMATT_ERR_NONFINITE / HOMATT_ERR_PARAMS (outputs set to the start, at rest). */
+int homatt_slew_reference(const homatt_slew *s, homatt_real t, homatt_real q_d[4], homatt_real omega_d[3],
+                          homatt_real domega_d[3]);
+
 /* The error map alone: xi = [theta_e; omega_e] from q, omega, q_d, omega_d. */
 int homatt_tracking_error(const homatt_real q[4], const homatt_real omega[3], const homatt_real q_d[4],
                           const homatt_real omega_d[3], homatt_real xi[6]);

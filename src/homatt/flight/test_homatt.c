@@ -52,10 +52,37 @@ int main(void)
         if (FRESH_STATE_PER_CASE) {
             LAW_INIT(&st);
         }
+#ifdef HOMATT_SLEW_PLAN
+        {
+            /* the profile at the case's time, against homatt's (q_d up to its sign) */
+            homatt_real qd[4], wd[3], dwd[3];
+            double dq_plus = 0.0, dq_minus = 0.0, dw = 0.0;
+            if (homatt_slew_reference(&HOMATT_SLEW, c->t, qd, wd, dwd) != HOMATT_OK) {
+                check(0, "the slew's reference returned an error code", &passed, &failed);
+                continue;
+            }
+            for (i = 0; i < 4; ++i) {
+                dq_plus = fmax(dq_plus, fabs((double)qd[i] - (double)c->q_d[i]));
+                dq_minus = fmax(dq_minus, fabs((double)qd[i] + (double)c->q_d[i]));
+            }
+            for (i = 0; i < 3; ++i) {
+                dw = fmax(dw, fabs((double)wd[i] - (double)c->omega_d[i]));
+                dw = fmax(dw, fabs((double)dwd[i] - (double)c->domega_d[i]));
+            }
+            check(fmin(dq_plus, dq_minus) <= 10.0 * HOMATT_CASE_TOLERANCE
+                  && dw <= 10.0 * HOMATT_CASE_TOLERANCE * (1.0 + fabs((double)HOMATT_SLEW.acceleration)),
+                  "the slew's reference", &passed, &failed);
+            if (LAW_TORQUE(&st, c->q, c->omega, qd, wd, dwd, M) != HOMATT_OK) {
+                check(0, "a valid state returned an error code", &passed, &failed);
+                continue;
+            }
+        }
+#else
         if (LAW_TORQUE(&st, c->q, c->omega, c->q_d, c->omega_d, c->domega_d, M) != HOMATT_OK) {
             check(0, "a valid state returned an error code", &passed, &failed);
             continue;
         }
+#endif
         for (i = 0; i < 3; ++i) {
             double d = (double)M[i] - c->torque[i];
             scale = fmax(scale, fabs(c->torque[i]));
