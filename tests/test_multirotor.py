@@ -312,3 +312,51 @@ def test_export_c_rate_law_writes_its_params_and_make_test_passes(tmp_path, caps
     capsys.readouterr()
     assert main(["export-c", "--rate-law", "5,-0.2", "--inertia", "1,2,3", "--out", str(tmp_path / "x")]) == 2
     assert "takes no --inertia" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(CC is None, reason="no C compiler")
+def test_px4_per_axis_gains_limits_and_yaw_feed_forward_in_python_and_c(tmp_path):
+    """HomogeneousRateLaw.from_px4 (MC_ROLL_P ... MC_YAWRATE_MAX): per-axis gains on the error in the
+    reference's body axes, equal gains giving the isotropic law; the per-axis limits clip the setpoint
+    with the feed-forward inside them; the yaw-rate feed-forward is yaw_rate R^T e3.  The C library
+    (homatt_rate_setpoint_yaw) equals it to 1e-12 on random attitudes, rates and yaw weights; an
+    export of it passes make test."""
+    import subprocess
+    from homatt.integrations.c_export import export_c
+    px4 = {"MC_ROLL_P": 6.5, "MC_PITCH_P": 6.0, "MC_YAW_P": 2.8, "MC_ROLLRATE_MAX": 220.0,
+           "MC_PITCHRATE_MAX": 200.0, "MC_YAWRATE_MAX": 60.0}
+    law = HomogeneousRateLaw.from_px4(px4, mu=-0.1)
+    np.testing.assert_array_equal(law.axis_gains, [6.5, 6.0, 2.8])
+    np.testing.assert_allclose(law.axis_rate_limits, np.radians([220.0, 200.0, 60.0]), rtol=1e-15)
+    rng = np.random.default_rng(8)
+    q, qd = Rotation.random(200, random_state=rng), Rotation.random(200, random_state=rng)
+    R, Rd, wd = q.as_matrix(), qd.as_matrix(), rng.normal(size=(200, 3)) * 0.5
+    iso = HomogeneousRateLaw(4.0, -0.2, 6.0)
+    np.testing.assert_allclose(HomogeneousRateLaw(4.0, -0.2, 6.0, axis_gains=[4.0] * 3).body_rate(R, Rd, wd),
+                               iso.body_rate(R, Rd, wd), rtol=0, atol=1e-13)
+    # an independent evaluation: theta_b = R_d^T Log(R R_d^T), v_b = -|theta|^mu K theta_b, then clip
+    theta = Rotation.from_matrix(np.einsum("nij,nkj->nik", R, Rd)).as_rotvec()
+    tb = np.einsum("nji,nj->ni", Rd, theta)
+    v = -np.linalg.norm(theta, axis=1, keepdims=True) ** -0.1 * law.axis_gains * tb
+    expected = np.clip(wd + v + 0.7 * R[:, 2, :], -law.axis_rate_limits, law.axis_rate_limits)
+    got = law.body_rate(R, Rd, wd, yaw_rate=0.7)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+    assert (np.abs(got[:, 2]) <= law.axis_rate_limits[2] + 1e-15).all() and (np.abs(got[:, 2]) == law.axis_rate_limits[2]).any()
+    with pytest.raises(ValueError, match="per-axis"):
+        law.time_to(1.0, 0.1)
+    with pytest.raises(ValueError, match="missing MC_YAW_P"):
+        HomogeneousRateLaw.from_px4({k: v for k, v in px4.items() if k != "MC_YAW_P"})
+    with pytest.raises(ValueError, match="axis_gains must be 3 numbers"):
+        HomogeneousRateLaw(4.0, axis_gains=[1.0, 0.0, 1.0])
+    lib = build_shared(tmp_path)
+    for weight in (1.0, 0.4):
+        Rw = tilt_priority_attitude(R, Rd, weight)
+        for y in (None, 0.7):
+            want = law.body_rate(R, Rw, wd, yaw_rate=0.0 if y is None else y)
+            c = CRateLaw(lib, law, weight)
+            got = np.array([c.rate_setpoint(q[i].as_quat(scalar_first=True), qd[i].as_quat(scalar_first=True), wd[i],
+                                            y)[1] for i in range(200)])
+            assert np.abs(got - want).max() <= 1e-12 * (1 + np.abs(want).max()), (weight, y)
+    out = export_c(law, tmp_path / "px4", yaw_weight=0.5)
+    proc = subprocess.run(["make", "-C", str(out), "test"], capture_output=True, text=True)
+    assert proc.returncode == 0 and " 0 failed" in proc.stdout, proc.stdout + proc.stderr

@@ -30,7 +30,7 @@ from .._checks import number_in, positive_number
 from .._jit import jit, run_chunked
 from ..so3 import log_into, validate_rotation, validate_vectors
 
-__all__ = ["HomogeneousRateLaw", "error_rate_into", "body_rate_setpoint_into"]
+__all__ = ["HomogeneousRateLaw", "error_rate_into", "body_rate_setpoint_into", "axis_rate_setpoint_into"]
 
 
 @jit(hot=True)
@@ -61,6 +61,48 @@ def body_rate_setpoint_into(gain, mu, rate_limit, R, Rd, wd, out, work):
     return math.sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2])
 
 
+@jit(hot=True)
+def axis_rate_setpoint_into(gains, mu, rate_limit, axis_limits, yaw_rate, R, Rd, wd, out, work):
+    """The per-axis law (PX4's parameters): ``theta_b = R_d^T Log(R R_d^T)`` (the error in the
+    reference's body axes), ``v_b = -|theta_e|^mu diag(gains) theta_b`` scaled down to
+    ``|v_b| <= rate_limit``, ``out <- omega_d + v_b + yaw_rate R^T e_3`` (a yaw-rate feed-forward
+    about the world z axis, PX4's ``yawspeed_setpoint``), then each component clipped to
+    ``+-axis_limits`` (the feed-forward inside the limits).  ``work`` (5, 3) as for
+    :func:`body_rate_setpoint_into`.  Returns ``|theta_e|``."""
+    Re = work[:3]
+    for i in range(3):
+        for j in range(3):
+            Re[i, j] = R[i, 0] * Rd[j, 0] + R[i, 1] * Rd[j, 1] + R[i, 2] * Rd[j, 2]
+    theta, v = work[3], work[4]
+    log_into(Re, theta)
+    t = math.sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2])
+    v[0] = v[1] = v[2] = 0.0
+    if t > 0.0:
+        s = t ** mu
+        n2 = 0.0
+        for i in range(3):
+            v[i] = -s * gains[i] * (Rd[0, i] * theta[0] + Rd[1, i] * theta[1] + Rd[2, i] * theta[2])
+            n2 += v[i] * v[i]
+        n = math.sqrt(n2)
+        if n > rate_limit:
+            for i in range(3):
+                v[i] *= rate_limit / n
+    for i in range(3):
+        w = wd[i] + v[i] + yaw_rate * R[2, i]
+        if w > axis_limits[i]:
+            w = axis_limits[i]
+        elif w < -axis_limits[i]:
+            w = -axis_limits[i]
+        out[i] = w
+    return t
+
+
+@jit
+def _axis_rate_rows(gains, mu, rate_limit, axis_limits, yaw_rate, R, Rd, wd, out, work):
+    for k in range(R.shape[0]):
+        axis_rate_setpoint_into(gains, mu, rate_limit, axis_limits, yaw_rate, R[k], Rd[k], wd[k], out[k], work)
+
+
 @jit
 def _error_rate_rows(gain, mu, rate_limit, X, out):
     for k in range(X.shape[0]):
@@ -86,16 +128,69 @@ class HomogeneousRateLaw:
         ``w_max`` (rad/s) > 0, the largest ``|omega_e|`` commanded (inf: none).
     """
 
-    def __init__(self, gain, mu=-0.2, rate_limit=math.inf):
+    def __init__(self, gain, mu=-0.2, rate_limit=math.inf, *, axis_gains=None, axis_rate_limits=None):
         self.gain = positive_number(gain, "gain")
         self.mu = number_in(mu, "mu", -1.0, 0.0)
         rl = float(rate_limit) if isinstance(rate_limit, (int, float)) and not isinstance(rate_limit, bool) else None
         if rl is None or math.isnan(rl) or rl <= 0.0:
             raise ValueError(f"rate_limit must be a number > 0 (inf: none), got {rate_limit!r}")
         self.rate_limit = rl
+        self.axis_gains = None if axis_gains is None else self._three(axis_gains, "axis_gains", inf_ok=False)
+        self.axis_rate_limits = None if axis_rate_limits is None else self._three(axis_rate_limits, "axis_rate_limits")
+
+    @staticmethod
+    def _three(values, name, inf_ok: bool = True) -> np.ndarray:
+        arr = np.asarray(values, dtype=float) if not isinstance(values, str) else np.full(0, np.nan)
+        ok = arr.shape == (3,) and not np.isnan(arr).any() and (arr > 0).all() and (inf_ok or np.isfinite(arr).all())
+        if not ok:
+            raise ValueError(f"{name} must be 3 numbers > 0 (roll, pitch, yaw{'; inf: none' if inf_ok else ''}), "
+                             f"got {values!r}")
+        arr = arr.copy()
+        arr.setflags(write=False)
+        return arr
+
+    @classmethod
+    def from_px4(cls, params: dict, mu: float = 0.0, rate_limit: float = math.inf) -> "HomogeneousRateLaw":
+        """The law with PX4's multicopter attitude parameters: ``MC_ROLL_P``, ``MC_PITCH_P``,
+        ``MC_YAW_P`` (1/s) as the per-axis gains and ``MC_ROLLRATE_MAX``, ``MC_PITCHRATE_MAX``,
+        ``MC_YAWRATE_MAX`` (deg/s, as PX4 stores them) as the per-axis limits of the setpoint; degree
+        ``mu`` (0: PX4's proportional law on the rotation vector).  Missing names are a ValueError
+        naming them."""
+        if not isinstance(params, dict):
+            raise TypeError(f"params must be a dict of PX4 parameter names to values, got {type(params).__name__}")
+        names = ("MC_ROLL_P", "MC_PITCH_P", "MC_YAW_P", "MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")
+        missing = [n for n in names if n not in params]
+        if missing:
+            raise ValueError(f"params: missing {', '.join(missing)} (PX4's multicopter attitude parameters)")
+        gains = [positive_number(params[n], n) for n in names[:3]]
+        limits = [math.radians(positive_number(params[n], n)) for n in names[3:]]
+        return cls(min(gains), mu, rate_limit, axis_gains=gains, axis_rate_limits=limits)
+
+    @property
+    def per_axis(self) -> bool:
+        """True when per-axis gains or limits are set (the PX4 form, :func:`axis_rate_setpoint_into`)."""
+        return self.axis_gains is not None or self.axis_rate_limits is not None
+
+    def setpoint_into(self, R, Rd, wd, out, work, yaw_rate: float = 0.0) -> float:
+        """One setpoint into ``out`` (compiled): the isotropic law, or the per-axis one with its
+        yaw-rate feed-forward (``R``, ``Rd`` (3, 3), ``wd`` (3,), ``work`` (5, 3))."""
+        if not self.per_axis and yaw_rate == 0.0:
+            return body_rate_setpoint_into(self.gain, self.mu, self.rate_limit, R, Rd, wd, out, work)
+        return axis_rate_setpoint_into(self._gains3, self.mu, self.rate_limit, self._limits3, float(yaw_rate), R, Rd,
+                                       wd, out, work)
+
+    @property
+    def _gains3(self) -> np.ndarray:
+        return np.full(3, self.gain) if self.axis_gains is None else np.ascontiguousarray(self.axis_gains)
+
+    @property
+    def _limits3(self) -> np.ndarray:
+        return np.full(3, np.inf) if self.axis_rate_limits is None else np.ascontiguousarray(self.axis_rate_limits)
 
     def __repr__(self) -> str:
-        return f"HomogeneousRateLaw(gain={self.gain:g}, mu={self.mu:g}, rate_limit={self.rate_limit:g})"
+        extra = "" if self.axis_gains is None else f", axis_gains={self.axis_gains.tolist()}"
+        extra += "" if self.axis_rate_limits is None else f", axis_rate_limits={self.axis_rate_limits.tolist()}"
+        return f"HomogeneousRateLaw(gain={self.gain:g}, mu={self.mu:g}, rate_limit={self.rate_limit:g}{extra})"
 
     @property
     def knee(self) -> float:
@@ -114,10 +209,11 @@ class HomogeneousRateLaw:
         _error_rate_rows(self.gain, self.mu, self.rate_limit, X, out)
         return out.reshape(x.shape)
 
-    def body_rate(self, R, R_d, omega_d=None) -> np.ndarray:
+    def body_rate(self, R, R_d, omega_d=None, yaw_rate: float = 0.0) -> np.ndarray:
         """The body-rate setpoint ``omega_d + R_d^T v(Log(R R_d^T))`` (rad/s, body frame), batched
         over ``R (..., 3, 3)`` (body to world), ``R_d`` and ``omega_d`` (the reference's body rate;
-        default 0)."""
+        default 0).  With per-axis gains or limits, or a ``yaw_rate`` feed-forward (rad/s about the
+        world z axis), the per-axis law :func:`axis_rate_setpoint_into`."""
         R = validate_rotation(R, "R")
         R_d = validate_rotation(R_d, "R_d")
         wd = np.zeros(3) if omega_d is None else validate_vectors(omega_d, "omega_d")
@@ -130,9 +226,17 @@ class HomogeneousRateLaw:
         W = np.ascontiguousarray(np.broadcast_to(wd, shape + (3,)).reshape(-1, 3))
         out = np.empty_like(W)
 
+        y = float(yaw_rate)
+        if not math.isfinite(y):
+            raise ValueError(f"yaw_rate must be a finite number (rad/s), got {yaw_rate!r}")
+
         def run(lo, hi):
-            _body_rate_rows(self.gain, self.mu, self.rate_limit, A[lo:hi], B[lo:hi], W[lo:hi], out[lo:hi],
-                            np.empty((5, 3)))
+            if self.per_axis or y != 0.0:
+                _axis_rate_rows(self._gains3, self.mu, self.rate_limit, self._limits3, y, A[lo:hi], B[lo:hi],
+                                W[lo:hi], out[lo:hi], np.empty((5, 3)))
+            else:
+                _body_rate_rows(self.gain, self.mu, self.rate_limit, A[lo:hi], B[lo:hi], W[lo:hi], out[lo:hi],
+                                np.empty((5, 3)))
 
         run_chunked(run, len(W), 1 << 15)
         return out.reshape(shape + (3,))
@@ -141,7 +245,11 @@ class HomogeneousRateLaw:
         """With an ideal rate loop: the time after which ``|theta_e| <= accuracy`` for good, from
         ``|theta_e(0)| = angle`` (rad, in [0, pi]): the rate-limited phase down to :attr:`knee`,
         then ``(a^-mu - b^-mu)/(-mu k)`` (``ln(a/b)/k`` for mu = 0, inf with accuracy 0).
-        Exact (the module docstring's ``d|theta_e|/dt``), not a bound."""
+        Exact (the module docstring's ``d|theta_e|/dt``), not a bound; for the isotropic law only (a
+        law with per-axis gains or limits is a ValueError: its error does not close at one rate)."""
+        if self.per_axis:
+            raise ValueError("time_to is the isotropic law's (one gain, one limit); this law has per-axis gains or "
+                             "limits, whose closing rate depends on the error's direction")
         a = number_in(angle, "angle", 0.0, math.pi)
         b = number_in(accuracy, "accuracy", 0.0, math.pi)
         if a <= b:

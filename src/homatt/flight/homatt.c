@@ -508,14 +508,23 @@ static void tilt_priority(const homatt_real q[4], const homatt_real qd[4], homat
 int homatt_rate_setpoint(const homatt_rate_params *p, const homatt_real q[4], const homatt_real q_d[4],
                          const homatt_real omega_d[3], homatt_real omega_sp[3])
 {
-    homatt_real qn[4], qdn[4], qw[4], Rw[9], xi[6], zero[3] = {HR(0.0), HR(0.0), HR(0.0)}, v[3], t, speed;
-    int i;
+    return homatt_rate_setpoint_yaw(p, q, q_d, omega_d, HR(0.0), omega_sp);
+}
+
+int homatt_rate_setpoint_yaw(const homatt_rate_params *p, const homatt_real q[4], const homatt_real q_d[4],
+                             const homatt_real omega_d[3], homatt_real yaw_rate, homatt_real omega_sp[3])
+{
+    homatt_real qn[4], qdn[4], qw[4], Rw[9], R[9], xi[6], zero[3] = {HR(0.0), HR(0.0), HR(0.0)}, v[3], t, speed, n, s;
+    int i, axes;
     omega_sp[0] = omega_sp[1] = omega_sp[2] = HR(0.0);
+    axes = p->axis_gain[0] > HR(0.0) && p->axis_gain[1] > HR(0.0) && p->axis_gain[2] > HR(0.0);
     if (!(p->gain > HR(0.0)) || !(p->mu >= HR(-1.0) && p->mu <= HR(0.0)) || !(p->yaw_weight >= HR(0.0)
-        && p->yaw_weight <= HR(1.0)) || !(p->rate_limit == p->rate_limit) || !finite_all(&p->gain, 1)) {
+        && p->yaw_weight <= HR(1.0)) || !(p->rate_limit == p->rate_limit) || !finite_all(&p->gain, 1)
+        || !finite_all(p->axis_gain, 3) || !(p->axis_rate_limit[0] == p->axis_rate_limit[0])
+        || !(p->axis_rate_limit[1] == p->axis_rate_limit[1]) || !(p->axis_rate_limit[2] == p->axis_rate_limit[2])) {
         return HOMATT_ERR_PARAMS;
     }
-    if (!finite_all(q, 4) || !finite_all(q_d, 4) || !finite_all(omega_d, 3)) {
+    if (!finite_all(q, 4) || !finite_all(q_d, 4) || !finite_all(omega_d, 3) || !finite_all(&yaw_rate, 1)) {
         return HOMATT_ERR_NONFINITE;
     }
     if (!normalised(q, qn) || !normalised(q_d, qdn)) {
@@ -532,17 +541,53 @@ int homatt_rate_setpoint(const homatt_rate_params *p, const homatt_real q[4], co
     error_map(qn, zero, qw, zero, Rw, xi);
     t = HM_SQRT(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
     v[0] = v[1] = v[2] = HR(0.0);
-    if (t > HR(0.0)) {
-        speed = p->gain * HM_EXP((HR(1.0) + p->mu) * HM_LOG(t)); /* k |theta_e|^(1+mu) */
-        if (p->rate_limit > HR(0.0) && speed > p->rate_limit) {
-            speed = p->rate_limit;
+    if (!axes) {
+        if (t > HR(0.0)) {
+            speed = p->gain * HM_EXP((HR(1.0) + p->mu) * HM_LOG(t)); /* k |theta_e|^(1+mu) */
+            if (p->rate_limit > HR(0.0) && speed > p->rate_limit) {
+                speed = p->rate_limit;
+            }
+            for (i = 0; i < 3; ++i) {
+                v[i] = -speed * xi[i] / t;
+            }
+        }
+        for (i = 0; i < 3; ++i) { /* omega_d + R_w^T v */
+            omega_sp[i] = omega_d[i] + Rw[i] * v[0] + Rw[3 + i] * v[1] + Rw[6 + i] * v[2];
+        }
+    } else {
+        /* homatt.controllers.rate_setpoint.axis_rate_setpoint_into: in the reference's body axes */
+        if (t > HR(0.0)) {
+            s = HM_EXP(p->mu * HM_LOG(t)); /* |theta_e|^mu */
+            n = HR(0.0);
+            for (i = 0; i < 3; ++i) {
+                v[i] = -s * p->axis_gain[i] * (Rw[i] * xi[0] + Rw[3 + i] * xi[1] + Rw[6 + i] * xi[2]);
+                n += v[i] * v[i];
+            }
+            n = HM_SQRT(n);
+            if (p->rate_limit > HR(0.0) && n > p->rate_limit) {
+                for (i = 0; i < 3; ++i) {
+                    v[i] *= p->rate_limit / n;
+                }
+            }
         }
         for (i = 0; i < 3; ++i) {
-            v[i] = -speed * xi[i] / t;
+            omega_sp[i] = omega_d[i] + v[i];
         }
     }
-    for (i = 0; i < 3; ++i) { /* omega_d + R_w^T v */
-        omega_sp[i] = omega_d[i] + Rw[i] * v[0] + Rw[3 + i] * v[1] + Rw[6 + i] * v[2];
+    if (yaw_rate != HR(0.0)) { /* yaw_rate R^T e_3 */
+        quat_to_matrix(qn, R);
+        for (i = 0; i < 3; ++i) {
+            omega_sp[i] += yaw_rate * R[6 + i];
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        if (p->axis_rate_limit[i] > HR(0.0)) {
+            if (omega_sp[i] > p->axis_rate_limit[i]) {
+                omega_sp[i] = p->axis_rate_limit[i];
+            } else if (omega_sp[i] < -p->axis_rate_limit[i]) {
+                omega_sp[i] = -p->axis_rate_limit[i];
+            }
+        }
     }
     return HOMATT_OK;
 }

@@ -133,12 +133,23 @@ typedef struct {
     homatt_real mu;              /* homogeneity degree in [-1, 0] */
     homatt_real rate_limit;      /* largest |omega_e| commanded [rad/s]; <= 0: none */
     homatt_real yaw_weight;      /* in [0, 1]: share of the yaw error corrected with the tilt (1: all) */
+    /* PX4's per-axis form (HomogeneousRateLaw(axis_gains=, axis_rate_limits=), .from_px4): when all
+     * three axis_gain > 0, v_b = -|theta_e|^mu diag(axis_gain) R_w^T theta_e (|v_b| <= rate_limit)
+     * replaces gain; each axis_rate_limit > 0 clips that component of the setpoint, feed-forward
+     * included (<= 0: none).  Zero-initialised (an older params header): the isotropic law. */
+    homatt_real axis_gain[3];
+    homatt_real axis_rate_limit[3];
 } homatt_rate_params;
 
 /* The body-rate setpoint [rad/s, body frame] for the attitude q, the reference q_d and its body rate
  * omega_d.  Returns HOMATT_OK, or a negative code (setpoint set to 0). */
 int homatt_rate_setpoint(const homatt_rate_params *p, const homatt_real q[4], const homatt_real q_d[4],
                          const homatt_real omega_d[3], homatt_real omega_sp[3]);
+
+/* homatt_rate_setpoint with a yaw-rate feed-forward yaw_rate [rad/s] about the world z axis (PX4's
+ * yawspeed_setpoint), added as yaw_rate R^T e_3 before the per-axis limits. */
+int homatt_rate_setpoint_yaw(const homatt_rate_params *p, const homatt_real q[4], const homatt_real q_d[4],
+                             const homatt_real omega_d[3], homatt_real yaw_rate, homatt_real omega_sp[3]);
 
 /* A planned slew's reference (homatt.loop.trajectories.EigenaxisSlew, homatt design --objective
  * slew): R_d(t) = R_start Exp(phi(t) e), omega_d = phi' e, domega_d = phi'' e (body frame), phi the

@@ -44,7 +44,7 @@ import numpy as np
 from .._checks import as_float_array, number_in
 from ..controllers.base import Controller
 from ..controllers.homogeneous import HomogeneousController
-from ..controllers.rate_setpoint import HomogeneousRateLaw, body_rate_setpoint_into
+from ..controllers.rate_setpoint import HomogeneousRateLaw
 from ..design.theorem3 import design_attitude
 from ..design.vehicle_design import DesignInfeasibleError, design_for_vehicle
 from ..loop.tracker import AttitudeTracker
@@ -334,7 +334,7 @@ class HomogeneousControl:
         thrust = max(self.mass * float(acc @ R[:, 2]), self.thrust_floor)
         if self.rate_mode == "kinematic":
             law = self.rate_law
-            body_rate_setpoint_into(law.gain, law.mu, law.rate_limit, R, Rd, self._wd, self._wsp, self._rate_work)
+            law.setpoint_into(R, Rd, self._wd, self._wsp, self._rate_work)
             rate = self._wsp.copy()
             moment = np.zeros(3)
             if self.attitude_first and self.rate_loop_gain > 0:
