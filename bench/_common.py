@@ -152,3 +152,32 @@ class PlainPythonLoop:
             R = R @ Rotation.from_rotvec(h / 6 * (w + 2 * s2 + 2 * s3 + s4)).as_matrix()
             w = w + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         return R, w
+
+
+def _spin(stop):
+    x = 0.0
+    while not stop.is_set():
+        for i in range(100000):
+            x += i ** 0.5
+
+
+class busy_neighbour:
+    """``with busy_neighbour(on):`` a CPU-bound process beside the block when ``on`` (the figures of a
+    shared machine); prints which."""
+
+    def __init__(self, on: bool):
+        import multiprocessing
+        self.stop = multiprocessing.Event()
+        self.process = multiprocessing.Process(target=_spin, args=(self.stop,), daemon=True) if on else None
+
+    def __enter__(self):
+        if self.process:
+            self.process.start()
+        print(f"neighbour process: {'busy' if self.process else 'none'}")
+        return self
+
+    def __exit__(self, *exc):
+        if self.process:
+            self.stop.set()
+            self.process.join()
+        return False

@@ -13,11 +13,14 @@ beside it (the figures of a shared machine).  Run it alone otherwise: the machin
 from __future__ import annotations
 
 import math
-import multiprocessing
 import sys
+from pathlib import Path
 import time
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import busy_neighbour  # noqa: E402
 
 from homatt.design.real_loop import LoopSpecs
 from homatt.studies.falsify import evaluate_inputs, square_wave_inputs
@@ -37,13 +40,6 @@ VEHICLES = {
 }
 
 
-def _spin(stop):
-    x = 0.0
-    while not stop.is_set():
-        for i in range(100000):
-            x += math.sqrt(i)
-
-
 def square_wave_ratios(vd) -> dict:
     g = vd.practical
     st = adversary_setting(vd, g.loop, horizon=g.checked["horizon"])
@@ -57,12 +53,11 @@ def square_wave_ratios(vd) -> dict:
 
 
 def main():
-    busy = "--busy" in sys.argv
-    stop = multiprocessing.Event()
-    neighbour = multiprocessing.Process(target=_spin, args=(stop,), daemon=True) if busy else None
-    if neighbour:
-        neighbour.start()
-    print(f"neighbour process: {'busy' if busy else 'none'}")
+    with busy_neighbour("--busy" in sys.argv):
+        _table()
+
+
+def _table():
     print("| vehicle | design + check + adversary | adversary's runs | another adversary (1024 runs, seed 7): "
           "worst / bound, attitude, rate, time, torque | its time | slow square waves: worst / bound |")
     print("| --- | --- | --- | --- | --- | --- |")
@@ -77,9 +72,6 @@ def main():
         print(f"| {name} | {t1 - t0:.1f} s | {vd.practical.checked['adversary']['runs']} | "
               f"{r['attitude']:.3f}, {r['rate']:.3f}, {r['time']:.3f}, {r['torque']:.3f} | {t2 - t1:.1f} s | "
               f"{sq['attitude']:.3f}, {sq['rate']:.3f}, {sq['time']:.3f}, {sq['torque']:.3f} |")
-    if neighbour:
-        stop.set()
-        neighbour.join()
 
 
 if __name__ == "__main__":

@@ -14,11 +14,14 @@ neighbour process beside it.  Run it alone otherwise: the machine has two cores.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import sys
+from pathlib import Path
 import time
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import busy_neighbour  # noqa: E402
 
 from homatt.design.real_loop import LoopSpecs
 from homatt.so3 import exp
@@ -27,20 +30,12 @@ from homatt.studies.slew_plan import plan_slew
 from homatt.vehicles import SPACECRAFT
 
 
-def _spin(stop):
-    x = 0.0
-    while not stop.is_set():
-        for i in range(100000):
-            x += math.sqrt(i)
-
-
 def main():
-    busy = "--busy" in sys.argv
-    stop = multiprocessing.Event()
-    neighbour = multiprocessing.Process(target=_spin, args=(stop,), daemon=True) if busy else None
-    if neighbour:
-        neighbour.start()
-    print(f"neighbour process: {'busy' if busy else 'none'}")
+    with busy_neighbour("--busy" in sys.argv):
+        _table()
+
+
+def _table():
     print("| vehicle | J cond. | limit [N m] | h [s] | settling bound [s] | practical: pointing [deg], rate [rad/s], "
           "time [s] | design wall time | 120 deg slew: completion [s] (x bang-bang) | slew wall time |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -60,9 +55,6 @@ def main():
               f"{g.rate_accuracy:.3g}, {g.time_to_accuracy:.4g} | {t1 - t0:.1f} s | "
               f"{plan.completion_bound:.4g} ({plan.completion_bound / plan.bang_bang_time:.2f}) | {t2 - t1:.1f} s |",
               flush=True)
-    if neighbour:
-        stop.set()
-        neighbour.join()
 
 
 if __name__ == "__main__":

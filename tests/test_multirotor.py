@@ -360,3 +360,17 @@ def test_px4_per_axis_gains_limits_and_yaw_feed_forward_in_python_and_c(tmp_path
     out = export_c(law, tmp_path / "px4", yaw_weight=0.5)
     proc = subprocess.run(["make", "-C", str(out), "test"], capture_output=True, text=True)
     assert proc.returncode == 0 and " 0 failed" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_attitude_first_mixing_keeps_the_largest_share_of_a_huge_moment():
+    """A moment of 1e13 N m is cut to the largest roll the rotors give (the share in closed form),
+    not to zero; a NaN collective is refused naming it."""
+    from homatt.multirotor import allocation_matrix, mix_attitude_first
+    r = 0.174
+    B = allocation_matrix([[r, -r, 0], [-r, r, 0], [r, r, 0], [-r, -r, 0]], [1, 1, -1, -1], 0.016)
+    big = mix_attitude_first(B, 8.549, 19.62, [1e13, 0.0, 0.0])
+    usual = mix_attitude_first(B, 8.549, 19.62, [1e3, 0.0, 0.0])
+    np.testing.assert_allclose(big, usual, rtol=1e-9)
+    assert big[1] == pytest.approx(2 * r * 8.549, rel=1e-9)  # two rotors at full thrust, two at zero
+    with pytest.raises(ValueError, match="thrust must be finite"):
+        mix_attitude_first(B, 8.549, float("nan"), [1.0, 0.0, 0.0])

@@ -172,3 +172,42 @@ def test_a_file_that_is_no_design_is_a_file_format_error_naming_it(tmp_path, con
     with pytest.raises(FileFormatError, match=message) as info:
         load_design(path)
     assert "x.json" in str(info.value)
+
+
+def test_tampered_files_are_refused_naming_what_is_wrong(tmp_path, capsys):
+    """A NaN bound, a NaN or out-of-range slew number, a slew section that is no object, a share that
+    does not give the profile's acceleration, a sampled peak above the limit, a missing key: each a
+    FileFormatError naming it (and exit 2 from the commands); saved_tracker of a path says to load it;
+    export-c of a design whose practical guarantee is for the implicit law refuses to export the held one."""
+    plan = tmp_path / "slew.json"
+    assert main(["design", "--inertia", J9, "--torque-limit", "0.02", "--max-angle", "60", "--objective", "slew",
+                 "--slew-axis", "1,2,3", "--control-period", "0.01", "--save", str(plan)]) == 0
+    capsys.readouterr()
+    good = json.loads(plan.read_text())
+
+    def bad(edit, message):
+        data = json.loads(json.dumps(good))
+        edit(data)
+        path = tmp_path / "bad.json"
+        path.write_text(json.dumps(data))
+        with pytest.raises(FileFormatError, match=message):
+            load_design(path)
+        assert main(["export-c", "--design", str(path), "--out", str(tmp_path / "c")]) == 2
+        capsys.readouterr()
+
+    bad(lambda d: d.update(settling_time_bound=float("nan")), "must be finite")
+    bad(lambda d: d["slew"].update(angle=float("nan")), "not finite")
+    bad(lambda d: d.update(slew="x"), "'slew' section must be an object")
+    bad(lambda d: d["slew"].update(share=1.5), "share 1.5")
+    bad(lambda d: d["slew"].update(sampled_peak=[1.0, 1.0, 1.0]), "exceeds its torque limit")
+    bad(lambda d: d["slew"].pop("angle"), "missing 'angle'")
+    bad(lambda d: d.update(specs=None), "'specs' must be an object")
+    with pytest.raises(TypeError, match="load_design"):
+        saved_tracker(str(plan))
+    implicit = tmp_path / "implicit.json"
+    assert main(["design", "--inertia", "0.02,0.03,0.04", "--torque-limit", "0.05", "--max-angle", "90",
+                 "--digital-law", "implicit", "--control-period", "0.02", "--check", "8", "--adversary", "0",
+                 "--save", str(implicit)]) == 0
+    capsys.readouterr()
+    assert main(["export-c", "--design", str(implicit), "--out", str(tmp_path / "ci")]) == 2
+    assert "implicit digital law" in capsys.readouterr().err

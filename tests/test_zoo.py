@@ -191,3 +191,16 @@ def test_the_cli_and_python_design_the_same_for_an_inertia_with_products(J, tmp_
 def test_arcsec_and_tracker_noise_are_in_radians():
     assert ARCSEC == pytest.approx(4.84813681109536e-06, rel=1e-15)
     assert spacecraft("cubesat-3u").attitude_noise == pytest.approx(6 * 4.84813681109536e-06)
+
+
+def test_the_zoo_is_read_only_and_a_ragged_list_is_refused(capsys):
+    s = spacecraft("cubesat-3u")
+    with pytest.raises(ValueError):
+        s.inertia[0, 0] = 99.0
+    assert spacecraft("cubesat-3u").inertia[0, 0] != 99.0
+    for text in ("[[0.02,0.001,0,0.001],[0.03,0],[0,0,0.04]]", "[[0.02 0 0],[0 1 0],[0 0 1]]", "[[1,2,3],[4,5,6]]"):
+        with pytest.raises(ValueError, match=r"--inertia as a list takes \[\[a, b, c\]"):
+            _inertia_text(text)
+    assert main(["design", "--inertia", "[[0.02,0.001,0,0.001],[0.03,0],[0,0,0.04]]", "--torque-limit", "0.01",
+                 "--max-angle", "90"]) == 2
+    assert "--inertia as a list" in capsys.readouterr().err

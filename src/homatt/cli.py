@@ -8,6 +8,7 @@ and exits 2; a missing optional package exits 3.  Anything else is a bug and kee
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 from dataclasses import replace
@@ -48,7 +49,8 @@ from .so3 import exp, log, rotation_angle
 from .warmup import GROUPS, compile_kernels
 
 # options that take a value which may look like a negative number ("-1/3")
-_VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level", "--from-pd", "--from-pid"}
+_VALUE_OPTIONS = {"--mu", "--mu1", "--mu2", "--epsilon", "--k1", "--k2", "--xi0", "--level", "--from-pd", "--from-pid",
+                  "--rate-law"}
 _SPEC_OPTIONS = ("inertia", "torque_limit", "max_angle", "max_rate", "settling_time", "reference_rate",
                  "reference_acceleration", "from_pd", "control_period", "reference", "save", "torque_margin",
                  "delay", "digital_law", "attitude_noise", "rate_noise", "inertia_uncertainty", "disturbance_torque",
@@ -107,10 +109,20 @@ def _inertia_text(text: str) -> np.ndarray:
     """``--inertia``: 3 principal moments or 9 numbers (row-major; brackets allowed, as a 3x3 list
     ``[[a, b, c], [d, e, f], [g, h, i]]``), as the (3, 3) matrix every mode uses."""
     if text.strip().startswith("["):
-        rows = text.strip()
-        if rows.startswith("[[") and (rows.count("[") != 4 or rows.count("]") != 4):
-            raise ValueError(f"--inertia as a list takes [[a, b, c], [d, e, f], [g, h, i]], got {text!r}")
-        text = rows.replace("[", " ").replace("]", " ")
+        try:
+            rows = json.loads(text)
+        except ValueError:
+            rows = None
+        flat = rows if isinstance(rows, list) and len(rows) in (3, 9) and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in rows) else None
+        if flat is None and isinstance(rows, list) and len(rows) == 3 and all(
+                isinstance(r, list) and len(r) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                            for x in r) for r in rows):
+            flat = [x for r in rows for x in r]
+        if flat is None:
+            raise ValueError(f"--inertia as a list takes [[a, b, c], [d, e, f], [g, h, i]] (numbers, commas between), "
+                             f"got {text!r}")
+        text = ",".join(repr(float(x)) for x in flat)
     vals = _numbers(text, "--inertia")
     if len(vals) not in (3, 9):
         raise ValueError(f"--inertia takes 3 principal moments or 9 numbers (a 3x3, row-major), got {len(vals)}")
@@ -432,7 +444,7 @@ def _cmd_export_c(args) -> int:
             raise ValueError(f"--rate-law takes GAIN,MU[,RATE_LIMIT] (rad/s per rad^(1+mu), degree in [-1, 0], rad/s), "
                              f"got {args.rate_law!r}")
         law = HomogeneousRateLaw(*values)
-        weight = _one_number(args.yaw_weight or "1", "--yaw-weight")
+        weight = _one_number("1" if args.yaw_weight is None else args.yaw_weight, "--yaw-weight")
         out = export_c(law, args.out, single=args.float32, yaw_weight=weight)
         print(f"homatt export-c: {'float' if args.float32 else 'double'} library for the rate-setpoint law "
               f"(homatt_rate_setpoint, gain {law.gain:g}, mu {law.mu:g}, rate limit {law.rate_limit:g} rad/s, yaw weight "
@@ -479,6 +491,10 @@ def _cmd_export_c(args) -> int:
                   f"{saved.reference.duration:.6g} s) -> {out} (make -C {out} test)")
             return 0
         vd = saved
+        if vd.practical is not None and vd.practical.loop.digital_law != "zoh":
+            raise ValueError(f"--design {args.design}: its practical guarantee is for the {vd.practical.loop.digital_law} "
+                             f"digital law, which the C library does not have (it holds u_hom / u_fxt over the period); "
+                             f"design it with --digital-law zoh to export a law its guarantee covers")
         design, inertia, limit = vd.design, vd.specs.inertia, vd.specs.torque_limit
         period = vd.practical.loop.control_period if vd.practical is not None else vd.specs.control_period
     elif args.max_angle is not None:

@@ -30,7 +30,7 @@ collective ``T`` and moment ``M`` must lie in ``[f_min, f_max]``.  With ``u = B^
 thrusts of a unit collective, positive) and ``f_M = B^+ [0; M]``, every collective in
 ``[max_i (f_min - f_M)_i / u_i, min_i (f_max - f_M)_i / u_i]`` fits the moment; the collective
 asked for is moved into that interval.  Where the interval is empty the yaw moment is scaled down
-first, then roll and pitch (by bisection on the share kept), so the thrust axis turns before the
+first, then roll and pitch (the largest share that fits), so the thrust axis turns before the
 heading and the collective gives way to both (:func:`mix_attitude_first_into`).
 """
 
@@ -41,7 +41,7 @@ import math
 import numpy as np
 import scipy.optimize
 
-from ._checks import as_float_array, number_in, positive_number
+from ._checks import as_float_array, number_in, positive_number, real_number
 from ._jit import jit, run_chunked
 from .so3 import exp_into, validate_rotation, validate_vectors
 
@@ -339,37 +339,48 @@ def _collective_interval(Binv, lo, hi, m0, m1, m2):
 
 
 @jit(hot=True)
+def _largest_share(Binv, lo, hi, b0, b1, b2, z0, z1, z2):
+    """The largest ``c`` in [0, 1] for which some collective gives the moment ``b + c z`` within the
+    thrusts (``b`` itself fits): per pair of rotors ``(i, j)`` the interval's bounds
+    ``(lo_i - f_i(c)) / u_i <= (hi_j - f_j(c)) / u_j`` are linear in ``c`` (closed form, exact for
+    any size of ``z``)."""
+    c = 1.0
+    n = Binv.shape[0]
+    for i in range(n):
+        ui = Binv[i, 0]
+        bi = Binv[i, 1] * b0 + Binv[i, 2] * b1 + Binv[i, 3] * b2
+        zi = Binv[i, 1] * z0 + Binv[i, 2] * z1 + Binv[i, 3] * z2
+        for j in range(n):
+            uj = Binv[j, 0]
+            bj = Binv[j, 1] * b0 + Binv[j, 2] * b1 + Binv[j, 3] * b2
+            zj = Binv[j, 1] * z0 + Binv[j, 2] * z1 + Binv[j, 3] * z2
+            coef = zj / uj - zi / ui
+            if coef > 0.0:
+                bound = ((hi[j] - bj) / uj - (lo[i] - bi) / ui) / coef
+                if bound < c:
+                    c = bound
+    return max(c, 0.0)
+
+
+@jit(hot=True)
 def mix_attitude_first_into(Binv, lo, hi, thrust, moment, out):
     """``out <- (T, M_x, M_y, M_z)`` realisable by rotors of thrusts ``[lo, hi]`` (module doc,
     "Attitude before thrust"): ``Binv`` is the allocation's pseudo-inverse ``(n, 4)`` whose first
     column is positive; the collective ``thrust`` is moved into the interval that fits the
-    moment, the yaw moment (then roll and pitch) scaled down where no collective fits it."""
+    moment, the yaw moment (then roll and pitch) scaled down by the largest share that fits
+    (:func:`_largest_share`) where no collective fits it."""
     m0, m1, m2 = moment[0], moment[1], moment[2]
     t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, m2)
     if not t_lo <= t_hi:
-        a, b = 0.0, 1.0  # the yaw share kept: 0 fits if roll and pitch fit
         t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, 0.0)
-        if t_lo <= t_hi:
-            for _ in range(40):
-                c = 0.5 * (a + b)
-                t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, c * m2)
-                if t_lo <= t_hi:
-                    a = c
-                else:
-                    b = c
-            m2 = a * m2
-        else:
-            m2 = 0.0
-            a, b = 0.0, 1.0  # the roll and pitch share kept: 0 fits (hover is feasible)
-            for _ in range(40):
-                c = 0.5 * (a + b)
-                t_lo, t_hi = _collective_interval(Binv, lo, hi, c * m0, c * m1, 0.0)
-                if t_lo <= t_hi:
-                    a = c
-                else:
-                    b = c
-            m0, m1 = a * m0, a * m1
+        if t_lo <= t_hi:  # roll and pitch fit: keep the share of the yaw that does
+            m2 = _largest_share(Binv, lo, hi, m0, m1, 0.0, 0.0, 0.0, m2) * m2
+        else:  # no yaw, and the share of roll and pitch that fits (hover fits)
+            c = _largest_share(Binv, lo, hi, 0.0, 0.0, 0.0, m0, m1, 0.0)
+            m0, m1, m2 = c * m0, c * m1, 0.0
         t_lo, t_hi = _collective_interval(Binv, lo, hi, m0, m1, m2)
+        if not t_lo <= t_hi:  # the share's rounding: the nearest collective of the boundary
+            t_hi = t_lo
     T = thrust
     if T < t_lo:
         T = t_lo
@@ -386,8 +397,12 @@ def mix_attitude_first(allocation, thrust_max, thrust, moment, thrust_min=0.0) -
     if B.ndim != 2 or B.shape[0] != 4 or not np.isfinite(B).all():
         raise ValueError(f"allocation must be a finite (4, n) matrix, got shape {B.shape}")
     n = B.shape[1]
-    hi = np.ascontiguousarray(np.broadcast_to(as_float_array(thrust_max, "thrust_max"), (n,)), dtype=float)
-    lo = np.ascontiguousarray(np.broadcast_to(as_float_array(thrust_min, "thrust_min"), (n,)), dtype=float)
+    hi, lo = as_float_array(thrust_max, "thrust_max"), as_float_array(thrust_min, "thrust_min")
+    for a, name in ((hi, "thrust_max"), (lo, "thrust_min")):
+        if a.shape not in ((), (n,)):
+            raise ValueError(f"{name} must be one number or {n} (one per rotor), got shape {a.shape}")
+    hi = np.ascontiguousarray(np.broadcast_to(hi, (n,)), dtype=float)
+    lo = np.ascontiguousarray(np.broadcast_to(lo, (n,)), dtype=float)
     if not (np.isfinite(hi).all() and np.isfinite(lo).all() and (lo >= 0).all() and (hi > lo).all()):
         raise ValueError(f"thrust_min and thrust_max must be finite with 0 <= min < max, got {lo.tolist()}, {hi.tolist()}")
     Binv = np.ascontiguousarray(np.linalg.pinv(B))
@@ -396,6 +411,7 @@ def mix_attitude_first(allocation, thrust_max, thrust, moment, thrust_min=0.0) -
     M = validate_vectors(moment, "moment")
     if M.shape != (3,):
         raise ValueError(f"moment must be 3 numbers (N m), got shape {M.shape}")
+    T = real_number(thrust, "thrust")
     out = np.empty(4)
-    mix_attitude_first_into(Binv, lo, hi, float(thrust), np.ascontiguousarray(M, dtype=float), out)
+    mix_attitude_first_into(Binv, lo, hi, T, np.ascontiguousarray(M, dtype=float), out)
     return out

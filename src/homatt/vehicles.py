@@ -67,6 +67,11 @@ class Spacecraft:
     max_rate: float
     source: str = field(repr=False, default="")
 
+    def __post_init__(self):
+        J = np.array(self.inertia, dtype=float)
+        J.setflags(write=False)  # the zoo is shared: a lookup's matrix cannot change the next one's
+        object.__setattr__(self, "inertia", J)
+
     @property
     def inertia_text(self) -> str:
         """The inertia as ``homatt design --inertia`` takes it: 9 numbers, row-major."""

@@ -46,19 +46,27 @@ def error_rate_into(gain, mu, rate_limit, theta, out):
 
 
 @jit(hot=True)
-def body_rate_setpoint_into(gain, mu, rate_limit, R, Rd, wd, out, work):
-    """``out <- omega_d + R_d^T v(Log(R R_d^T))`` (module docstring); ``work`` (5, 3): rows 0-2 the
-    matrix ``R R_d^T``, row 3 ``theta_e``, row 4 ``v``.  Returns ``|theta_e|``."""
+def _attitude_error_into(R, Rd, work):
+    """``work`` rows 0-2 <- ``R R_d^T``, row 3 <- ``theta_e = Log(R R_d^T)``; returns ``|theta_e|``."""
     Re = work[:3]
     for i in range(3):
         for j in range(3):
             Re[i, j] = R[i, 0] * Rd[j, 0] + R[i, 1] * Rd[j, 1] + R[i, 2] * Rd[j, 2]
-    theta, v = work[3], work[4]
+    theta = work[3]
     log_into(Re, theta)
+    return math.sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2])
+
+
+@jit(hot=True)
+def body_rate_setpoint_into(gain, mu, rate_limit, R, Rd, wd, out, work):
+    """``out <- omega_d + R_d^T v(Log(R R_d^T))`` (module docstring); ``work`` (5, 3): rows 0-2 the
+    matrix ``R R_d^T``, row 3 ``theta_e``, row 4 ``v``.  Returns ``|theta_e|``."""
+    t = _attitude_error_into(R, Rd, work)
+    theta, v = work[3], work[4]
     error_rate_into(gain, mu, rate_limit, theta, v)
     for i in range(3):
         out[i] = wd[i] + Rd[0, i] * v[0] + Rd[1, i] * v[1] + Rd[2, i] * v[2]
-    return math.sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2])
+    return t
 
 
 @jit(hot=True)
@@ -69,13 +77,8 @@ def axis_rate_setpoint_into(gains, mu, rate_limit, axis_limits, yaw_rate, R, Rd,
     about the world z axis, PX4's ``yawspeed_setpoint``), then each component clipped to
     ``+-axis_limits`` (the feed-forward inside the limits).  ``work`` (5, 3) as for
     :func:`body_rate_setpoint_into`.  Returns ``|theta_e|``."""
-    Re = work[:3]
-    for i in range(3):
-        for j in range(3):
-            Re[i, j] = R[i, 0] * Rd[j, 0] + R[i, 1] * Rd[j, 1] + R[i, 2] * Rd[j, 2]
+    t = _attitude_error_into(R, Rd, work)
     theta, v = work[3], work[4]
-    log_into(Re, theta)
-    t = math.sqrt(theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2])
     v[0] = v[1] = v[2] = 0.0
     if t > 0.0:
         s = t ** mu

@@ -410,6 +410,8 @@ class VehicleDesign:
                                   f"flies in a scenario ([controller] design = \"{path}\" or homatt simulate --design) "
                                   f"and homatt certify reads it; VehicleDesign.load reads u_hom and u_fxt designs")
         try:
+            if not isinstance(data.get("specs"), dict):
+                raise ValueError(f"its 'specs' must be an object, got {type(data.get('specs')).__name__}")
             specs = VehicleSpecs.from_dict(data["specs"])
             kind = data["kind"]
             if kind == "u_fxt":
@@ -418,7 +420,9 @@ class VehicleDesign:
                 design = design_attitude(data["mu"], np.asarray(data["K1"]), data["k2"], data["epsilon"])
             else:
                 raise ValueError(f"kind must be 'u_hom' or 'u_fxt', got {kind!r}")
-        except (KeyError, TypeError, ValueError) as exc:
+        except KeyError as exc:
+            raise FileFormatError(f"{path}: not a homatt design (missing {exc.args[0]!r})") from None
+        except (TypeError, ValueError) as exc:
             raise FileFormatError(f"{path}: not a homatt design ({exc})") from None
         g = set_guarantee(design, specs)
         saved_T = data.get("settling_time_bound")
@@ -426,8 +430,11 @@ class VehicleDesign:
             saved_M = np.asarray(data.get("torque_bound", [np.inf] * 3), dtype=float).reshape(3)
         except (TypeError, ValueError):
             raise FileFormatError(f"{path}: torque_bound must be 3 numbers") from None
-        if not isinstance(saved_T, (int, float)) or saved_T < g.settling_time_bound * (1 - 1e-9) or \
-                (saved_M < g.torque_bound * (1 - 1e-9)).any():
+        if isinstance(saved_T, bool) or not isinstance(saved_T, (int, float)) or not math.isfinite(saved_T) or \
+                not np.isfinite(saved_M).all():
+            raise FileFormatError(f"{path}: settling_time_bound and torque_bound must be finite numbers, got {saved_T!r} "
+                                  f"and {saved_M.tolist()}")
+        if saved_T < g.settling_time_bound * (1 - 1e-9) or (saved_M < g.torque_bound * (1 - 1e-9)).any():
             raise FileFormatError(f"{path}: the saved bounds (settling {saved_T}, torque {saved_M.tolist()}) are "
                                   f"below the recomputed ones ({g.settling_time_bound}, {g.torque_bound.tolist()})")
         # the stated bounds are the saved ones (they cover the recomputed ones): saved again, the

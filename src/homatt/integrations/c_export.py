@@ -133,6 +133,12 @@ def rate_params_header(law: HomogeneousRateLaw, yaw_weight: float = 1.0, single:
     )
 
 
+def _random_quaternions(rng) -> tuple:
+    """Two unit quaternions drawn uniformly on the sphere (an attitude and a reference)."""
+    q, qd = rng.normal(size=4), rng.normal(size=4)
+    return q / np.linalg.norm(q), qd / np.linalg.norm(qd)
+
+
 def _rate_cases(law: HomogeneousRateLaw, yaw_weight: float, n: int, seed: int, single: bool = False) -> list:
     """Random attitudes, references and reference rates and homatt's body-rate setpoints for them
     (HomogeneousRateLaw on the tilt-first reference of ``yaw_weight``); inputs rounded to float
@@ -140,9 +146,7 @@ def _rate_cases(law: HomogeneousRateLaw, yaw_weight: float, n: int, seed: int, s
     rng = np.random.default_rng(seed)
     cases = []
     for k in range(n):
-        q, qd = rng.normal(size=4), rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        qd /= np.linalg.norm(qd)
+        q, qd = _random_quaternions(rng)
         wd = rng.normal(size=3)
         if single:
             q, qd, wd = (np.asarray(x, np.float32).astype(float) for x in (q, qd, wd))
@@ -222,9 +226,7 @@ def _cases(design, inertia, torque_limit, n: int, seed: int, single: bool = Fals
     rng = np.random.default_rng(seed)
     cases = []
     for k in range(n):
-        q, qd = rng.normal(size=4), rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        qd /= np.linalg.norm(qd)
+        q, qd = _random_quaternions(rng)
         w, wd, dwd = rng.normal(size=3) * (0.5 if k % 3 else 5.0), rng.normal(size=3), rng.normal(size=3) * 0.2
         if single:
             q, qd, w, wd, dwd = (np.asarray(x, np.float32).astype(float) for x in (q, qd, w, wd, dwd))

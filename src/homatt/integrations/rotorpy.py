@@ -353,6 +353,8 @@ class HomogeneousControl:
             rate = np.asarray(w, dtype=float) + (self._J_inv @ moment) / self.rate_loop_gain \
                 if self.rate_mode == "inverse" else np.asarray(w, dtype=float).copy()
         rotor = self._thrust_to_rotors @ np.concatenate([[thrust], moment])
+        if self.attitude_first:  # mixed within the range: what is left outside is rounding (1e-17 N)
+            np.clip(rotor, self._lo, self._hi, out=rotor)
         speeds = np.sign(rotor) * np.sqrt(np.abs(rotor) / self.k_eta)
         qd = _quaternion_of(Rd)
         return {"cmd_thrust": thrust, "cmd_moment": moment, "cmd_w": rate, "cmd_q": qd,

@@ -103,7 +103,7 @@ def saved_kind(data) -> str | None:
     if kind == INTEGRAL_KIND:
         return INTEGRAL_KIND
     if kind in ("u_hom", "u_fxt"):
-        return "slew" if isinstance(data.get("slew"), dict) else kind
+        return "slew" if "slew" in data else kind
     return None
 
 
@@ -123,7 +123,13 @@ def design_from_file_data(data, path="design file", certify: bool = False):
                               f"(homatt design --save writes one), got {data.get('kind', data.get('type'))!r}")
     vd = VehicleDesign.from_dict(data, path, certify)
     if kind == "slew":
-        return PlannedSlew.from_file_dict(data, vd, str(path))
+        if not isinstance(data["slew"], dict):
+            raise FileFormatError(f"{path}: its 'slew' section must be an object (homatt design --objective slew "
+                                  f"--save writes one), got {type(data['slew']).__name__}")
+        try:
+            return PlannedSlew.from_file_dict(data, vd, str(path))
+        except ValueError as exc:
+            raise FileFormatError(str(exc)) from None
     return vd
 
 
@@ -166,6 +172,9 @@ def saved_tracker(saved, reference=None, inertia=None, torque_limit=None, *,
     (``inertia`` / ``torque_limit`` for an integral design made from a PID alone), and the reference
     (a plan's profile; otherwise ``reference``, default the identity held); ``quaternion_order``
     as for the tracker (the attitude given as a quaternion in that order)."""
+    if not isinstance(saved, (VehicleDesign, PlannedSlew, SavedIntegralDesign)):
+        raise TypeError(f"saved must be what load_design returns (load_design(path) first), got "
+                        f"{type(saved).__name__}")
     if isinstance(saved, PlannedSlew):
         if reference is not None:
             raise ValueError("a planned slew flies its own profile: give no reference")

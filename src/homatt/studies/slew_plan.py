@@ -111,8 +111,21 @@ class PlannedSlew:
             axis = np.asarray(p["axis"], dtype=float).reshape(3)
             peak = p.get("sampled_peak")
             peak = None if peak is None else tuple(float(x) for x in peak)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{where}: its slew plan is not readable ({exc!r})") from None
+        except KeyError as exc:
+            raise ValueError(f"{where}: its slew plan is not readable (missing {exc.args[0]!r})") from None
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: its slew plan is not readable ({exc})") from None
+        numbers = list(saved.values()) + axis.tolist() + list(peak or ())
+        if not all(math.isfinite(x) for x in numbers):
+            raise ValueError(f"{where}: its slew plan holds a number that is not finite (NaN or inf)")
+        if not 0.0 < saved["share"] < 1.0 or abs(reference.alpha - saved["share"] * saved["eigenaxis_acceleration"]) > \
+                1e-9 * reference.alpha:
+            raise ValueError(f"{where}: the plan's share {saved['share']!r} of the eigenaxis acceleration "
+                             f"{saved['eigenaxis_acceleration']!r} is not its profile's acceleration {reference.alpha!r}")
+        limit = design.specs.torque_limit
+        if peak is not None and (len(peak) != 3 or (np.asarray(peak) > limit * (1 + 1e-9)).any()):
+            raise ValueError(f"{where}: the plan's sampled_peak {list(peak)} exceeds its torque limit {limit.tolist()} "
+                             f"(a plan is refused when its sampled loop does)")
         for name, value in (("angle", reference.angle), ("duration", reference.duration), ("switch", reference.switch)):
             if abs(value - saved[name]) > 1e-9 * max(1.0, abs(value)):
                 raise ValueError(f"{where}: the plan's {name} {saved[name]!r} is not its profile's {value!r} "
@@ -145,8 +158,10 @@ def plan_reference(data, where: str = "design file"):
     try:
         return EigenaxisSlew(np.asarray(p["R_start"], dtype=float), np.asarray(p["R_target"], dtype=float),
                              p["acceleration"], p["start_rate"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: its slew plan is not readable ({exc!r})") from None
+    except KeyError as exc:
+        raise ValueError(f"{where}: its slew plan is not readable (missing {exc.args[0]!r})") from None
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: its slew plan is not readable ({exc})") from None
 
 
 def plan_conditions(data: dict, certificate) -> list:
