@@ -11,7 +11,7 @@ Conventions (used throughout homatt)
   hat(J_r(x) dx/dt)``.  The paper's appendix calls it the "left" Jacobian; its formula and the
   kinematics ``d theta_e/dt = J_r^{-1}(theta_e) omega_e`` are those of the right Jacobian
   (``docs/interpretation.md``, "Conventions").
-* Quaternions: every public entry takes the order explicitly, ``order="wxyz"`` (scalar first:
+* Quaternions: the quaternion maps take the order explicitly, ``order="wxyz"`` (scalar first:
   homatt's C library and scenario files, MuJoCo, Basilisk's Euler parameters, PX4) or
   ``order="xyzw"`` (scipy, RotorPy); without it ``(x, y, z, w)`` with a FutureWarning.
 * Modified Rodrigues parameters (Basilisk's attitude states): Basilisk's ``sigma_BN`` describes
