@@ -77,10 +77,17 @@ def test_a_planned_slew_round_trips_and_flies_its_profile_to_the_target(tmp_path
     toml = (f't_final = {math.ceil(plan.completion_bound * 2)}\ndt = 0.0025\ncontrol_period = 0.01\n'
             f'torque_limit = 0.02\n[plant]\ninertia = {J.tolist()}\n[controller]\ndesign = "{path}"\n')
     (tmp_path / "s.toml").write_text(toml)
-    run_scenario(tmp_path / "s.toml", out=tmp_path / "out")
+    summary = run_scenario(tmp_path / "s.toml", out=tmp_path / "out")
     res = homatt.SimulationResult.load(next((tmp_path / "out").rglob("*.npz")))
     assert np.degrees(np.linalg.norm(res.theta_e[-1])) < 0.01
     assert np.degrees(float(rotation_angle(log(res.R[-1] @ plan.reference.R_target.T)))) < 0.01
+    # the run names the plan's completion bound, not the tracking design's settling bound, and says
+    # it is the continuous-time loop's: the held feed-forward's jump at the profile's end re-settles
+    # the sampled loop after it (here 5.27 s against 4.19 s), so it is not judged as broken
+    run = summary["runs"][0]
+    assert run["convergence_bound_s"] == pytest.approx(plan.completion_bound, rel=1e-12)
+    assert not run["bound_applies"] and run["bound_respected"] is None
+    assert "completion bound is the continuous-time loop's" in run["bound_note"]
     # a scenario whose start or target disagrees with the plan is told so
     (tmp_path / "start.toml").write_text(toml + "[initial]\nrotation_vector = [1.0, 0.0, 0.0]\n")
     with pytest.raises(ScenarioError, match=r"\[initial\]: the slew plan"):

@@ -134,7 +134,7 @@ def _scenario_path(source):
 @dataclass(frozen=True)
 class Scenario:
     """A checked scenario, what :func:`run_scenario` runs: the ``controller`` (and its ``design``:
-    an AttitudeDesign / FixedTimeDesign / VehicleDesign, or None), the plant's ``inertia``, the
+    an AttitudeDesign / FixedTimeDesign / VehicleDesign / PlannedSlew, or None), the plant's ``inertia``, the
     ``reference``, the initial state ``R0``, ``omega0``, ``t_final``, the run's ``options`` (dt,
     control_period, sampling, delay, torque_limit, noise, perturbation, disturbance), the
     ``seeds`` and the parsed TOML ``data``.  ``scn["R0"]`` reads a field too (the dict of 0.2)."""
@@ -384,7 +384,7 @@ def saved_design_controller(path, period: float):
     """``(controller, design)`` of a saved design (:func:`homatt.studies.saved_designs.load_design`):
     the controller its guarantee is for at this control period (the practical guarantee's digital
     law when the period is its own, else u_hom / u_fxt; a plan's tracking design), judged by its
-    design; an integral design (``homatt design --integral --save``) flies the homogeneous PID at its
+    design (a plan by its completion bound); an integral design (``homatt design --integral --save``) flies the homogeneous PID at its
     own control period (which must be the scenario's), with no design to judge the run by."""
     try:
         saved = load_design(path)
@@ -393,7 +393,7 @@ def saved_design_controller(path, period: float):
         raise ScenarioError(f"scenario key controller.design: {exc}") from None
     if isinstance(saved, SavedIntegralDesign):
         return controller, None
-    return controller, saved.design if isinstance(saved, PlannedSlew) else saved
+    return controller, saved
 
 
 def _specs_controller(ctl: dict, ctype, inertia, limit, period, reference, t_final, folder=None):

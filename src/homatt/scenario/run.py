@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..design.vehicle_design import VehicleDesign
+from ..studies.slew_plan import PlannedSlew
 from ..files import atomic_write_text, output_dir, strict_json
 from ..loop.sensors import ComputationDelay
 from ..loop.simulate import simulate
@@ -26,6 +27,8 @@ def _bound(scn: dict, xi0) -> float | None:
     design = scn["design"]
     if design is None:
         return None
+    if isinstance(design, PlannedSlew):  # on the target at rest by its completion bound (continuous loop)
+        return float(design.completion_bound)
     if hasattr(design, "guarantee"):  # a design from specs: its bound holds over its initial set
         return float(design.guarantee.settling_time_bound)
     if hasattr(design, "fixed_time_bound"):
@@ -59,7 +62,8 @@ def _run_loaded(scn, source, out, progress):
     opts = scn["options"]
     acting = (opts["perturbation"] or ()) + ((opts["disturbance"],) if opts["disturbance"] is not None else ())
     for seed in scn["seeds"]:
-        vd = scn["design"] if isinstance(scn["design"], VehicleDesign) else None
+        vd = scn["design"].design if isinstance(scn["design"], PlannedSlew) else \
+            scn["design"] if isinstance(scn["design"], VehicleDesign) else None
         # a saved design's torque law uses the inertia it was designed for (the plant may differ)
         res = simulate(scn["controller"], scn["inertia"], scn["reference"], scn["R0"], scn["omega0"],
                        scn["t_final"], dt=opts["dt"], control_period=opts["control_period"],
@@ -77,7 +81,11 @@ def _run_loaded(scn, source, out, progress):
         why_not = [w for w, on in (("saturation was active", saturated), ("measurement noise", opts["noise"]),
                                    ("sensors act", opts.get("sensors")),
                                    ("perturbations act", opts["perturbation"]),
-                                   ("a torque of one's own acts", opts["disturbance"])) if on]
+                                   ("a torque of one's own acts", opts["disturbance"]),
+                                   # the held feed-forward jumps at the profile's breakpoints; what the
+                                   # sampled loop keeps is the plan's practical guarantee (judged below)
+                                   ("a planned slew's completion bound is the continuous-time loop's",
+                                    isinstance(scn["design"], PlannedSlew) and opts["control_period"])) if on]
         runs.append({
             "seed": seed,
             "energy_0_to_end": res.control_energy(scn["t_final"]),
