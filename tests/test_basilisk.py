@@ -346,3 +346,21 @@ def test_the_homogeneous_pid_on_reaction_wheels_under_a_constant_torque():
     h = run.wheel_speeds * Js
     rate = (h[late][-1] - h[late][0]) / (run.time[late][-1] - run.time[late][0])
     assert np.allclose(np.abs(rate), np.abs(tau), rtol=1e-3)
+
+
+def test_a_saved_design_becomes_the_module_through_load_design(tmp_path):
+    """AttitudeControl.from_design(homatt.load_design(path)): the controller the file's guarantee is
+    for (the implicit law of a design verified with it, at its period) and the design's torque limit."""
+    import homatt
+    from homatt.cli import main
+    from homatt.controllers import HomogeneousController, ImplicitHomogeneousController
+    plain, implicit = tmp_path / "d.json", tmp_path / "i.json"
+    base = ["design", "--inertia", "0.02,0.03,0.04", "--torque-limit", "0.05", "--max-angle", "90", "--check", "8",
+            "--adversary", "0"]
+    assert main(base + ["--save", str(plain)]) == 0
+    assert main(base + ["--digital-law", "implicit", "--control-period", "0.02", "--save", str(implicit)]) == 0
+    m = AttitudeControl.from_design(homatt.load_design(plain))
+    assert type(m.controller) is HomogeneousController
+    np.testing.assert_array_equal(m._ws.limit, [0.05] * 3)
+    assert isinstance(AttitudeControl.from_design(homatt.load_design(implicit)).controller,
+                      ImplicitHomogeneousController)

@@ -200,3 +200,17 @@ def test_the_rate_law_is_sized_to_the_vehicles_rate_loop():
     m = HomogeneousControl(hb, "cmd_ctbm").update(0.0, state, flat)
     np.testing.assert_allclose(vehicle_inertia(hb) @ (hb["k_w"] * (out["cmd_w"] - state["w"])), m["cmd_moment"],
                                rtol=1e-10, atol=1e-12)
+
+
+def test_a_saved_design_flies_in_rotorpy_through_load_design(tmp_path):
+    """from_specs' design saved, read back by homatt.load_design, flown by HomogeneousControl.from_design:
+    the same gains, and the 60 degree upset recovered as the design built in place recovers it."""
+    import homatt
+    c = HomogeneousControl.from_specs(quad_params, certify=False)
+    c.design.save(tmp_path / "cf.json")
+    loaded = HomogeneousControl.from_design(quad_params, homatt.load_design(tmp_path / "cf.json"))
+    np.testing.assert_array_equal(loaded.controller.design.K1, c.controller.design.K1)
+    assert loaded.design.guarantee.settling_time_bound == pytest.approx(c.design.guarantee.settling_time_bound)
+    flights = [fly(x, "cmd_ctbm", quad_params, HoverTraj(x0=np.zeros(3)), 2.5, initial_state=upset_start(quad_params, 60.0))
+               for x in (c, loaded)]
+    assert flights[1].tilt_settled(5.0) == pytest.approx(flights[0].tilt_settled(5.0), abs=1e-9)

@@ -38,6 +38,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..studies.saved_designs import SavedIntegralDesign, flown_controller
+from ..studies.slew_plan import PlannedSlew
 from .._jit import jit
 from ..controllers.base import MEMORY, Controller
 from ..controllers.python import PythonController
@@ -294,6 +296,20 @@ class AttitudeControl(_Base):
         self.rwSpeedsInMsg = _messaging.RWSpeedMsgReader()
         self.cmdTorqueOutMsg = _messaging.CmdTorqueBodyMsg()
         self._invariant = None
+
+    @classmethod
+    def from_design(cls, saved, control_period: float | None = None) -> "AttitudeControl":
+        """The module flying a saved design (what :func:`homatt.load_design` returns): the controller
+        its guarantee is for at ``control_period`` (:func:`~homatt.studies.saved_designs.flown_controller`:
+        the practical guarantee's digital law at its own period) and the design's torque limit (an
+        integral design's, when it was made for a vehicle).  A plan's profile comes from
+        :class:`ReferenceGenerator` of ``saved.reference``."""
+        controller = flown_controller(saved, control_period)
+        if isinstance(saved, SavedIntegralDesign):
+            limit = saved.torque_limit
+        else:
+            limit = (saved.design if isinstance(saved, PlannedSlew) else saved).specs.torque_limit
+        return cls(controller, limit)
 
     @property
     def lyapunov_value(self) -> float:

@@ -52,6 +52,8 @@ from ..loop.trajectories import ConstantAttitude
 from ..multirotor import (allocation_matrix, mix_attitude_first_into, moment_limits, thrust_attitude_into,
                           tilt_priority_into)
 from ..so3 import matrix_to_quaternion_parts, quaternion_to_matrix_into
+from ..studies.saved_designs import flown_controller
+from ..studies.slew_plan import PlannedSlew
 
 __all__ = ["HomogeneousControl", "vehicle_inertia", "vehicle_moment_limits", "ABSTRACTIONS", "GRAVITY"]
 
@@ -275,6 +277,16 @@ class HomogeneousControl:
         if rate_mode == "inverse" and not self.rate_loop_gain > 0:
             raise ValueError("cmd_ctbr with rate_mode 'inverse' needs the rate loop's gain: quad_params has no k_w > 0")
         return rate_mode
+
+    @classmethod
+    def from_design(cls, quad_params, saved, abstraction: str = "cmd_ctbm", **options) -> "HomogeneousControl":
+        """The controller whose attitude law is a saved design's (what :func:`homatt.load_design`
+        returns): the controller its guarantee is for (:func:`~homatt.studies.saved_designs.flown_controller`),
+        kept in ``self.design`` when it is a vehicle design (a plan's tracking design)."""
+        out = cls(quad_params, abstraction, controller=flown_controller(saved), **options)
+        vd = saved.design if isinstance(saved, PlannedSlew) else saved
+        out.design = vd if hasattr(vd, "specs") else None
+        return out
 
     @staticmethod
     def _gains(value, name, zero: bool = False) -> np.ndarray:
